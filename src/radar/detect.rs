@@ -1,0 +1,168 @@
+//! Effective detectability: range gate, LOS gate, radar metric, max-fusion (MODEL §3).
+
+use crate::rcs::{RcsModel, aspect_angle};
+use crate::terrain::{GridPoint3, Terrain};
+
+use super::RadarEquation;
+
+/// A radar's instantaneous position, grid coordinates, with its antenna altitude ASL.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RadarSite {
+    /// Row [cells].
+    pub r: f64,
+    /// Column [cells].
+    pub c: f64,
+    /// Antenna altitude above sea level `H_R = Ẑ(p_R) + h_R` [m].
+    pub antenna_asl_m: f64,
+}
+
+impl RadarSite {
+    /// A site on the terrain at `(r, c)` with the antenna `antenna_agl_m` above ground.
+    pub fn on_terrain(terrain: &Terrain, r: f64, c: f64, antenna_agl_m: f64) -> Self {
+        RadarSite { r, c, antenna_asl_m: terrain.elevation(r, c) + antenna_agl_m }
+    }
+    fn point(&self) -> GridPoint3 {
+        GridPoint3 { r: self.r, c: self.c, h_asl_m: self.antenna_asl_m }
+    }
+}
+
+/// Fused detection at one UAV position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FusedDetection {
+    /// `M = max_m M_m` (0 when no radar has range and LOS).
+    pub metric: f64,
+    /// Index of the radar giving `metric` (None when `metric == 0`).
+    pub radar: Option<usize>,
+    /// RCS used towards that radar [m²] (σ_max when no heading was given; 0 with no radar).
+    pub sigma_m2: f64,
+    /// True when any radar inside the range gate has LOS.
+    pub los_any: bool,
+}
+
+/// The detection model: radar equation, RCS and LOS clearance, with cached constants.
+#[derive(Debug, Clone, Copy)]
+pub struct DetectionModel {
+    /// Radar equation.
+    pub equation: RadarEquation,
+    /// RCS model.
+    pub rcs: RcsModel,
+    /// LOS clearance `ε` [m].
+    pub los_clearance_m: f64,
+    k: f64,
+    eta: f64,
+}
+
+impl DetectionModel {
+    /// Builds the model; `equation` must be valid.
+    pub fn new(equation: RadarEquation, rcs: RcsModel, los_clearance_m: f64) -> Self {
+        DetectionModel { equation, rcs, los_clearance_m, k: equation.constant(), eta: equation.eta() }
+    }
+
+    /// The threshold `η`.
+    pub fn eta(&self) -> f64 {
+        self.eta
+    }
+
+    /// Horizontal range [m] between a UAV grid position and a radar.
+    #[inline]
+    fn range_m(&self, terrain: &Terrain, r: f64, c: f64, site: &RadarSite) -> f64 {
+        let (dr, dc) = (r - site.r, c - site.c);
+        (dr * dr + dc * dc).sqrt() * terrain.cell_size_m()
+    }
+
+    /// `M_m` for one radar with RCS `sigma_m2`: `1[r ≤ R_max] · 1[LOS] · Metric(r, σ)`;
+    /// also returns whether the radar has LOS inside the gate.
+    #[inline]
+    pub fn radar_metric(&self, terrain: &Terrain, uav: GridPoint3, site: &RadarSite, sigma_m2: f64) -> (f64, bool) {
+        let range = self.range_m(terrain, uav.r, uav.c, site);
+        if range > self.equation.r_max_m {
+            return (0.0, false);
+        }
+        if !terrain.line_of_sight(site.point(), uav, self.los_clearance_m) {
+            return (0.0, false);
+        }
+        let range = range.max(1.0);
+        (self.k * sigma_m2 / range.powi(4), true)
+    }
+
+    /// RCS towards `site` for a UAV heading `psi_rad` (None: the global layer's `σ_max`).
+    #[inline]
+    pub fn sigma_towards(&self, uav: GridPoint3, psi_rad: Option<f64>, site: &RadarSite) -> f64 {
+        match psi_rad {
+            Some(psi) => self.rcs.sigma(aspect_angle(uav.r, uav.c, psi, site.r, site.c)),
+            None => self.rcs.sigma_max(),
+        }
+    }
+
+    /// Fused detectability `M = max_m M_m` at `uav` with heading `psi_rad` (None: `σ_max`).
+    pub fn fused(&self, terrain: &Terrain, uav: GridPoint3, psi_rad: Option<f64>, sites: &[RadarSite]) -> FusedDetection {
+        let mut out = FusedDetection { metric: 0.0, radar: None, sigma_m2: 0.0, los_any: false };
+        for (i, site) in sites.iter().enumerate() {
+            let sigma = self.sigma_towards(uav, psi_rad, site);
+            let (m, los) = self.radar_metric(terrain, uav, site, sigma);
+            out.los_any |= los;
+            if m > out.metric {
+                out = FusedDetection { metric: m, radar: Some(i), sigma_m2: sigma, los_any: out.los_any };
+            }
+        }
+        out
+    }
+
+    /// Fast hard check: true when some radar has `M_m ≥ η`. LOS is only tested for radars whose
+    /// range is inside the detection range for the current RCS, so this is cheaper than
+    /// [`DetectionModel::fused`] and gives the same answer as `fused(..).metric >= eta`.
+    #[inline]
+    pub fn exceeds(&self, terrain: &Terrain, uav: GridPoint3, psi_rad: Option<f64>, sites: &[RadarSite]) -> bool {
+        let s2 = terrain.cell_size_m() * terrain.cell_size_m();
+        let rmax2 = self.equation.r_max_m * self.equation.r_max_m;
+        sites.iter().any(|site| {
+            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
+            let range2 = (dr * dr + dc * dc) * s2;
+            if range2 > rmax2 {
+                return false;
+            }
+            let sigma = self.sigma_towards(uav, psi_rad, site);
+            // Metric ≥ η  <=>  r⁴ ≤ K σ / η.
+            if range2.max(1.0) * range2.max(1.0) > self.k * sigma / self.eta {
+                return false;
+            }
+            terrain.line_of_sight(site.point(), uav, self.los_clearance_m)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geo::Georef;
+
+    fn flat() -> Terrain {
+        Terrain::new(2000, 3, 30.0, vec![0.0; 6000], Georef::synthetic()).unwrap()
+    }
+
+    #[test]
+    fn gates_and_fusion() {
+        let t = flat();
+        let dm = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0);
+        let near = RadarSite::on_terrain(&t, 0.0, 1.0, 15.0);
+        // UAV 30 km south of the radar (1000 cells) heading east (psi = 0): the radar is
+        // broadside (α = π/2, σ = 1): Metric/η = (40/30)^4 ≈ 3.16 -> detected.
+        let uav = GridPoint3 { r: 1000.0, c: 1.0, h_asl_m: 100.0 };
+        let f = dm.fused(&t, uav, Some(0.0), &[near]);
+        assert!((f.metric / dm.eta() - (40.0f64 / 30.0).powi(4)).abs() < 1e-9);
+        assert!(dm.exceeds(&t, uav, Some(0.0), &[near]));
+        // Heading at the radar (α = 0, σ = 0.1): Metric/η = 0.316 -> not detected, but LOS.
+        let f = dm.fused(&t, uav, Some(-std::f64::consts::FRAC_PI_2), &[near]);
+        assert!((f.metric / dm.eta() - 0.1 * (40.0f64 / 30.0).powi(4)).abs() < 1e-9 && f.los_any);
+        assert!(!dm.exceeds(&t, uav, Some(-std::f64::consts::FRAC_PI_2), &[near]));
+        // Beyond R_max (45 km): gated out.
+        let far = GridPoint3 { r: 1500.0, c: 1.0, h_asl_m: 100.0 };
+        let f = dm.fused(&t, far, None, &[near]);
+        assert_eq!(f.metric, 0.0);
+        assert!(!f.los_any);
+        // Max fusion picks the strongest radar.
+        let other = RadarSite::on_terrain(&t, 1999.0, 1.0, 15.0);
+        let f = dm.fused(&t, uav, None, &[near, other]);
+        assert_eq!(f.radar, Some(1));
+    }
+}

@@ -1,0 +1,9 @@
+//! Radar detection (MODEL §3) and moving-radar patrols (MODEL §5).
+
+mod detect;
+mod equation;
+mod patrol;
+
+pub use detect::{DetectionModel, FusedDetection, RadarSite};
+pub use equation::{RadarEquation, RadarEquationError};
+pub use patrol::{PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory};
