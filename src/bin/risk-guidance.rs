@@ -1,1 +1,349 @@
-fn main(){}
+//! `risk-guidance`: simulate, plan, and single MPC steps from the command line.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use risk_guidance::geo::GridPoint;
+use risk_guidance::kinematics::{UavState, wrap_angle};
+use risk_guidance::mpc::{Control, Mpc, MpcInput};
+use risk_guidance::planner::{PlanRequest, plan_risk_astar};
+use risk_guidance::radar::TrackForecast;
+use risk_guidance::report::{self, SummaryJson};
+use risk_guidance::sim::{Scenario, TrialResult, radar_truth, run_trial, tracks_at};
+
+#[derive(Parser)]
+#[command(name = "risk-guidance", version, about = "Detection-risk-aware low-altitude guidance: Risk-A* + finite-control-set MPC")]
+struct Cli {
+    /// Directory against which relative DEM paths resolve (else $RISK_GUIDANCE_DATA_DIR, else ../shared/data/dem).
+    #[arg(long, global = true)]
+    data_dir: Option<PathBuf>,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Closed-loop simulation: Risk-A* reference, MPC every control period, independent evaluation.
+    Simulate {
+        /// Scenario YAML (default: the embedded synthetic scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Replace the scenario's terrain with this GeoTIFF DEM.
+        #[arg(long)]
+        dem: Option<PathBuf>,
+        /// Number of trials (radar realizations).
+        #[arg(long, default_value_t = 1)]
+        trials: usize,
+        /// Base seed; trial k uses seed + k.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output directory.
+        #[arg(long, default_value = "out/simulate")]
+        out: PathBuf,
+        /// Skip the PNG figures.
+        #[arg(long)]
+        no_figures: bool,
+    },
+    /// Risk-A* alone: reference path (JSON, CSV) and a figure.
+    Plan {
+        /// Scenario YAML (default: the embedded synthetic scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Seed of the radar realization whose t = 0 positions the planner observes.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output directory.
+        #[arg(long, default_value = "out/plan")]
+        out: PathBuf,
+    },
+    /// One MPC update from a given state, with every rollout's verdict.
+    MpcStep {
+        /// Scenario YAML.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Time [s] (radar positions: the nominal patrols, observed at this time).
+        #[arg(long)]
+        time: f64,
+        /// State R,C,PSI,H_ASL: grid row, column [cells], heading [rad, grid convention], altitude ASL [m].
+        #[arg(long, value_parser = parse_state, allow_hyphen_values = true)]
+        state: [f64; 4],
+        /// Previous control W,VZ [rad/s, m/s].
+        #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
+        prev_control: Option<[f64; 2]>,
+        /// Seed of the radar realization (0 = nominal patrols).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output JSON file.
+        #[arg(long)]
+        json: PathBuf,
+    },
+}
+
+fn parse_floats<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
+    let v: Vec<&str> = s.split(',').collect();
+    if v.len() != N {
+        return Err(format!("{what}: expected {N} comma-separated numbers, got {:?}", s));
+    }
+    let mut out = [0.0; N];
+    for (i, t) in v.iter().enumerate() {
+        let x: f64 = t.trim().parse().map_err(|_| format!("{what}: {t:?} is not a number"))?;
+        if !x.is_finite() {
+            return Err(format!("{what}: value {i} is {x}, must be finite"));
+        }
+        out[i] = x;
+    }
+    Ok(out)
+}
+fn parse_state(s: &str) -> Result<[f64; 4], String> {
+    parse_floats::<4>(s, "--state R,C,PSI,H_ASL")
+}
+fn parse_pair(s: &str) -> Result<[f64; 2], String> {
+    parse_floats::<2>(s, "--prev-control W,VZ")
+}
+
+fn load(scenario: Option<&Path>, data_dir: Option<&Path>, dem: Option<&Path>) -> Result<Scenario> {
+    let sc = match scenario {
+        Some(p) => Scenario::load(p, data_dir, dem)?,
+        None if dem.is_some() => {
+            Scenario::from_yaml(risk_guidance::sim::DEFAULT_SCENARIO_YAML, "<embedded default>", data_dir, dem)?
+        }
+        None => Scenario::embedded_default()?,
+    };
+    Ok(sc)
+}
+
+fn main() {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let data_dir = cli.data_dir.as_deref();
+    match cli.cmd {
+        Cmd::Simulate { scenario, dem, trials, seed, out, no_figures } => {
+            if trials == 0 {
+                bail!("--trials must be >= 1");
+            }
+            let sc = load(scenario.as_deref(), data_dir, dem.as_deref())?;
+            simulate(&sc, trials, seed, &out, !no_figures)
+        }
+        Cmd::Plan { scenario, seed, out } => {
+            let sc = load(scenario.as_deref(), data_dir, None)?;
+            plan(&sc, seed, &out)
+        }
+        Cmd::MpcStep { scenario, time, state, prev_control, seed, json } => {
+            let sc = load(scenario.as_deref(), data_dir, None)?;
+            mpc_step(&sc, time, state, prev_control, seed, &json)
+        }
+    }
+}
+
+fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    println!(
+        "scenario {} | terrain {} ({} x {} @ {:.1} m) | {} radars | eta = {:.1} | altitude model {:?}",
+        sc.name,
+        sc.terrain_source,
+        sc.terrain.rows(),
+        sc.terrain.cols(),
+        sc.terrain.cell_size_m(),
+        sc.radars.len(),
+        sc.detection.eta(),
+        sc.sim.altitude_model
+    );
+    let bar = ProgressBar::new((trials * 1000) as u64);
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% {msg}").unwrap().progress_chars("=> "));
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let t0 = Instant::now();
+    // Trials run one after another; each MPC update is itself parallel over rollouts.
+    let mut results: Vec<TrialResult> = Vec::with_capacity(trials);
+    for k in 0..trials {
+        let s = seed + k as u64;
+        let r = run_trial(sc, s, &|f| bar.set_position((k * 1000) as u64 + (f * 1000.0) as u64))
+            .with_context(|| format!("trial {k} (seed {s})"))?;
+        done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        bar.set_message(format!("trial {k}: {}", if r.metrics.success { "success" } else { "FAIL" }));
+        results.push(r);
+    }
+    bar.finish_and_clear();
+    let summary = SummaryJson::new(sc, &results);
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    for (k, r) in results.iter().enumerate() {
+        std::fs::write(out.join(format!("trajectory_{k:03}.csv")), report::trajectory_csv(sc, r))?;
+    }
+    std::fs::write(out.join("reference_000.csv"), report::reference_csv(sc, &results[0].reference))?;
+    println!("{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>7} {:>6}", "trial", "success", "goal", "T [s]", "L [m]", "LOS [s]", "Texp [s]", "min marg", "replan", "infeas");
+    for t in &summary.trials {
+        println!(
+            "{:>5} {:>8} {:>8} {:>8.1} {:>10.0} {:>8.1} {:>8.1} {:>10.1} {:>7} {:>6}",
+            t.trial, t.success, t.reached_goal, t.total_time_s, t.path_length_m, t.los_visible_s, t.exposure_time_s, t.min_margin, t.replans, t.infeasible_updates
+        );
+    }
+    let m = summary.mpc_solve_ms;
+    println!(
+        "success {}/{} | MPC solve ms: mean {:.1}, median {:.1}, p95 {:.1}, max {:.1} over {} updates | wall {:.1} s",
+        summary.successes, trials, m.mean, m.median, m.p95, m.max, m.count, t0.elapsed().as_secs_f64()
+    );
+    if figures {
+        write_figures(sc, &results[0], out)?;
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn write_figures(_sc: &Scenario, _r: &TrialResult, _out: &Path) -> Result<()> {
+    Ok(())
+}
+
+fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out)?;
+    let truth = radar_truth(sc, seed);
+    let tracks = tracks_at(sc, &truth, 0.0);
+    let fc = TrackForecast::new(&sc.terrain, &tracks);
+    let req = PlanRequest {
+        terrain: &sc.terrain,
+        detection: &sc.detection,
+        limits: sc.limits,
+        start: sc.start,
+        start_time_s: 0.0,
+        goal: sc.goal,
+        goal_agl_m: sc.goal_agl_m,
+        forecast: &fc,
+        cancel: &|| false,
+    };
+    let o = plan_risk_astar(&req, &sc.planner)?;
+    println!(
+        "Risk-A*: {} expansions, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
+        o.expansions,
+        o.planning_time_s,
+        o.downsample,
+        o.path.length_m(),
+        o.path.points.len(),
+        o.path.min_margin(),
+        sc.detection.eta()
+    );
+    std::fs::write(out.join("reference.json"), serde_json::to_string_pretty(&o)?)?;
+    std::fs::write(out.join("reference.csv"), report::reference_csv(sc, &o.path))?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn mpc_step(sc: &Scenario, time: f64, st: [f64; 4], prev: Option<[f64; 2]>, seed: u64, json: &Path) -> Result<()> {
+    let state = UavState { r: st[0], c: st[1], psi_rad: wrap_angle(st[2]), h_asl_m: st[3] };
+    if !sc.terrain.contains(state.r, state.c) {
+        bail!("--state: position (r={}, c={}) is outside the map ({} x {} cells)", state.r, state.c, sc.terrain.rows(), sc.terrain.cols());
+    }
+    let tracks = if seed == 0 {
+        let nominal: Vec<_> = sc.radars.iter().map(|r| risk_guidance::radar::RadarTrajectory::nominal(&r.path, r.speed_mps, r.start_offset_m)).collect();
+        tracks_at(sc, &nominal, time)
+    } else {
+        tracks_at(sc, &radar_truth(sc, seed), time)
+    };
+    let fc = TrackForecast::new(&sc.terrain, &tracks);
+    // Reference: Risk-A* from this state at this time.
+    let req = PlanRequest {
+        terrain: &sc.terrain,
+        detection: &sc.detection,
+        limits: sc.limits,
+        start: state,
+        start_time_s: time,
+        goal: sc.goal,
+        goal_agl_m: sc.goal_agl_m,
+        forecast: &fc,
+        cancel: &|| false,
+    };
+    let plan = plan_risk_astar(&req, &sc.planner).context("planning the reference for the MPC step")?;
+    let mut mpc = Mpc::new(sc.mpc);
+    let prev_control = prev.map(|p| Control { heading_rate_rad_s: p[0], climb_rate_m_s: p[1] }).unwrap_or_default();
+    let out = mpc.update(&MpcInput {
+        terrain: &sc.terrain,
+        detection: &sc.detection,
+        limits: sc.limits,
+        altitude_model: sc.sim.altitude_model,
+        state,
+        time_s: time,
+        prev_control,
+        reference: &plan.path,
+        forecast: &fc,
+    });
+    let grid = if out.status.mode == risk_guidance::mpc::MpcMode::Stall { sc.mpc.stall_grid } else { sc.mpc.grid };
+    let controls = grid.controls(sc.limits.omega_max_rad_s, sc.limits.vz_max_mps);
+    let g = sc.terrain.geometry();
+    let radar_steps: Vec<_> = mpc
+        .last_instant_sites()
+        .iter()
+        .enumerate()
+        .map(|(j, sites)| {
+            serde_json::json!({
+                "step": j + 1,
+                "time_s": time + (j + 1) as f64 * sc.mpc.dt_s,
+                "radars": sites.iter().zip(&sc.radars).map(|(s, spec)| {
+                    let m = g.to_map(GridPoint { r: s.r, c: s.c });
+                    serde_json::json!({"id": spec.id, "row": s.r, "col": s.c, "x_m": m.x_m, "y_m": m.y_m, "antenna_asl_m": s.antenna_asl_m})
+                }).collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    let rollouts: Vec<_> = mpc
+        .last_rollouts()
+        .par_iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let (a, b) = (controls[e.first], controls[e.second]);
+            serde_json::json!({
+                "index": i,
+                "segment1": {"heading_rate_rad_s": a.0, "climb_rate_m_s": a.1},
+                "segment2": {"heading_rate_rad_s": b.0, "climb_rate_m_s": b.1},
+                "feasible": e.feasible,
+                "reject_reason": e.reject.map(|r| r.reason),
+                "reject_step": e.reject.map(|r| r.step),
+                "reject_substep": e.reject.map(|r| r.substep),
+                "cost": if e.feasible { Some(e.cost.total()) } else { None },
+                "cost_terms": if e.feasible { Some(e.cost) } else { None },
+                "min_margin": if e.min_margin.is_finite() { Some(e.min_margin) } else { None },
+            })
+        })
+        .collect();
+    let doc = serde_json::json!({
+        "scenario": sc.name,
+        "time_s": time,
+        "state": {"row": state.r, "col": state.c, "heading_rad": state.psi_rad, "h_asl_m": state.h_asl_m},
+        "eta": sc.detection.eta(),
+        "control": out.control,
+        "feasible": out.feasible,
+        "mode": out.status.mode,
+        "reason": out.status.reason,
+        "candidate_count": out.status.candidates,
+        "feasible_count": out.status.feasible_count,
+        "best_cost": out.status.best_cost,
+        "min_margin": out.status.min_margin,
+        "solve_ms": out.status.solve_time_s * 1e3,
+        "predicted_states": out.predicted,
+        "predicted_radars": radar_steps,
+        "rollouts": rollouts,
+    });
+    if let Some(dir) = json.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(json, serde_json::to_string_pretty(&doc)?)?;
+    println!(
+        "command: heading rate {:.4} rad/s, climb {:.2} m/s | feasible {}/{} | min margin {:.1} | {:.1} ms | mode {:?}",
+        out.control.heading_rate_rad_s,
+        out.control.climb_rate_m_s,
+        out.status.feasible_count,
+        out.status.candidates,
+        out.status.min_margin,
+        out.status.solve_time_s * 1e3,
+        out.status.mode
+    );
+    Ok(())
+}

@@ -1,1 +1,20 @@
-//! mpc.
+//! Finite-control-set MPC (MODEL §7).
+//!
+//! Every update enumerates two-segment rollouts `(u_a for N1 steps, u_b for N2 steps)` from a
+//! grid of heading-rate × climb-rate pairs (`(9·5)² = 2025` normally, `(13·5)² = 4225` in stall
+//! mode), propagates them with the kinematics, rejects a rollout at its first violating check
+//! (map, AGL bounds under `strict`, `M ≥ η` with the heading-dependent `σ(α)`), checks every
+//! step at sub-steps no more than `max_check_spacing_m` apart, scores the feasible ones with
+//! named cost terms and applies the first control of the cheapest (ties by candidate index).
+
+mod candidates;
+mod cost;
+mod rollout;
+mod solver;
+mod stall;
+
+pub use candidates::CandidateGrid;
+pub use cost::{CostBreakdown, CostWeights};
+pub use rollout::{Reject, RejectReason, RolloutEval};
+pub use solver::{Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus, TrackingMode};
+pub use stall::StallParams;

@@ -1,1 +1,9 @@
-//! planner.
+//! Global planning: Risk-A* on a layered 3-D grid (MODEL §6) and the reference path it emits.
+
+mod grid;
+mod reference;
+mod risk_astar;
+
+pub use grid::{LayeredGrid, NodeId};
+pub use reference::{RefPoint, ReferencePath};
+pub use risk_astar::{PlanError, PlanOutcome, PlanRequest, RiskAstarParams, plan_risk_astar};

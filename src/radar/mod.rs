@@ -2,8 +2,10 @@
 
 mod detect;
 mod equation;
+mod forecast;
 mod patrol;
 
 pub use detect::{DetectionModel, FusedDetection, RadarSite};
+pub use forecast::{Forecast, StaticForecast, TrackForecast};
 pub use equation::{RadarEquation, RadarEquationError};
 pub use patrol::{PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory};

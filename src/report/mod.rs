@@ -1,1 +1,7 @@
-//! report.
+//! Outputs: summaries (JSON), trajectories and paths (CSV), figures (PNG).
+
+mod figures;
+mod summary;
+
+pub use figures::{FigureError, plot_heatmap, plot_series, plot_terrain_3d};
+pub use summary::{SolveStats, SummaryJson, TrialSummary, reference_csv, trajectory_csv};

@@ -1,1 +1,11 @@
-//! sim.
+//! Scenario loading, the closed-loop plant, the independent evaluator and trial runs.
+
+mod evaluator;
+mod plant;
+mod runner;
+mod scenario;
+
+pub use evaluator::{EvalSeries, Evaluator, TrialMetrics};
+pub use plant::{Plant, Sample};
+pub use runner::{SimError, TrialResult, radar_truth, run_trial, tracks_at};
+pub use scenario::{DEFAULT_SCENARIO_YAML, OnInfeasible, RadarSpec, Scenario, SimParams, resolve_data_file};

@@ -1,0 +1,371 @@
+//! The MPC update: candidates, parallel rollouts, deterministic argmin, fallback.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::rollout::{RolloutEval, SegOut, UpdateCtx};
+use super::stall::{StallDetector, StallParams};
+use super::{CandidateGrid, CostWeights};
+use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
+use crate::planner::ReferencePath;
+use crate::radar::{DetectionModel, Forecast, RadarSite};
+use crate::terrain::Terrain;
+
+/// How the tracking term picks its reference points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackingMode {
+    /// Step `j` tracks the reference point `j · v · Δt` ahead of the closest point (inferred default).
+    PerStep,
+    /// Every step tracks the single look-ahead point `p_la` (the paper's formula read literally).
+    Lookahead,
+}
+
+/// MPC parameters (MODEL §7; inferred values marked in `docs/MODEL_DEFAULTS.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcParams {
+    /// Control period `Δt` [s].
+    pub dt_s: f64,
+    /// Steps of the first segment `N1`.
+    pub n1: usize,
+    /// Steps of the second segment `N2`.
+    pub n2: usize,
+    /// Candidate grid per segment in normal mode.
+    pub grid: CandidateGrid,
+    /// Candidate grid per segment in stall mode.
+    pub stall_grid: CandidateGrid,
+    /// Largest distance between feasibility checks along a predicted step [m].
+    pub max_check_spacing_m: f64,
+    /// Prediction model (the plant flies arcs; `euler` is the paper's update).
+    pub integration: Integration,
+    /// Reference AGL `h_ref` [m].
+    pub h_ref_agl_m: f64,
+    /// Cost weights.
+    pub weights: CostWeights,
+    /// `κ = kappa_fraction · η`.
+    pub kappa_fraction: f64,
+    /// Hard threshold as a fraction of `η` (1.0 = the paper).
+    pub hard_fraction: f64,
+    /// Look-ahead arc length [m]; 0 = `N_p · v · Δt`.
+    pub lookahead_m: f64,
+    /// Tracking mode.
+    pub tracking: TrackingMode,
+    /// Stall radius `θ` [m] of the terminal stall term.
+    pub stall_radius_m: f64,
+    /// Stall detection.
+    pub stall: StallParams,
+}
+
+impl Default for MpcParams {
+    fn default() -> Self {
+        MpcParams {
+            dt_s: 3.0,
+            n1: 6,
+            n2: 6,
+            grid: CandidateGrid { n_omega: 9, n_vz: 5 },
+            stall_grid: CandidateGrid { n_omega: 13, n_vz: 5 },
+            max_check_spacing_m: 100.0,
+            integration: Integration::Arc,
+            h_ref_agl_m: 80.0,
+            weights: CostWeights::default(),
+            kappa_fraction: 0.2,
+            hard_fraction: 1.0,
+            lookahead_m: 0.0,
+            tracking: TrackingMode::PerStep,
+            stall_radius_m: 1500.0,
+            stall: StallParams::default(),
+        }
+    }
+}
+
+/// A command.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Control {
+    /// Heading rate `ω` [rad/s] (grid convention: positive turns from +column towards +row).
+    pub heading_rate_rad_s: f64,
+    /// Climb rate `v_z` [m/s].
+    pub climb_rate_m_s: f64,
+}
+
+/// Which candidate set produced the command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MpcMode {
+    /// Normal grid.
+    Normal,
+    /// Stall grid (no progress detected).
+    Stall,
+    /// No rollout was feasible: the least-detectable rollout was returned, flagged.
+    Fallback,
+}
+
+/// Outcome of one update (beside the command).
+#[derive(Debug, Clone, Serialize)]
+pub struct MpcStatus {
+    /// Rollouts evaluated.
+    pub candidates: usize,
+    /// Feasible rollouts.
+    pub feasible_count: usize,
+    /// Cost of the chosen rollout.
+    pub best_cost: f64,
+    /// Minimum `η − M` over the chosen rollout's control instants.
+    pub min_margin: f64,
+    /// Mode.
+    pub mode: MpcMode,
+    /// Wall time of the update [s].
+    pub solve_time_s: f64,
+    /// Why the update is degraded, if it is.
+    pub reason: Option<String>,
+    /// Arc length of the reference point closest to the UAV [m].
+    pub progress_m: f64,
+}
+
+/// Everything an update returns.
+#[derive(Debug, Clone, Serialize)]
+pub struct MpcOutput {
+    /// The command to apply for the next `Δt`.
+    pub control: Control,
+    /// True when the command comes from a feasible rollout.
+    pub feasible: bool,
+    /// Status.
+    pub status: MpcStatus,
+    /// The chosen rollout's predicted states at the control instants.
+    pub predicted: Vec<UavState>,
+}
+
+/// Inputs of one update.
+pub struct MpcInput<'a> {
+    /// Terrain.
+    pub terrain: &'a Terrain,
+    /// Detection model.
+    pub detection: &'a DetectionModel,
+    /// UAV limits.
+    pub limits: UavLimits,
+    /// Altitude model.
+    pub altitude_model: AltitudeModel,
+    /// Current state.
+    pub state: UavState,
+    /// Current time [s].
+    pub time_s: f64,
+    /// Last applied control.
+    pub prev_control: Control,
+    /// Reference path.
+    pub reference: &'a ReferencePath,
+    /// Radar prediction.
+    pub forecast: &'a dyn Forecast,
+}
+
+/// The MPC with its workspace (allocated once) and tracker state.
+pub struct Mpc {
+    params: MpcParams,
+    first: Vec<SegOut>,
+    evals: Vec<RolloutEval>,
+    sites: Vec<Vec<RadarSite>>,
+    stall: StallDetector,
+    last_s: Option<f64>,
+    n_evals: usize,
+    last_n_sub: usize,
+}
+
+impl Mpc {
+    /// An MPC with `params`; the workspace is sized for the larger grid.
+    pub fn new(params: MpcParams) -> Self {
+        let max_pairs = params.grid.pairs().max(params.stall_grid.pairs());
+        let steps = params.n1 + params.n2;
+        Mpc {
+            params,
+            first: Vec::with_capacity(max_pairs),
+            evals: vec![RolloutEval::empty(); max_pairs * max_pairs],
+            sites: vec![Vec::new(); steps * 64],
+            stall: StallDetector::default(),
+            last_s: None,
+            n_evals: 0,
+            last_n_sub: 1,
+        }
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &MpcParams {
+        &self.params
+    }
+
+    /// Forgets tracker and stall state (call when the reference path changes).
+    pub fn reset_tracking(&mut self) {
+        self.last_s = None;
+        self.stall.reset();
+    }
+
+    /// Every candidate of the last update, in candidate order.
+    pub fn last_rollouts(&self) -> &[RolloutEval] {
+        &self.evals[..self.n_evals]
+    }
+
+    /// The radar sites used at each control instant of the last update.
+    pub fn last_instant_sites(&self) -> Vec<Vec<RadarSite>> {
+        let n_sub = self.last_n_sub.max(1);
+        (1..=self.params.n1 + self.params.n2).map(|j| self.sites[j * n_sub - 1].clone()).collect()
+    }
+
+    /// Runs one update.
+    pub fn update(&mut self, inp: &MpcInput) -> MpcOutput {
+        let t0 = Instant::now();
+        let p = self.params;
+        let lim = inp.limits;
+        let s = inp.terrain.cell_size_m();
+        let steps = p.n1 + p.n2;
+        let step_m = lim.speed_mps * p.dt_s;
+        let n_sub = ((step_m / p.max_check_spacing_m).ceil() as usize).clamp(1, 64);
+        self.last_n_sub = n_sub;
+
+        // Reference: closest point (searched in a window ahead of the last one), per-step
+        // tracking points and the look-ahead point.
+        let path = inp.reference;
+        let (lo, hi) = match self.last_s {
+            Some(ls) => (ls - 1000.0, ls + 4.0 * step_m),
+            None => (0.0, f64::INFINITY),
+        };
+        let mut s0 = path.closest_s(inp.state.r, inp.state.c, lo, hi);
+        let (qr, qc, _) = path.at(s0);
+        if ((qr - inp.state.r).powi(2) + (qc - inp.state.c).powi(2)).sqrt() * s > 3000.0 {
+            s0 = path.closest_s(inp.state.r, inp.state.c, 0.0, f64::INFINITY);
+        }
+        self.last_s = Some(s0);
+        let stalled = self.stall.update(s0, &p.stall, step_m, path.length_m() - s0);
+        let la_m = if p.lookahead_m > 0.0 { p.lookahead_m } else { steps as f64 * step_m };
+        let (lr, lc, _) = path.at(s0 + la_m);
+        let refs: Vec<(f64, f64)> = (1..=steps)
+            .map(|j| match p.tracking {
+                TrackingMode::PerStep => {
+                    let (r, c, _) = path.at(s0 + j as f64 * step_m);
+                    (r, c)
+                }
+                TrackingMode::Lookahead => (lr, lc),
+            })
+            .collect();
+
+        // Radar sites at every check time.
+        for j in 0..steps {
+            for k in 1..=n_sub {
+                let t = inp.time_s + j as f64 * p.dt_s + p.dt_s * k as f64 / n_sub as f64;
+                inp.forecast.sites_at(t, &mut self.sites[j * n_sub + k - 1]);
+            }
+        }
+
+        let grid = if stalled { p.stall_grid } else { p.grid };
+        let controls = grid.controls(lim.omega_max_rad_s, lim.vz_max_mps);
+        let np = controls.len();
+        let eta = inp.detection.eta();
+        let ctx = UpdateCtx {
+            terrain: inp.terrain,
+            det: inp.detection,
+            limits: lim,
+            altitude_model: inp.altitude_model,
+            integration: p.integration,
+            dt: p.dt_s,
+            n_sub,
+            sites: &self.sites[..steps * n_sub],
+            refs: &refs,
+            lookahead: (lr, lc),
+            p0: (inp.state.r, inp.state.c),
+            h_ref_agl_m: p.h_ref_agl_m,
+            weights: p.weights,
+            kappa: p.kappa_fraction * eta,
+            eta,
+            hard: p.hard_fraction * eta,
+            stall_radius_m: p.stall_radius_m,
+        };
+        let u_prev = (inp.prev_control.heading_rate_rad_s, inp.prev_control.climb_rate_m_s);
+        let state = inp.state;
+
+        // First segments (shared by every rollout that starts with them).
+        self.first.clear();
+        self.first
+            .par_extend((0..np).into_par_iter().map(|a| ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, false, None)));
+        let first = &self.first;
+        let n_evals = np * np;
+        self.evals[..n_evals].par_iter_mut().enumerate().for_each(|(idx, ev)| {
+            let (a, b) = (idx / np, idx % np);
+            let fa = &first[a];
+            *ev = RolloutEval { first: a, second: b, ..RolloutEval::empty() };
+            if fa.reject.is_some() {
+                ev.reject = fa.reject;
+                ev.cost = fa.cost;
+                return;
+            }
+            let sb = ctx.propagate(&fa.end, p.n1, p.n2, controls[b], controls[a], true, false, None);
+            ev.cost = fa.cost.add(&sb.cost);
+            ev.reject = sb.reject;
+            ev.feasible = sb.reject.is_none();
+            ev.min_margin = fa.min_margin.min(sb.min_margin);
+        });
+        self.n_evals = n_evals;
+
+        // Deterministic argmin: cost, then candidate index.
+        let evals = &self.evals[..n_evals];
+        let feasible_count = evals.iter().filter(|e| e.feasible).count();
+        let best = evals
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.feasible)
+            .min_by(|(i, x), (j, y)| x.cost.total().total_cmp(&y.cost.total()).then(i.cmp(j)))
+            .map(|(i, _)| i);
+
+        let (chosen, mode, reason) = match best {
+            Some(i) => (i, if stalled { MpcMode::Stall } else { MpcMode::Normal }, None),
+            None => {
+                // Fallback: evaluate every rollout fully; least violations, then lowest peak
+                // M/η, then cost, then index.
+                self.evals[..n_evals].par_iter_mut().enumerate().for_each(|(idx, ev)| {
+                    let (a, b) = (idx / np, idx % np);
+                    let fa = ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, true, None);
+                    let sb = ctx.propagate(&fa.end, p.n1, p.n2, controls[b], controls[a], true, true, None);
+                    ev.cost = fa.cost.add(&sb.cost);
+                    ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
+                    ev.violations = fa.violations + sb.violations;
+                    ev.min_margin = fa.min_margin.min(sb.min_margin);
+                });
+                let evals = &self.evals[..n_evals];
+                let i = (0..n_evals)
+                    .min_by(|&i, &j| {
+                        let (x, y) = (&evals[i], &evals[j]);
+                        x.violations
+                            .cmp(&y.violations)
+                            .then(x.peak_ratio.total_cmp(&y.peak_ratio))
+                            .then(x.cost.total().total_cmp(&y.cost.total()))
+                            .then(i.cmp(&j))
+                    })
+                    .unwrap_or(0);
+                let e = &evals[i];
+                let why = match e.reject {
+                    Some(r) => format!("no feasible rollout of {n_evals}; least-detectable has {} violating checks (first {:?} at step {}), peak M/eta {:.3}", e.violations, r.reason, r.step, e.peak_ratio),
+                    None => format!("no feasible rollout of {n_evals}"),
+                };
+                (i, MpcMode::Fallback, Some(why))
+            }
+        };
+        let e = self.evals[chosen];
+        let (a, b) = (e.first, e.second);
+        let mut predicted = Vec::with_capacity(steps);
+        let fa = ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, true, Some(&mut predicted));
+        ctx.propagate(&fa.end, p.n1, p.n2, controls[b], controls[a], true, true, Some(&mut predicted));
+        let (w, vz) = controls[a];
+        MpcOutput {
+            control: Control { heading_rate_rad_s: w, climb_rate_m_s: vz },
+            feasible: mode != MpcMode::Fallback,
+            status: MpcStatus {
+                candidates: n_evals,
+                feasible_count,
+                best_cost: e.cost.total(),
+                min_margin: e.min_margin,
+                mode,
+                solve_time_s: t0.elapsed().as_secs_f64(),
+                reason,
+                progress_m: s0,
+            },
+            predicted,
+        }
+    }
+}

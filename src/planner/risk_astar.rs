@@ -1,0 +1,303 @@
+//! Risk-A* (MODEL §6, Algorithm 1): A* over the layered grid with per-node arrival time,
+//! terrain / climb / radar pruning (with `σ_max`) and a soft risk cost.
+//!
+//! `g(q_j) = g(q_i) + w_d · d(q_i, q_j) + λ · exp(−(η − M(q_j, t̂_j)) / κ)`, heuristic
+//! `w_d · s‖p − p_goal‖` (horizontal: any layer of the goal cell is accepted, so this lower
+//! bound is admissible and consistent; the risk term is non-negative).
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::{LayeredGrid, NodeId, ReferencePath};
+use crate::kinematics::{UavLimits, UavState};
+use crate::radar::{DetectionModel, Forecast, RadarSite};
+use crate::terrain::{GridPoint3, Terrain};
+
+/// Risk-A* parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RiskAstarParams {
+    /// DEM cells per planning cell; `0` = automatic: the smallest factor whose straight edge
+    /// allows a one-layer climb (`f·s ≥ Δh·v_xy / v_z,max`).
+    pub downsample: usize,
+    /// Altitude layer spacing `Δh` [m].
+    pub layer_spacing_m: f64,
+    /// Distance weight `w_d`.
+    pub distance_weight: f64,
+    /// Risk weight `λ` [m-equivalent per node].
+    pub risk_weight: f64,
+    /// `κ = kappa_fraction · η` (inferred default 0.2, i.e. η/5).
+    pub kappa_fraction: f64,
+    /// Radar pruning threshold as a fraction of `η` (1.0 = the paper: prune `M ≥ η`).
+    pub prune_fraction: f64,
+    /// Check terrain clearance along edges (not only at nodes).
+    pub check_edges: bool,
+    /// Expansion budget.
+    pub max_expansions: usize,
+    /// Wall-time budget [s].
+    pub max_time_s: f64,
+    /// Reference path resampling step [m].
+    pub resample_step_m: f64,
+    /// Radar forecast time quantum [s] (positions are looked up at this resolution).
+    pub forecast_step_s: f64,
+}
+
+impl Default for RiskAstarParams {
+    fn default() -> Self {
+        RiskAstarParams {
+            downsample: 0,
+            layer_spacing_m: 10.0,
+            distance_weight: 1.0,
+            risk_weight: 3000.0,
+            kappa_fraction: 0.2,
+            prune_fraction: 1.0,
+            check_edges: true,
+            max_expansions: 20_000_000,
+            max_time_s: 120.0,
+            resample_step_m: 100.0,
+            forecast_step_s: 1.0,
+        }
+    }
+}
+
+/// A planning request: plain data and a forecast, no messages.
+pub struct PlanRequest<'a> {
+    /// Terrain.
+    pub terrain: &'a Terrain,
+    /// Detection model (η, RCS: the planner uses `σ_max`).
+    pub detection: &'a DetectionModel,
+    /// UAV limits.
+    pub limits: UavLimits,
+    /// Start state (heading unused) and its time [s].
+    pub start: UavState,
+    /// Start time [s].
+    pub start_time_s: f64,
+    /// Goal `(r, c)` [cells].
+    pub goal: (f64, f64),
+    /// Goal height above ground [m] (the last reference point's altitude).
+    pub goal_agl_m: f64,
+    /// Radar positions over time.
+    pub forecast: &'a dyn Forecast,
+    /// Returns true when the request should stop (superseded).
+    pub cancel: &'a (dyn Fn() -> bool + Sync),
+}
+
+/// A successful plan.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanOutcome {
+    /// The reference path.
+    pub path: ReferencePath,
+    /// Node expansions.
+    pub expansions: usize,
+    /// Wall time [s].
+    pub planning_time_s: f64,
+    /// Path cost `g` at the goal.
+    pub cost: f64,
+    /// Down-sampling factor used.
+    pub downsample: usize,
+}
+
+/// Why planning failed (maps 1:1 to wire error codes).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// Start outside the map.
+    #[error("start (r={r:.1}, c={c:.1}) is outside the map")]
+    StartOutsideMap {
+        /// Row.
+        r: f64,
+        /// Column.
+        c: f64,
+    },
+    /// Goal outside the map.
+    #[error("goal (r={r:.1}, c={c:.1}) is outside the map")]
+    GoalOutsideMap {
+        /// Row.
+        r: f64,
+        /// Column.
+        c: f64,
+    },
+    /// Start below the minimum height above ground.
+    #[error("start is in terrain: {agl_m:.1} m AGL < h_min")]
+    StartInTerrain {
+        /// AGL [m].
+        agl_m: f64,
+    },
+    /// Goal height outside the AGL band.
+    #[error("goal height {agl_m:.1} m AGL is outside [h_min, h_max]")]
+    GoalInTerrain {
+        /// AGL [m].
+        agl_m: f64,
+    },
+    /// The reachable graph holds no path.
+    #[error("no valid path ({expansions} expansions)")]
+    NoValidPath {
+        /// Expansions spent.
+        expansions: usize,
+    },
+    /// Budget exhausted.
+    #[error("budget exhausted after {expansions} expansions and {elapsed_s:.2} s")]
+    BudgetExhausted {
+        /// Expansions spent.
+        expansions: usize,
+        /// Time spent [s].
+        elapsed_s: f64,
+    },
+    /// Cancelled by the caller.
+    #[error("cancelled")]
+    Cancelled,
+}
+
+/// Caches radar sites per forecast time quantum.
+struct SiteCache<'a> {
+    forecast: &'a dyn Forecast,
+    t0: f64,
+    step: f64,
+    slots: Vec<Option<Vec<RadarSite>>>,
+}
+
+impl SiteCache<'_> {
+    fn at(&mut self, t: f64) -> &[RadarSite] {
+        let k = (((t - self.t0) / self.step).round().max(0.0)) as usize;
+        if k >= self.slots.len() {
+            self.slots.resize(k + 1, None);
+        }
+        if self.slots[k].is_none() {
+            let mut v = Vec::new();
+            self.forecast.sites_at(self.t0 + k as f64 * self.step, &mut v);
+            self.slots[k] = Some(v);
+        }
+        self.slots[k].as_deref().unwrap()
+    }
+}
+
+/// Plans a reference path with Risk-A*.
+pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOutcome, PlanError> {
+    let t_start = Instant::now();
+    let terrain = req.terrain;
+    let lim = req.limits;
+    let (sr, sc) = (req.start.r, req.start.c);
+    if !terrain.contains(sr, sc) {
+        return Err(PlanError::StartOutsideMap { r: sr, c: sc });
+    }
+    if !terrain.contains(req.goal.0, req.goal.1) {
+        return Err(PlanError::GoalOutsideMap { r: req.goal.0, c: req.goal.1 });
+    }
+    let start_agl = req.start.h_asl_m - terrain.elevation(sr, sc);
+    if start_agl < lim.h_min_agl_m - 1e-6 {
+        return Err(PlanError::StartInTerrain { agl_m: start_agl });
+    }
+    if req.goal_agl_m < lim.h_min_agl_m || req.goal_agl_m > lim.h_max_agl_m {
+        return Err(PlanError::GoalInTerrain { agl_m: req.goal_agl_m });
+    }
+    let s = terrain.cell_size_m();
+    let factor = if p.downsample == 0 {
+        ((p.layer_spacing_m * lim.speed_mps / lim.vz_max_mps) / s).ceil().max(1.0) as usize
+    } else {
+        p.downsample
+    };
+    let grid = LayeredGrid::new(terrain, factor, p.layer_spacing_m, lim, p.check_edges);
+    let eta = req.detection.eta();
+    let kappa = p.kappa_fraction * eta;
+    let prune = p.prune_fraction * eta;
+    let mut sites = SiteCache { forecast: req.forecast, t0: req.start_time_s, step: p.forecast_step_s.max(1e-3), slots: Vec::new() };
+
+    let (si, sj) = grid.cell_of(sr, sc);
+    let (lo, hi) = grid.layer_range(si, sj);
+    let sl = (((req.start.h_asl_m - grid.h0_m) / p.layer_spacing_m).round() as i32).clamp(lo, hi);
+    let start = grid.node(si, sj, sl).expect("clamped layer is valid");
+    let (gi, gj) = grid.cell_of(req.goal.0, req.goal.1);
+    let fs = s * factor as f64;
+    let heur = |n: NodeId| {
+        let (i, j, _) = grid.decode(n);
+        p.distance_weight * fs * (((i as f64 - gi as f64).powi(2) + (j as f64 - gj as f64).powi(2)).sqrt())
+    };
+
+    let nn = grid.node_count();
+    let mut g = vec![f64::INFINITY; nn];
+    let mut time = vec![0f32; nn];
+    let mut parent = vec![u32::MAX; nn];
+    let mut closed = vec![false; nn];
+    let mut heap: BinaryHeap<Reverse<(u64, NodeId)>> = BinaryHeap::new();
+    let snap_d = ((si as f64 * factor as f64 - sr).powi(2) + (sj as f64 * factor as f64 - sc).powi(2)).sqrt() * s;
+    g[start as usize] = 0.0;
+    time[start as usize] = (snap_d / lim.speed_mps) as f32;
+    heap.push(Reverse((heur(start).to_bits(), start)));
+    let mut expansions = 0usize;
+    let mut goal_node = None;
+    while let Some(Reverse((_, n))) = heap.pop() {
+        if closed[n as usize] {
+            continue;
+        }
+        closed[n as usize] = true;
+        expansions += 1;
+        let (i, j, _) = grid.decode(n);
+        if (i, j) == (gi, gj) {
+            goal_node = Some(n);
+            break;
+        }
+        if expansions % 4096 == 0 {
+            if (req.cancel)() {
+                return Err(PlanError::Cancelled);
+            }
+            let el = t_start.elapsed().as_secs_f64();
+            if expansions >= p.max_expansions || el > p.max_time_s {
+                return Err(PlanError::BudgetExhausted { expansions, elapsed_s: el });
+            }
+        }
+        let gn = g[n as usize];
+        let tn = time[n as usize] as f64;
+        grid.for_each_successor(n, |m, d_xy, d3| {
+            if closed[m as usize] {
+                return;
+            }
+            let tm = tn + d_xy / lim.speed_mps;
+            let base = gn + p.distance_weight * d3;
+            // Cheapest possible arrival (risk >= 0) cannot improve: skip the radar test.
+            if base >= g[m as usize] {
+                return;
+            }
+            let (r, c, h) = grid.position(m);
+            let here = sites.at(req.start_time_s + tm);
+            let f = req.detection.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
+            if f.metric >= prune {
+                return;
+            }
+            let cost = base + p.risk_weight * (-(eta - f.metric) / kappa).exp();
+            if cost < g[m as usize] {
+                g[m as usize] = cost;
+                time[m as usize] = tm as f32;
+                parent[m as usize] = n;
+                heap.push(Reverse(((cost + heur(m)).to_bits(), m)));
+            }
+        });
+    }
+    let Some(goal) = goal_node else {
+        return Err(PlanError::NoValidPath { expansions });
+    };
+
+    // Reconstruct: actual start, grid nodes, actual goal.
+    let mut nodes = vec![goal];
+    while let Some(&last) = nodes.last() {
+        let par = parent[last as usize];
+        if par == u32::MAX {
+            break;
+        }
+        nodes.push(par);
+    }
+    nodes.reverse();
+    let mut poly: Vec<(f64, f64, f64)> = Vec::with_capacity(nodes.len() + 2);
+    poly.push((sr, sc, req.start.h_asl_m));
+    poly.extend(nodes.iter().map(|&n| grid.position(n)));
+    let goal_h = terrain.elevation(req.goal.0, req.goal.1) + req.goal_agl_m;
+    poly.push((req.goal.0, req.goal.1, goal_h));
+    poly.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
+    let mut buf = Vec::new();
+    let path = ReferencePath::from_polyline(&poly, s, p.resample_step_m, req.start_time_s, lim.speed_mps, |r, c, h, t| {
+        req.forecast.sites_at(t, &mut buf);
+        eta - req.detection.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, &buf).metric
+    });
+    Ok(PlanOutcome { path, expansions, planning_time_s: t_start.elapsed().as_secs_f64(), cost: g[goal as usize], downsample: factor })
+}

@@ -1,0 +1,186 @@
+//! Summary JSON and CSV writers.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use crate::planner::ReferencePath;
+use crate::sim::{Scenario, TrialResult};
+
+/// MPC solve-time statistics [ms].
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct SolveStats {
+    /// Mean.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile (nearest rank).
+    pub p95: f64,
+    /// Maximum.
+    pub max: f64,
+    /// Number of updates.
+    pub count: usize,
+}
+
+impl SolveStats {
+    /// Statistics of `ms` (all zero when empty).
+    pub fn of(ms: &[f64]) -> Self {
+        if ms.is_empty() {
+            return SolveStats { mean: 0.0, median: 0.0, p95: 0.0, max: 0.0, count: 0 };
+        }
+        let mut v = ms.to_vec();
+        v.sort_by(f64::total_cmp);
+        let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        SolveStats { mean: v.iter().sum::<f64>() / v.len() as f64, median: rank(0.5), p95: rank(0.95), max: v[v.len() - 1], count: v.len() }
+    }
+}
+
+/// One trial in `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialSummary {
+    /// Trial index.
+    pub trial: usize,
+    /// Seed of the radar realization.
+    pub seed: u64,
+    /// Success.
+    pub success: bool,
+    /// Goal reached.
+    pub reached_goal: bool,
+    /// Exposure time [s].
+    pub exposure_time_s: f64,
+    /// Total time [s].
+    pub total_time_s: f64,
+    /// Path length [m].
+    pub path_length_m: f64,
+    /// LOS-visible duration [s].
+    pub los_visible_s: f64,
+    /// Minimum detection margin `η − M`.
+    pub min_margin: f64,
+    /// Peak `M/η`.
+    pub peak_metric_ratio: f64,
+    /// AGL-violating samples.
+    pub agl_violations: usize,
+    /// Minimum AGL [m].
+    pub min_agl_m: f64,
+    /// Initial plan time [s].
+    pub plan_time_s: f64,
+    /// Initial plan expansions.
+    pub plan_expansions: usize,
+    /// Replans.
+    pub replans: usize,
+    /// MPC updates with no feasible rollout.
+    pub infeasible_updates: usize,
+    /// MPC updates in stall mode.
+    pub stall_updates: usize,
+    /// Per-trial MPC solve time.
+    pub mpc_solve_ms: SolveStats,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SummaryJson {
+    /// Scenario name.
+    pub scenario: String,
+    /// Terrain source.
+    pub terrain: String,
+    /// Altitude model.
+    pub altitude_model: crate::kinematics::AltitudeModel,
+    /// Threshold η.
+    pub eta: f64,
+    /// Trials.
+    pub trials: Vec<TrialSummary>,
+    /// Successful trials.
+    pub successes: usize,
+    /// MPC solve time over all updates of all trials.
+    pub mpc_solve_ms: SolveStats,
+}
+
+impl SummaryJson {
+    /// Builds the summary of `results`.
+    pub fn new(sc: &Scenario, results: &[TrialResult]) -> Self {
+        let trials = results
+            .iter()
+            .enumerate()
+            .map(|(i, r)| TrialSummary {
+                trial: i,
+                seed: r.seed,
+                success: r.metrics.success,
+                reached_goal: r.metrics.reached_goal,
+                exposure_time_s: r.metrics.exposure_time_s,
+                total_time_s: r.metrics.total_time_s,
+                path_length_m: r.metrics.path_length_m,
+                los_visible_s: r.metrics.los_visible_s,
+                min_margin: r.metrics.min_margin,
+                peak_metric_ratio: r.metrics.peak_metric_ratio,
+                agl_violations: r.metrics.agl_violations,
+                min_agl_m: r.metrics.min_agl_m,
+                plan_time_s: r.plan_time_s,
+                plan_expansions: r.plan_expansions,
+                replans: r.replans,
+                infeasible_updates: r.infeasible_updates,
+                stall_updates: r.stall_updates,
+                mpc_solve_ms: SolveStats::of(&r.mpc_solve_ms),
+            })
+            .collect();
+        let all: Vec<f64> = results.iter().flat_map(|r| r.mpc_solve_ms.iter().copied()).collect();
+        SummaryJson {
+            scenario: sc.name.clone(),
+            terrain: sc.terrain_source.clone(),
+            altitude_model: sc.sim.altitude_model,
+            eta: sc.detection.eta(),
+            successes: results.iter().filter(|r| r.metrics.success).count(),
+            trials,
+            mpc_solve_ms: SolveStats::of(&all),
+        }
+    }
+}
+
+/// Trajectory CSV: one row per plant sample, with the evaluator's series.
+pub fn trajectory_csv(sc: &Scenario, r: &TrialResult) -> String {
+    let g = sc.terrain.geometry();
+    let mut out = String::from("t_s,x_m,y_m,row,col,heading_rad,h_asl_m,h_agl_m,heading_rate_rad_s,climb_rate_m_s,metric_over_eta,los,sigma_m2\n");
+    for (k, s) in r.samples.iter().enumerate() {
+        let p = g.to_map(crate::geo::GridPoint { r: s.state.r, c: s.state.c });
+        let _ = writeln!(
+            out,
+            "{:.2},{:.2},{:.2},{:.3},{:.3},{:.5},{:.2},{:.2},{:.5},{:.3},{:.5},{},{:.4}",
+            s.t_s,
+            p.x_m,
+            p.y_m,
+            s.state.r,
+            s.state.c,
+            s.state.psi_rad,
+            s.state.h_asl_m,
+            s.h_agl_m,
+            s.control.heading_rate_rad_s,
+            s.control.climb_rate_m_s,
+            r.series.metric_ratio[k],
+            r.series.los[k] as u8,
+            r.series.sigma_m2[k]
+        );
+    }
+    out
+}
+
+/// Reference path CSV.
+pub fn reference_csv(sc: &Scenario, path: &ReferencePath) -> String {
+    let g = sc.terrain.geometry();
+    let mut out = String::from("s_m,x_m,y_m,row,col,h_asl_m,eta_s,margin\n");
+    for p in &path.points {
+        let m = g.to_map(crate::geo::GridPoint { r: p.r, c: p.c });
+        let _ = writeln!(out, "{:.1},{:.2},{:.2},{:.3},{:.3},{:.2},{:.2},{:.2}", p.s_m, m.x_m, m.y_m, p.r, p.c, p.h_asl_m, p.eta_s, p.margin);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solve_stats_nearest_rank() {
+        let v: Vec<f64> = (1..=20).map(f64::from).collect();
+        let s = SolveStats::of(&v);
+        assert_eq!((s.mean, s.median, s.p95, s.max, s.count), (10.5, 10.0, 19.0, 20.0, 20));
+    }
+}

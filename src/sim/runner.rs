@@ -1,0 +1,185 @@
+//! One closed-loop trial: plan, then MPC every Δt against the plant, then evaluate.
+
+use serde::Serialize;
+
+use super::{Evaluator, EvalSeries, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
+use crate::geo::MapPoint;
+use crate::kinematics::AltitudeModel;
+use crate::mpc::{Control, Mpc, MpcInput, MpcMode};
+use crate::planner::{PlanError, PlanOutcome, PlanRequest, ReferencePath, plan_risk_astar};
+use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
+
+/// Why a trial could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The initial plan failed.
+    #[error("initial Risk-A* plan failed: {0}")]
+    Plan(#[from] PlanError),
+}
+
+/// Everything a trial produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialResult {
+    /// Trial seed (radar realization).
+    pub seed: u64,
+    /// Evaluator metrics.
+    pub metrics: TrialMetrics,
+    /// Plant samples.
+    #[serde(skip)]
+    pub samples: Vec<Sample>,
+    /// Evaluator series per sample.
+    #[serde(skip)]
+    pub series: EvalSeries,
+    /// The first reference path.
+    #[serde(skip)]
+    pub reference: ReferencePath,
+    /// Planning time of the first plan [s] and its expansions.
+    pub plan_time_s: f64,
+    /// Expansions of the first plan.
+    pub plan_expansions: usize,
+    /// Replans during the flight.
+    pub replans: usize,
+    /// MPC solve times [ms].
+    pub mpc_solve_ms: Vec<f64>,
+    /// MPC updates without a feasible rollout.
+    pub infeasible_updates: usize,
+    /// MPC updates in stall mode.
+    pub stall_updates: usize,
+    /// Stopped because the MPC was infeasible (`on_infeasible: stop`).
+    pub stopped_infeasible: bool,
+}
+
+/// The trial's radar truth: one seeded realization per radar (seed mixed with the index).
+pub fn radar_truth(sc: &Scenario, seed: u64) -> Vec<RadarTrajectory> {
+    let ext = sc.terrain.geometry().extent_m();
+    sc.radars
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64 * 0xD1B5_4A32_D192_ED03 + 1);
+            RadarTrajectory::realize(&r.route, r.mode, r.speed_mps, r.start_offset_m, &sc.randomization, s, ext)
+        })
+        .collect()
+}
+
+/// What the planners know at `t_s`: each radar observed now, with its nominal route.
+pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<RadarTrack> {
+    sc.radars
+        .iter()
+        .zip(truth)
+        .map(|(spec, tr)| {
+            let (p, v) = tr.state_at(t_s);
+            RadarTrack { t_obs_s: t_s, position: p, velocity_mps: v, antenna_agl_m: spec.antenna_agl_m, route: Some((spec.path.clone(), spec.speed_mps)) }
+        })
+        .collect()
+}
+
+fn plan(sc: &Scenario, tracks: &[RadarTrack], state: crate::kinematics::UavState, t: f64) -> Result<PlanOutcome, PlanError> {
+    let fc = TrackForecast::new(&sc.terrain, tracks);
+    let req = PlanRequest {
+        terrain: &sc.terrain,
+        detection: &sc.detection,
+        limits: sc.limits,
+        start: state,
+        start_time_s: t,
+        goal: sc.goal,
+        goal_agl_m: sc.goal_agl_m,
+        forecast: &fc,
+        cancel: &|| false,
+    };
+    plan_risk_astar(&req, &sc.planner)
+}
+
+/// Runs one trial with seed `seed`. `progress(fraction)` is called after every MPC update.
+pub fn run_trial(sc: &Scenario, seed: u64, progress: &dyn Fn(f64)) -> Result<TrialResult, SimError> {
+    let truth = radar_truth(sc, seed);
+    let tracks0 = tracks_at(sc, &truth, 0.0);
+    let first = plan(sc, &tracks0, sc.start, 0.0)?;
+    let mut reference = first.path.clone();
+    let mut plan_tracks = tracks0;
+    let mut mpc = Mpc::new(sc.mpc);
+    let mut plant = Plant::new(&sc.terrain, sc.limits, sc.sim.altitude_model, sc.start, 0.0);
+    let mut samples = vec![Sample { t_s: 0.0, state: sc.start, h_agl_m: sc.start.h_asl_m - sc.terrain.elevation(sc.start.r, sc.start.c), control: Control::default() }];
+    let mut prev = Control::default();
+    let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
+    let mut reached = false;
+    let mut stopped = false;
+    let t_max = sc.max_time_s();
+    let s = sc.terrain.cell_size_m();
+    let dt_sample = 1.0 / sc.sim.sample_hz;
+    while plant.t_s < t_max && !reached {
+        let t = plant.t_s;
+        let tracks = tracks_at(sc, &truth, t);
+        // Replan when a radar has drifted from what the current reference assumed.
+        if sc.sim.replan_deviation_m > 0.0 {
+            let dev = plan_tracks.iter().zip(&tracks).map(|(pt, now)| {
+                let p = pt.predict(t);
+                ((p.x_m - now.position.x_m).powi(2) + (p.y_m - now.position.y_m).powi(2)).sqrt()
+            });
+            if dev.fold(0.0f64, f64::max) > sc.sim.replan_deviation_m {
+                match plan(sc, &tracks, plant.state, t) {
+                    Ok(o) => {
+                        reference = o.path;
+                        mpc.reset_tracking();
+                        replans += 1;
+                    }
+                    Err(e) => log::warn!("replan at t={t:.1}s failed ({e}); keeping the previous reference"),
+                }
+                plan_tracks = tracks.clone();
+            }
+        }
+        let fc = TrackForecast::new(&sc.terrain, &tracks);
+        let out = mpc.update(&MpcInput {
+            terrain: &sc.terrain,
+            detection: &sc.detection,
+            limits: sc.limits,
+            altitude_model: sc.sim.altitude_model,
+            state: plant.state,
+            time_s: t,
+            prev_control: prev,
+            reference: &reference,
+            forecast: &fc,
+        });
+        solve_ms.push(out.status.solve_time_s * 1e3);
+        match out.status.mode {
+            MpcMode::Fallback => infeasible += 1,
+            MpcMode::Stall => stalls += 1,
+            MpcMode::Normal => {}
+        }
+        if !out.feasible && sc.sim.on_infeasible == OnInfeasible::Stop {
+            stopped = true;
+            break;
+        }
+        prev = out.control;
+        let n0 = samples.len();
+        plant.fly(out.control, sc.mpc.dt_s, dt_sample, &mut samples);
+        // Goal reached: stop at the first sample inside the goal radius.
+        if let Some(k) = samples[n0..].iter().position(|x| ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s <= sc.goal_radius_m) {
+            samples.truncate(n0 + k + 1);
+            reached = true;
+        }
+        // Leaving the map ends the trial (unreached).
+        if samples.last().is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c)) {
+            break;
+        }
+        progress((plant.t_s / t_max).min(1.0));
+    }
+    let ev = Evaluator::new(sc.terrain.rows(), sc.terrain.cols(), s, sc.terrain.samples(), sc.detection.equation, sc.detection.rcs, sc.detection.los_clearance_m, sc.limits);
+    let antennas: Vec<f64> = sc.radars.iter().map(|r| r.antenna_agl_m).collect();
+    let radars_at = |t: f64| -> Vec<(MapPoint, f64)> { truth.iter().zip(&antennas).map(|(tr, &a)| (tr.state_at(t).0, a)).collect() };
+    let (metrics, series) = ev.score(&samples, &radars_at, reached, sc.sim.altitude_model == AltitudeModel::Strict);
+    Ok(TrialResult {
+        seed,
+        metrics,
+        samples,
+        series,
+        reference: first.path,
+        plan_time_s: first.planning_time_s,
+        plan_expansions: first.expansions,
+        replans,
+        mpc_solve_ms: solve_ms,
+        infeasible_updates: infeasible,
+        stall_updates: stalls,
+        stopped_infeasible: stopped,
+    })
+}

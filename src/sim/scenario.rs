@@ -1,0 +1,441 @@
+//! Scenario files (YAML): raw structs with unknown keys rejected, then validation into a
+//! [`Scenario`] whose errors name the field and the value.
+//!
+//! Positions are ENU `map` metres (origin: the centre of the DEM's south-west cell); headings
+//! are ENU yaw in degrees (counter-clockwise from east, REP-103).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConfigError, finite, non_negative, positive};
+use crate::geo::MapPoint;
+use crate::kinematics::{AltitudeModel, UavLimits, UavState};
+use crate::mpc::MpcParams;
+use crate::planner::RiskAstarParams;
+use crate::radar::{DetectionModel, PatrolMode, PatrolPath, PatrolRandomization, RadarEquation};
+use crate::rcs::RcsModel;
+use crate::terrain::{NodataPolicy, SyntheticTerrain, Terrain, read_geotiff};
+
+/// The embedded default scenario (synthetic terrain).
+pub const DEFAULT_SCENARIO_YAML: &str = include_str!("../../config/scenarios/default.yaml");
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: String,
+    terrain: RawTerrain,
+    #[serde(default)]
+    uav: RawUav,
+    mission: RawMission,
+    #[serde(default)]
+    radar: RadarEquation,
+    #[serde(default)]
+    rcs: RcsModel,
+    #[serde(default)]
+    los_clearance_m: f64,
+    radars: Vec<RawRadar>,
+    #[serde(default)]
+    patrol_randomization: PatrolRandomization,
+    #[serde(default)]
+    planner: RiskAstarParams,
+    #[serde(default)]
+    mpc: MpcParams,
+    #[serde(default)]
+    sim: SimParams,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTerrain {
+    #[serde(default)]
+    synthetic: Option<SyntheticTerrain>,
+    #[serde(default)]
+    dem: Option<PathBuf>,
+    #[serde(default = "default_fill")]
+    nodata_max_fill_cells: usize,
+}
+
+fn default_fill() -> usize {
+    NodataPolicy::default().max_fill_cells
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawUav {
+    speed_kmh: f64,
+    omega_max_deg_s: f64,
+    vz_max_m_s: f64,
+    h_min_agl_m: f64,
+    h_max_agl_m: f64,
+}
+
+impl Default for RawUav {
+    fn default() -> Self {
+        RawUav { speed_kmh: 600.0, omega_max_deg_s: 25.0, vz_max_m_s: 8.0, h_min_agl_m: 35.0, h_max_agl_m: 250.0 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPose {
+    x_m: f64,
+    y_m: f64,
+    #[serde(default = "default_agl")]
+    agl_m: f64,
+    #[serde(default)]
+    heading_deg: Option<f64>,
+}
+
+fn default_agl() -> f64 {
+    80.0
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMission {
+    start: RawPose,
+    goal: RawPose,
+    #[serde(default = "default_goal_radius")]
+    goal_radius_m: f64,
+}
+
+fn default_goal_radius() -> f64 {
+    500.0
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRadar {
+    id: String,
+    #[serde(default = "default_antenna")]
+    antenna_agl_m: f64,
+    #[serde(default = "default_radar_speed")]
+    speed_m_s: f64,
+    #[serde(default = "default_mode")]
+    mode: PatrolMode,
+    #[serde(default)]
+    start_offset_m: f64,
+    route: Vec<[f64; 2]>,
+}
+
+fn default_antenna() -> f64 {
+    15.0
+}
+fn default_radar_speed() -> f64 {
+    8.0
+}
+fn default_mode() -> PatrolMode {
+    PatrolMode::PingPong
+}
+
+/// What the simulator does when the MPC finds no feasible rollout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OnInfeasible {
+    /// Apply the flagged least-detectable rollout and continue (exposure is then scored).
+    Fallback,
+    /// Stop the trial (the paper).
+    Stop,
+}
+
+/// Closed-loop simulation parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimParams {
+    /// Altitude model for the plant, the MPC and the evaluator.
+    pub altitude_model: AltitudeModel,
+    /// Plant sample rate [Hz] (at least 10).
+    pub sample_hz: f64,
+    /// Mission time limit [s]; 0 = 3 × straight-line time + 300 s.
+    pub max_time_s: f64,
+    /// Behaviour when no rollout is feasible.
+    pub on_infeasible: OnInfeasible,
+    /// Replan the reference when a radar is this far from its plan-time prediction [m]; 0 = never.
+    pub replan_deviation_m: f64,
+    /// Altitude AGL of the risk heat map figure [m].
+    pub heatmap_agl_m: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        SimParams {
+            altitude_model: AltitudeModel::Clip,
+            sample_hz: 10.0,
+            max_time_s: 0.0,
+            on_infeasible: OnInfeasible::Fallback,
+            replan_deviation_m: 1000.0,
+            heatmap_agl_m: 80.0,
+        }
+    }
+}
+
+/// A radar of the scenario (nominal patrol).
+#[derive(Debug, Clone)]
+pub struct RadarSpec {
+    /// Identifier.
+    pub id: String,
+    /// Antenna height above ground `h_R` [m].
+    pub antenna_agl_m: f64,
+    /// Patrol speed [m/s].
+    pub speed_mps: f64,
+    /// Traversal mode.
+    pub mode: PatrolMode,
+    /// Nominal start offset along the route [m].
+    pub start_offset_m: f64,
+    /// Nominal waypoints [m].
+    pub route: Vec<MapPoint>,
+    /// The nominal traversal loop.
+    pub path: PatrolPath,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// Terrain.
+    pub terrain: Terrain,
+    /// Where the terrain came from.
+    pub terrain_source: String,
+    /// UAV limits.
+    pub limits: UavLimits,
+    /// Detection model.
+    pub detection: DetectionModel,
+    /// Start state (grid).
+    pub start: UavState,
+    /// Goal `(r, c)`.
+    pub goal: (f64, f64),
+    /// Goal AGL [m].
+    pub goal_agl_m: f64,
+    /// Goal acceptance radius [m].
+    pub goal_radius_m: f64,
+    /// Radars.
+    pub radars: Vec<RadarSpec>,
+    /// Per-trial patrol randomization.
+    pub randomization: PatrolRandomization,
+    /// Risk-A* parameters.
+    pub planner: RiskAstarParams,
+    /// MPC parameters.
+    pub mpc: MpcParams,
+    /// Simulation parameters.
+    pub sim: SimParams,
+}
+
+/// Resolves a DEM path: absolute as is; relative against `data_dir`, else
+/// `$RISK_GUIDANCE_DATA_DIR`, else `../shared/data/dem` (from the working directory).
+pub fn resolve_data_file(file: &Path, data_dir: Option<&Path>) -> Result<PathBuf, ConfigError> {
+    if file.is_absolute() {
+        return Ok(file.to_path_buf());
+    }
+    let dir = match data_dir {
+        Some(d) => d.to_path_buf(),
+        None => match std::env::var_os("RISK_GUIDANCE_DATA_DIR") {
+            Some(d) => PathBuf::from(d),
+            None => PathBuf::from("../shared/data/dem"),
+        },
+    };
+    let p = dir.join(file);
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(ConfigError::File {
+            field: "terrain.dem".into(),
+            message: format!("{} not found (looked in {}; set --data-dir or RISK_GUIDANCE_DATA_DIR)", file.display(), dir.display()),
+        })
+    }
+}
+
+impl Scenario {
+    /// The embedded default scenario.
+    pub fn embedded_default() -> Result<Scenario, ConfigError> {
+        Self::from_yaml(DEFAULT_SCENARIO_YAML, "<embedded default>", None, None)
+    }
+
+    /// Loads a scenario file. `dem_override` replaces the terrain.
+    pub fn load(path: &Path, data_dir: Option<&Path>, dem_override: Option<&Path>) -> Result<Scenario, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::File { field: "--scenario".into(), message: format!("{}: {e}", path.display()) })?;
+        Self::from_yaml(&text, &path.display().to_string(), data_dir, dem_override)
+    }
+
+    /// Parses and validates YAML text.
+    pub fn from_yaml(text: &str, source_name: &str, data_dir: Option<&Path>, dem_override: Option<&Path>) -> Result<Scenario, ConfigError> {
+        let raw: RawScenario = serde_norway::from_str(text)
+            .map_err(|e| ConfigError::Parse { source_name: source_name.to_string(), message: e.to_string() })?;
+        Self::validate(raw, data_dir, dem_override)
+    }
+
+    fn validate(raw: RawScenario, data_dir: Option<&Path>, dem_override: Option<&Path>) -> Result<Scenario, ConfigError> {
+        let policy = NodataPolicy { max_fill_cells: raw.terrain.nodata_max_fill_cells };
+        let load_dem = |f: &Path| -> Result<(Terrain, String), ConfigError> {
+            let p = resolve_data_file(f, data_dir)?;
+            let t = read_geotiff(&p, &policy).map_err(|e| ConfigError::File { field: "terrain.dem".into(), message: e.to_string() })?;
+            Ok((t, p.display().to_string()))
+        };
+        let (terrain, terrain_source) = match (dem_override, &raw.terrain.dem, &raw.terrain.synthetic) {
+            (Some(f), _, _) => load_dem(f)?,
+            (None, Some(f), None) => load_dem(f)?,
+            (None, None, Some(s)) => {
+                let t = s.generate().map_err(|e| ConfigError::invalid(format!("terrain.synthetic.{}", e.field), e.value, "invalid synthetic terrain parameter"))?;
+                (t, format!("synthetic(seed={})", s.seed))
+            }
+            (None, Some(_), Some(_)) => return Err(ConfigError::invalid("terrain", "dem and synthetic", "give exactly one of terrain.dem or terrain.synthetic")),
+            (None, None, None) => return Err(ConfigError::invalid("terrain", "{}", "give terrain.dem or terrain.synthetic")),
+        };
+        let u = &raw.uav;
+        let limits = UavLimits {
+            speed_mps: positive("uav.speed_kmh", u.speed_kmh)? / 3.6,
+            omega_max_rad_s: positive("uav.omega_max_deg_s", u.omega_max_deg_s)?.to_radians(),
+            vz_max_mps: positive("uav.vz_max_m_s", u.vz_max_m_s)?,
+            h_min_agl_m: non_negative("uav.h_min_agl_m", u.h_min_agl_m)?,
+            h_max_agl_m: positive("uav.h_max_agl_m", u.h_max_agl_m)?,
+        };
+        if limits.h_max_agl_m <= limits.h_min_agl_m {
+            return Err(ConfigError::invalid("uav.h_max_agl_m", u.h_max_agl_m, "must exceed uav.h_min_agl_m"));
+        }
+        raw.radar.validate().map_err(|e| ConfigError::invalid(format!("radar.{}", e.field), e.value, "must be finite (and > 0 where physical)"))?;
+        positive("rcs.sigma_front_m2", raw.rcs.sigma_front_m2)?;
+        positive("rcs.sigma_side_m2", raw.rcs.sigma_side_m2)?;
+        non_negative("los_clearance_m", raw.los_clearance_m)?;
+        let detection = DetectionModel::new(raw.radar, raw.rcs, raw.los_clearance_m);
+
+        let g = *terrain.geometry();
+        let (xmax, ymax) = g.extent_m();
+        let in_map = |field: &str, x: f64, y: f64| -> Result<(f64, f64), ConfigError> {
+            finite(&format!("{field}.x_m"), x)?;
+            finite(&format!("{field}.y_m"), y)?;
+            if !(0.0..=xmax).contains(&x) || !(0.0..=ymax).contains(&y) {
+                return Err(ConfigError::invalid(field, format!("({x}, {y})"), format!("outside the map [0, {xmax:.0}] x [0, {ymax:.0}] m")));
+            }
+            let p = g.to_grid(MapPoint { x_m: x, y_m: y });
+            Ok((p.r, p.c))
+        };
+        let m = &raw.mission;
+        let (sr, sc) = in_map("mission.start", m.start.x_m, m.start.y_m)?;
+        let (gr, gc) = in_map("mission.goal", m.goal.x_m, m.goal.y_m)?;
+        finite("mission.start.agl_m", m.start.agl_m)?;
+        if m.start.agl_m < limits.h_min_agl_m || m.start.agl_m > limits.h_max_agl_m {
+            return Err(ConfigError::invalid("mission.start.agl_m", m.start.agl_m, format!("start is in terrain or above the band: need [{}, {}] m AGL", limits.h_min_agl_m, limits.h_max_agl_m)));
+        }
+        if m.goal.agl_m < limits.h_min_agl_m || m.goal.agl_m > limits.h_max_agl_m {
+            return Err(ConfigError::invalid("mission.goal.agl_m", m.goal.agl_m, format!("need [{}, {}] m AGL", limits.h_min_agl_m, limits.h_max_agl_m)));
+        }
+        positive("mission.goal_radius_m", m.goal_radius_m)?;
+        let yaw = match m.start.heading_deg {
+            Some(h) => finite("mission.start.heading_deg", h)?.to_radians(),
+            None => (m.goal.y_m - m.start.y_m).atan2(m.goal.x_m - m.start.x_m),
+        };
+        let start = UavState { r: sr, c: sc, psi_rad: crate::geo::enu_yaw_to_grid_heading(yaw), h_asl_m: terrain.elevation(sr, sc) + m.start.agl_m };
+
+        if raw.radars.is_empty() {
+            return Err(ConfigError::invalid("radars", "[]", "at least one radar is required"));
+        }
+        let mut radars = Vec::with_capacity(raw.radars.len());
+        for (i, r) in raw.radars.iter().enumerate() {
+            let f = |k: &str| format!("radars[{i}].{k}");
+            non_negative(&f("antenna_agl_m"), r.antenna_agl_m)?;
+            positive(&f("speed_m_s"), r.speed_m_s)?;
+            finite(&f("start_offset_m"), r.start_offset_m)?;
+            if r.route.len() < 2 {
+                return Err(ConfigError::invalid(f("route"), format!("{} waypoints", r.route.len()), "need at least 2 waypoints"));
+            }
+            let mut route = Vec::new();
+            for (k, w) in r.route.iter().enumerate() {
+                in_map(&f(&format!("route[{k}]")), w[0], w[1])?;
+                route.push(MapPoint { x_m: w[0], y_m: w[1] });
+            }
+            let path = PatrolPath::new(&route, r.mode);
+            if path.length_m() <= 0.0 {
+                return Err(ConfigError::invalid(f("route"), "all waypoints equal", "route must have length > 0"));
+            }
+            radars.push(RadarSpec { id: r.id.clone(), antenna_agl_m: r.antenna_agl_m, speed_mps: r.speed_m_s, mode: r.mode, start_offset_m: r.start_offset_m, route, path });
+        }
+        let pr = &raw.patrol_randomization;
+        non_negative("patrol_randomization.waypoint_jitter_m", pr.waypoint_jitter_m)?;
+        non_negative("patrol_randomization.dwell_max_s", pr.dwell_max_s)?;
+        non_negative("patrol_randomization.start_phase_max_m", pr.start_phase_max_m)?;
+        validate_planner(&raw.planner)?;
+        validate_mpc(&raw.mpc)?;
+        let s = &raw.sim;
+        if !(s.sample_hz.is_finite() && s.sample_hz >= 10.0) {
+            return Err(ConfigError::invalid("sim.sample_hz", s.sample_hz, "must be >= 10"));
+        }
+        non_negative("sim.max_time_s", s.max_time_s)?;
+        non_negative("sim.replan_deviation_m", s.replan_deviation_m)?;
+        non_negative("sim.heatmap_agl_m", s.heatmap_agl_m)?;
+        Ok(Scenario {
+            name: raw.name,
+            terrain,
+            terrain_source,
+            limits,
+            detection,
+            start,
+            goal: (gr, gc),
+            goal_agl_m: m.goal.agl_m,
+            goal_radius_m: m.goal_radius_m,
+            radars,
+            randomization: raw.patrol_randomization,
+            planner: raw.planner,
+            mpc: raw.mpc,
+            sim: raw.sim,
+        })
+    }
+
+    /// Mission time limit [s].
+    pub fn max_time_s(&self) -> f64 {
+        if self.sim.max_time_s > 0.0 {
+            return self.sim.max_time_s;
+        }
+        let d = ((self.goal.0 - self.start.r).powi(2) + (self.goal.1 - self.start.c).powi(2)).sqrt() * self.terrain.cell_size_m();
+        3.0 * d / self.limits.speed_mps + 300.0
+    }
+}
+
+fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
+    positive("planner.layer_spacing_m", p.layer_spacing_m)?;
+    non_negative("planner.distance_weight", p.distance_weight)?;
+    non_negative("planner.risk_weight", p.risk_weight)?;
+    positive("planner.kappa_fraction", p.kappa_fraction)?;
+    positive("planner.prune_fraction", p.prune_fraction)?;
+    positive("planner.max_time_s", p.max_time_s)?;
+    positive("planner.resample_step_m", p.resample_step_m)?;
+    positive("planner.forecast_step_s", p.forecast_step_s)?;
+    if p.max_expansions == 0 {
+        return Err(ConfigError::invalid("planner.max_expansions", 0, "must be > 0"));
+    }
+    Ok(())
+}
+
+fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
+    positive("mpc.dt_s", p.dt_s)?;
+    if p.n1 == 0 || p.n2 == 0 {
+        return Err(ConfigError::invalid("mpc.n1/n2", format!("{}/{}", p.n1, p.n2), "both segments need >= 1 step"));
+    }
+    for (name, g) in [("mpc.grid", p.grid), ("mpc.stall_grid", p.stall_grid)] {
+        if g.n_omega == 0 || g.n_vz == 0 || g.pairs() > 400 {
+            return Err(ConfigError::invalid(name, format!("{} x {}", g.n_omega, g.n_vz), "need 1..=400 pairs per segment"));
+        }
+    }
+    positive("mpc.max_check_spacing_m", p.max_check_spacing_m)?;
+    non_negative("mpc.h_ref_agl_m", p.h_ref_agl_m)?;
+    positive("mpc.kappa_fraction", p.kappa_fraction)?;
+    positive("mpc.hard_fraction", p.hard_fraction)?;
+    non_negative("mpc.lookahead_m", p.lookahead_m)?;
+    non_negative("mpc.stall_radius_m", p.stall_radius_m)?;
+    let w = &p.weights;
+    for (k, v) in [
+        ("tracking", w.tracking),
+        ("altitude", w.altitude),
+        ("omega", w.omega),
+        ("climb", w.climb),
+        ("delta_omega", w.delta_omega),
+        ("delta_climb", w.delta_climb),
+        ("risk", w.risk),
+        ("terminal", w.terminal),
+        ("stall", w.stall),
+    ] {
+        non_negative(&format!("mpc.weights.{k}"), v)?;
+    }
+    Ok(())
+}
