@@ -10,7 +10,7 @@ terrain:
     seed: 7
     plain_elevation_m: 300.0
     relief_m: 1500.0
-    belt_half_width_frac: 0.36
+    belt_half_width_frac: 0.45
     valley_y_frac: [0.5]
     valley_floor_m: [700.0, 820.0]
     valley_floor_half_width_m: 450.0

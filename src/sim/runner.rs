@@ -183,3 +183,28 @@ pub fn run_trial(sc: &Scenario, seed: u64, progress: &dyn Fn(f64)) -> Result<Tri
         stopped_infeasible: stopped,
     })
 }
+
+/// Scores the straight line start → goal flown terrain-following at `agl_m` (clip) against the
+/// trial's radar truth with the independent evaluator: the "would the direct route be
+/// detected?" check used to design scenarios.
+pub fn straight_line_metrics(sc: &Scenario, seed: u64, agl_m: f64) -> TrialMetrics {
+    let truth = radar_truth(sc, seed);
+    let s = sc.terrain.cell_size_m();
+    let (dr, dc) = (sc.goal.0 - sc.start.r, sc.goal.1 - sc.start.c);
+    let dist = (dr * dr + dc * dc).sqrt() * s;
+    let dt = 1.0 / sc.sim.sample_hz;
+    let n = (dist / sc.limits.speed_mps / dt).ceil() as usize;
+    let psi = dr.atan2(dc);
+    let samples: Vec<Sample> = (0..=n)
+        .map(|k| {
+            let f = k as f64 / n as f64;
+            let (r, c) = (sc.start.r + f * dr, sc.start.c + f * dc);
+            let z = sc.terrain.elevation(r, c);
+            Sample { t_s: f * dist / sc.limits.speed_mps, state: crate::kinematics::UavState { r, c, psi_rad: psi, h_asl_m: z + agl_m }, h_agl_m: agl_m, control: Control::default() }
+        })
+        .collect();
+    let ev = Evaluator::new(sc.terrain.rows(), sc.terrain.cols(), s, sc.terrain.samples(), sc.detection.equation, sc.detection.rcs, sc.detection.los_clearance_m, sc.limits);
+    let antennas: Vec<f64> = sc.radars.iter().map(|r| r.antenna_agl_m).collect();
+    let radars_at = |t: f64| -> Vec<(MapPoint, f64)> { truth.iter().zip(&antennas).map(|(tr, &a)| (tr.state_at(t).0, a)).collect() };
+    ev.score(&samples, &radars_at, true, false).0
+}

@@ -1,7 +1,7 @@
 //! Deterministic synthetic mountain terrain (the embedded default scenario's terrain).
 //!
-//! A belt of ridged fractal mountains runs west -> east between two low plains (north and
-//! south edges). Meandering valleys are carved through the belt with a flat floor and a gentle
+//! A dome-shaped belt of ridged fractal mountains runs west -> east between two low plains
+//! (north and south edges). Meandering valleys are carved through the belt with a flat floor and a gentle
 //! longitudinal gradient, deep enough that the surrounding ridges mask a low-flying aircraft
 //! from radars on the plains. Everything is a function of the parameters and `seed`.
 
@@ -55,7 +55,7 @@ impl Default for SyntheticTerrain {
             seed: 7,
             plain_elevation_m: 300.0,
             relief_m: 1500.0,
-            belt_half_width_frac: 0.36,
+            belt_half_width_frac: 0.45,
             valley_y_frac: vec![0.5],
             valley_floor_m: [700.0, 820.0],
             valley_floor_half_width_m: 450.0,
@@ -174,9 +174,10 @@ impl SyntheticTerrain {
         let mut z = Vec::with_capacity(self.rows * self.cols);
         for r in 0..self.rows {
             let y = (self.rows - 1 - r) as f64 * s;
-            // Belt envelope: 1 in the middle band, falling to 0 at the plains.
+            // Belt envelope: a dome, highest along the axis, falling to 0 at the plains, so
+            // the crests next to the valleys are the high ground seen from the plains.
             let dy = ((y - 0.5 * h) / (self.belt_half_width_frac * h)).abs();
-            let belt = 1.0 - smoothstep((dy - 0.6) / 0.4);
+            let belt = 1.0 - smoothstep(dy);
             for c in 0..self.cols {
                 let x = c as f64 * s;
                 let (mut n, mut amp, mut norm) = (0.0, 1.0, 0.0);
