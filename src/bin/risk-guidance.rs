@@ -200,7 +200,38 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
     Ok(())
 }
 
-fn write_figures(_sc: &Scenario, _r: &TrialResult, _out: &Path) -> Result<()> {
+fn radar_sites_at(sc: &Scenario, tracks: &[risk_guidance::radar::RadarTrack], t: f64) -> Vec<risk_guidance::radar::RadarSite> {
+    use risk_guidance::radar::Forecast;
+    let mut v = Vec::new();
+    TrackForecast::new(&sc.terrain, tracks).sites_at(t, &mut v);
+    v
+}
+
+fn routes(sc: &Scenario) -> Vec<Vec<(f64, f64)>> {
+    sc.radars.iter().map(|r| r.route.iter().map(|p| (p.x_m, p.y_m)).collect()).collect()
+}
+
+fn write_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<()> {
+    let truth = radar_truth(sc, r.seed);
+    let sites = radar_sites_at(sc, &tracks_at(sc, &truth, 0.0), 0.0);
+    let agl = sc.sim.heatmap_agl_m;
+    report::plot_heatmap(
+        &out.join("risk_heatmap.png"),
+        &format!("{}: risk at {agl:.0} m AGL (t = 0, sigma_max), trial seed {}", sc.name, r.seed),
+        &sc.terrain,
+        &sc.detection,
+        &sites,
+        &routes(sc),
+        agl,
+        Some(&r.reference),
+        &[&r.samples],
+    )?;
+    report::plot_terrain_3d(&out.join("terrain_3d.png"), &format!("{}: terrain and executed trajectory", sc.name), &sc.terrain, &r.samples)?;
+    let t: Vec<f64> = r.samples.iter().map(|s| s.t_s).collect();
+    report::plot_series(&out.join("metric.png"), "Fused detectability M(t) / eta", "M / eta", &t, &[("M / eta", &r.series.metric_ratio)], Some(("threshold (M = eta)", 1.0)))?;
+    let los: Vec<f64> = r.series.los.iter().map(|&b| b as u8 as f64).collect();
+    report::plot_series(&out.join("los.png"), "LOS to any radar in range", "LOS", &t, &[("LOS", &los)], None)?;
+    report::plot_series(&out.join("sigma.png"), "RCS towards the most detecting (else nearest) radar", "sigma [m^2]", &t, &[("sigma(alpha)", &r.series.sigma_m2)], None)?;
     Ok(())
 }
 
@@ -233,6 +264,18 @@ fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
     );
     std::fs::write(out.join("reference.json"), serde_json::to_string_pretty(&o)?)?;
     std::fs::write(out.join("reference.csv"), report::reference_csv(sc, &o.path))?;
+    let sites = radar_sites_at(sc, &tracks, 0.0);
+    report::plot_heatmap(
+        &out.join("reference.png"),
+        &format!("{}: Risk-A* reference over risk at {:.0} m AGL (t = 0)", sc.name, sc.sim.heatmap_agl_m),
+        &sc.terrain,
+        &sc.detection,
+        &sites,
+        &routes(sc),
+        sc.sim.heatmap_agl_m,
+        Some(&o.path),
+        &[],
+    )?;
     println!("wrote {}", out.display());
     Ok(())
 }

@@ -138,6 +138,8 @@ impl UpdateCtx<'_> {
             let step = first_step + k + 1;
             let mut agl_end = 0.0;
             let mut metric_end = 0.0;
+            // Under `clip` the altitude is clipped sub-step by sub-step, as the plant does.
+            let mut h_seq = st.h_asl_m;
             for sub in 1..=self.n_sub {
                 let tau = self.dt * sub as f64 / self.n_sub as f64;
                 let (r, c, psi) = advance_horizontal(&st, omega, speed_px, tau, self.integration);
@@ -149,7 +151,8 @@ impl UpdateCtx<'_> {
                 let raw = st.h_asl_m + vz * tau;
                 let (h, agl) = match self.altitude_model {
                     AltitudeModel::Clip => {
-                        let agl = (raw - z).clamp(self.limits.h_min_agl_m, self.limits.h_max_agl_m);
+                        let agl = (h_seq + vz * self.dt / self.n_sub as f64 - z).clamp(self.limits.h_min_agl_m, self.limits.h_max_agl_m);
+                        h_seq = z + agl;
                         (z + agl, agl)
                     }
                     AltitudeModel::Strict => {

@@ -49,6 +49,9 @@ pub struct MpcParams {
     pub kappa_fraction: f64,
     /// Hard threshold as a fraction of `η` (1.0 = the paper).
     pub hard_fraction: f64,
+    /// Terrain must rise this far above a radar ray before the MPC counts the ray as masked [m]
+    /// (0 = the model's LOS; > 0 is conservative). See `DetectionModel::with_masking_margin`.
+    pub masking_margin_m: f64,
     /// Look-ahead arc length [m]; 0 = `N_p · v · Δt`.
     pub lookahead_m: f64,
     /// Tracking mode.
@@ -73,6 +76,7 @@ impl Default for MpcParams {
             weights: CostWeights::default(),
             kappa_fraction: 0.2,
             hard_fraction: 1.0,
+            masking_margin_m: 15.0,
             lookahead_m: 0.0,
             tracking: TrackingMode::PerStep,
             stall_radius_m: 1500.0,
@@ -258,9 +262,10 @@ impl Mpc {
         let controls = grid.controls(lim.omega_max_rad_s, lim.vz_max_mps);
         let np = controls.len();
         let eta = inp.detection.eta();
+        let det = inp.detection.with_masking_margin(p.masking_margin_m);
         let ctx = UpdateCtx {
             terrain: inp.terrain,
-            det: inp.detection,
+            det: &det,
             limits: lim,
             altitude_model: inp.altitude_model,
             integration: p.integration,

@@ -35,6 +35,11 @@ pub struct RiskAstarParams {
     pub prune_fraction: f64,
     /// Check terrain clearance along edges (not only at nodes).
     pub check_edges: bool,
+    /// Masking margin of the planner's LOS test [m] (see `DetectionModel::with_masking_margin`).
+    pub masking_margin_m: f64,
+    /// Also prune edges with `M ≥ prune` at points this far apart along them [m] (σ_max);
+    /// 0 = nodes only (the paper).
+    pub edge_radar_spacing_m: f64,
     /// Expansion budget.
     pub max_expansions: usize,
     /// Wall-time budget [s].
@@ -55,6 +60,8 @@ impl Default for RiskAstarParams {
             kappa_fraction: 0.2,
             prune_fraction: 1.0,
             check_edges: true,
+            masking_margin_m: 15.0,
+            edge_radar_spacing_m: 100.0,
             max_expansions: 20_000_000,
             max_time_s: 120.0,
             resample_step_m: 100.0,
@@ -199,7 +206,8 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         p.downsample
     };
     let grid = LayeredGrid::new(terrain, factor, p.layer_spacing_m, lim, p.check_edges);
-    let eta = req.detection.eta();
+    let det = req.detection.with_masking_margin(p.masking_margin_m);
+    let eta = det.eta();
     let kappa = p.kappa_fraction * eta;
     let prune = p.prune_fraction * eta;
     let mut sites = SiteCache { forecast: req.forecast, t0: req.start_time_s, step: p.forecast_step_s.max(1e-3), slots: Vec::new() };
@@ -249,6 +257,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         }
         let gn = g[n as usize];
         let tn = time[n as usize] as f64;
+        let (nr, nc, nh) = grid.position(n);
         grid.for_each_successor(n, |m, d_xy, d3| {
             if closed[m as usize] {
                 return;
@@ -261,9 +270,25 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
             }
             let (r, c, h) = grid.position(m);
             let here = sites.at(req.start_time_s + tm);
-            let f = req.detection.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
+            let f = det.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
             if f.metric >= prune {
                 return;
+            }
+            if p.edge_radar_spacing_m > 0.0 {
+                let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
+                for q in 1..k {
+                    let a = q as f64 / k as f64;
+                    let pt = GridPoint3 { r: nr + a * (r - nr), c: nc + a * (c - nc), h_asl_m: nh + a * (h - nh) };
+                    let sites_q = sites.at(req.start_time_s + tn + a * (tm - tn));
+                    let hit = if p.prune_fraction >= 1.0 {
+                        det.exceeds(terrain, pt, None, sites_q)
+                    } else {
+                        det.fused(terrain, pt, None, sites_q).metric >= prune
+                    };
+                    if hit {
+                        return;
+                    }
+                }
             }
             let cost = base + p.risk_weight * (-(eta - f.metric) / kappa).exp();
             if cost < g[m as usize] {
@@ -291,13 +316,17 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let mut poly: Vec<(f64, f64, f64)> = Vec::with_capacity(nodes.len() + 2);
     poly.push((sr, sc, req.start.h_asl_m));
     poly.extend(nodes.iter().map(|&n| grid.position(n)));
-    let goal_h = terrain.elevation(req.goal.0, req.goal.1) + req.goal_agl_m;
+    // The goal altitude, limited to what the climb rate allows from the last node.
+    let last = *poly.last().unwrap();
+    let d_last = ((req.goal.0 - last.0).powi(2) + (req.goal.1 - last.1).powi(2)).sqrt() * s;
+    let reach = lim.vz_max_mps * d_last / lim.speed_mps;
+    let goal_h = (terrain.elevation(req.goal.0, req.goal.1) + req.goal_agl_m).clamp(last.2 - reach, last.2 + reach);
     poly.push((req.goal.0, req.goal.1, goal_h));
     poly.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
     let mut buf = Vec::new();
     let path = ReferencePath::from_polyline(&poly, s, p.resample_step_m, req.start_time_s, lim.speed_mps, |r, c, h, t| {
         req.forecast.sites_at(t, &mut buf);
-        eta - req.detection.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, &buf).metric
+        eta - det.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, &buf).metric
     });
     Ok(PlanOutcome { path, expansions, planning_time_s: t_start.elapsed().as_secs_f64(), cost: g[goal as usize], downsample: factor })
 }

@@ -58,6 +58,13 @@ impl DetectionModel {
         DetectionModel { equation, rcs, los_clearance_m, k: equation.constant(), eta: equation.eta() }
     }
 
+    /// A copy whose LOS test needs terrain at least `margin_m` above a ray to call it blocked
+    /// (`ε' = ε − margin`): every ray this model's original calls visible stays visible, so
+    /// planning with it is conservative with respect to the evaluated model.
+    pub fn with_masking_margin(&self, margin_m: f64) -> Self {
+        DetectionModel { los_clearance_m: self.los_clearance_m - margin_m, ..*self }
+    }
+
     /// The threshold `η`.
     pub fn eta(&self) -> f64 {
         self.eta

@@ -13,7 +13,7 @@ use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     /// The initial plan failed.
-    #[error("initial Risk-A* plan failed: {0}")]
+    #[error("initial Risk-A* plan failed")]
     Plan(#[from] PlanError),
 }
 

@@ -401,6 +401,8 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     positive("planner.max_time_s", p.max_time_s)?;
     positive("planner.resample_step_m", p.resample_step_m)?;
     positive("planner.forecast_step_s", p.forecast_step_s)?;
+    non_negative("planner.edge_radar_spacing_m", p.edge_radar_spacing_m)?;
+    non_negative("planner.masking_margin_m", p.masking_margin_m)?;
     if p.max_expansions == 0 {
         return Err(ConfigError::invalid("planner.max_expansions", 0, "must be > 0"));
     }
@@ -421,6 +423,7 @@ fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
     non_negative("mpc.h_ref_agl_m", p.h_ref_agl_m)?;
     positive("mpc.kappa_fraction", p.kappa_fraction)?;
     positive("mpc.hard_fraction", p.hard_fraction)?;
+    non_negative("mpc.masking_margin_m", p.masking_margin_m)?;
     non_negative("mpc.lookahead_m", p.lookahead_m)?;
     non_negative("mpc.stall_radius_m", p.stall_radius_m)?;
     let w = &p.weights;

@@ -1,0 +1,42 @@
+//! Scenario design helper: for a scenario, tries goal candidates on a grid and prints those
+//! whose straight line from the start is detected while Risk-A* finds a masked route.
+//! `cargo run --release --example design -- SCENARIO.yaml [step_m]`
+use risk_guidance::geo::MapPoint;
+use risk_guidance::planner::{PlanRequest, plan_risk_astar};
+use risk_guidance::radar::TrackForecast;
+use risk_guidance::sim::{Scenario, radar_truth, straight_line_metrics, tracks_at};
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let base = Scenario::load(std::path::Path::new(&a[1]), None, None).expect("scenario");
+    let step: f64 = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(3000.0);
+    let g = *base.terrain.geometry();
+    let (w, h) = g.extent_m();
+    let truth = radar_truth(&base, 1);
+    let tracks = tracks_at(&base, &truth, 0.0);
+    let fc = TrackForecast::new(&base.terrain, &tracks);
+    let mut y = step / 2.0;
+    while y < h {
+        let mut x = step / 2.0;
+        while x < w {
+            let mut sc = base.clone();
+            let p = g.to_grid(MapPoint { x_m: x, y_m: y });
+            sc.goal = (p.r, p.c);
+            let d = ((sc.goal.0 - sc.start.r).powi(2) + (sc.goal.1 - sc.start.c).powi(2)).sqrt() * g.cell_size_m;
+            if d > 0.4 * w.max(h) {
+                let m = straight_line_metrics(&sc, 1, 80.0);
+                if m.exposure_time_s > 0.0 {
+                    let req = PlanRequest { terrain: &sc.terrain, detection: &sc.detection, limits: sc.limits, start: sc.start, start_time_s: 0.0, goal: sc.goal, goal_agl_m: 80.0, forecast: &fc, cancel: &|| false };
+                    let mut pp = sc.planner;
+                    pp.max_time_s = 20.0;
+                    match plan_risk_astar(&req, &pp) {
+                        Ok(o) => println!("goal {x:.0},{y:.0}: dist {d:.0} straight exposure {:.1}s | plan {:.0} m min margin {:.0} ({:.1}s)", m.exposure_time_s, o.path.length_m(), o.path.min_margin(), o.planning_time_s),
+                        Err(e) => println!("goal {x:.0},{y:.0}: plan failed {e}"),
+                    }
+                }
+            }
+            x += step;
+        }
+        y += step;
+    }
+}
