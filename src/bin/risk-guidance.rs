@@ -166,21 +166,36 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
     let t0 = Instant::now();
     // Trials run one after another; each MPC update is itself parallel over rollouts.
     let mut results: Vec<TrialResult> = Vec::with_capacity(trials);
+    let mut failures: Vec<(usize, u64, String)> = Vec::new();
     for k in 0..trials {
         let s = seed + k as u64;
-        let r = run_trial(sc, s, &|f| bar.set_position((k * 1000) as u64 + (f * 1000.0) as u64))
-            .with_context(|| format!("trial {k} (seed {s})"))?;
+        match run_trial(sc, s, &|f| bar.set_position((k * 1000) as u64 + (f * 1000.0) as u64)) {
+            Ok(r) => {
+                bar.set_message(format!("trial {k}: {}", if r.metrics.success { "success" } else { "FAIL" }));
+                results.push(r);
+            }
+            Err(e) => {
+                let msg = format!("{:#}", anyhow::Error::new(e));
+                log::error!("trial {k} (seed {s}) could not fly: {msg}");
+                failures.push((k, s, msg));
+            }
+        }
         done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        bar.set_message(format!("trial {k}: {}", if r.metrics.success { "success" } else { "FAIL" }));
-        results.push(r);
     }
     bar.finish_and_clear();
-    let summary = SummaryJson::new(sc, &results);
+    let mut summary = SummaryJson::new(sc, &results);
+    summary.failed_to_start = failures.iter().map(|(k, s, m)| report::FailedTrial { trial: *k, seed: *s, error: m.clone() }).collect();
+    for (i, t) in summary.trials.iter_mut().enumerate() {
+        // Trial indices count the failed ones too.
+        t.trial = (results[i].seed - seed) as usize;
+    }
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
     for (k, r) in results.iter().enumerate() {
         std::fs::write(out.join(format!("trajectory_{k:03}.csv")), report::trajectory_csv(sc, r))?;
     }
-    std::fs::write(out.join("reference_000.csv"), report::reference_csv(sc, &results[0].reference))?;
+    if let Some(r) = results.first() {
+        std::fs::write(out.join("reference_000.csv"), report::reference_csv(sc, &r.reference))?;
+    }
     println!("{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>7} {:>6}", "trial", "success", "goal", "T [s]", "L [m]", "LOS [s]", "Texp [s]", "min marg", "replan", "infeas");
     for t in &summary.trials {
         println!(
@@ -188,13 +203,16 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
             t.trial, t.success, t.reached_goal, t.total_time_s, t.path_length_m, t.los_visible_s, t.exposure_time_s, t.min_margin, t.replans, t.infeasible_updates
         );
     }
+    for f in &summary.failed_to_start {
+        println!("{:>5} {:>8} {}", f.trial, "false", f.error);
+    }
     let m = summary.mpc_solve_ms;
     println!(
         "success {}/{} | MPC solve ms: mean {:.1}, median {:.1}, p95 {:.1}, max {:.1} over {} updates | wall {:.1} s",
         summary.successes, trials, m.mean, m.median, m.p95, m.max, m.count, t0.elapsed().as_secs_f64()
     );
-    if figures {
-        write_figures(sc, &results[0], out)?;
+    if figures && let Some(r) = results.first() {
+        write_figures(sc, r, out)?;
     }
     println!("wrote {}", out.display());
     Ok(())

@@ -37,6 +37,10 @@ pub struct RiskAstarParams {
     pub check_edges: bool,
     /// Masking margin of the planner's LOS test [m] (see `DetectionModel::with_masking_margin`).
     pub masking_margin_m: f64,
+    /// Within this horizontal distance of the start, radar pruning is replaced by the soft
+    /// risk cost alone [m], so that an aircraft that is already exposed gets a path out
+    /// (the MPC keeps the hard constraint). 0 = prune everywhere (the paper).
+    pub start_escape_m: f64,
     /// Also prune edges with `M ≥ prune` at points this far apart along them [m] (σ_max);
     /// 0 = nodes only (the paper).
     pub edge_radar_spacing_m: f64,
@@ -61,6 +65,7 @@ impl Default for RiskAstarParams {
             prune_fraction: 1.0,
             check_edges: true,
             masking_margin_m: 15.0,
+            start_escape_m: 1000.0,
             edge_radar_spacing_m: 100.0,
             max_expansions: 20_000_000,
             max_time_s: 120.0,
@@ -271,10 +276,11 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
             let (r, c, h) = grid.position(m);
             let here = sites.at(req.start_time_s + tm);
             let f = det.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
-            if f.metric >= prune {
+            let escaping = ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
+            if f.metric >= prune && !escaping {
                 return;
             }
-            if p.edge_radar_spacing_m > 0.0 {
+            if p.edge_radar_spacing_m > 0.0 && !escaping {
                 let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
                 for q in 1..k {
                     let a = q as f64 / k as f64;
@@ -290,7 +296,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
                     }
                 }
             }
-            let cost = base + p.risk_weight * (-(eta - f.metric) / kappa).exp();
+            let cost = base + p.risk_weight * (-(eta - f.metric) / kappa).min(50.0).exp();
             if cost < g[m as usize] {
                 g[m as usize] = cost;
                 time[m as usize] = tm as f32;

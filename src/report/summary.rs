@@ -76,6 +76,17 @@ pub struct TrialSummary {
     pub mpc_solve_ms: SolveStats,
 }
 
+/// A trial that could not fly.
+#[derive(Debug, Clone, Serialize)]
+pub struct FailedTrial {
+    /// Trial index.
+    pub trial: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Why.
+    pub error: String,
+}
+
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct SummaryJson {
@@ -91,6 +102,8 @@ pub struct SummaryJson {
     pub trials: Vec<TrialSummary>,
     /// Successful trials.
     pub successes: usize,
+    /// Trials that could not fly (no initial plan): counted as failures.
+    pub failed_to_start: Vec<FailedTrial>,
     /// MPC solve time over all updates of all trials.
     pub mpc_solve_ms: SolveStats,
 }
@@ -129,6 +142,7 @@ impl SummaryJson {
             altitude_model: sc.sim.altitude_model,
             eta: sc.detection.eta(),
             successes: results.iter().filter(|r| r.metrics.success).count(),
+            failed_to_start: Vec::new(),
             trials,
             mpc_solve_ms: SolveStats::of(&all),
         }

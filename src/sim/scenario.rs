@@ -403,6 +403,7 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     positive("planner.forecast_step_s", p.forecast_step_s)?;
     non_negative("planner.edge_radar_spacing_m", p.edge_radar_spacing_m)?;
     non_negative("planner.masking_margin_m", p.masking_margin_m)?;
+    non_negative("planner.start_escape_m", p.start_escape_m)?;
     if p.max_expansions == 0 {
         return Err(ConfigError::invalid("planner.max_expansions", 0, "must be > 0"));
     }
