@@ -110,6 +110,8 @@ pub struct PlanOutcome {
     pub cost: f64,
     /// Down-sampling factor used.
     pub downsample: usize,
+    /// The searched nodes of the path: `(r, c, h_asl_m, eta_s)` in DEM grid coordinates.
+    pub nodes: Vec<(f64, f64, f64, f64)>,
 }
 
 /// Why planning failed (maps 1:1 to wire error codes).
@@ -334,5 +336,12 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         req.forecast.sites_at(t, &mut buf);
         eta - det.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, &buf).metric
     });
-    Ok(PlanOutcome { path, expansions, planning_time_s: t_start.elapsed().as_secs_f64(), cost: g[goal as usize], downsample: factor })
+    let node_list = nodes
+        .iter()
+        .map(|&n| {
+            let (r, c, h) = grid.position(n);
+            (r, c, h, req.start_time_s + time[n as usize] as f64)
+        })
+        .collect();
+    Ok(PlanOutcome { path, expansions, planning_time_s: t_start.elapsed().as_secs_f64(), cost: g[goal as usize], downsample: factor, nodes: node_list })
 }

@@ -1,0 +1,182 @@
+//! Property tests: Risk-A* constraints and optimality, MPC safety of the commanded rollout
+//! (checked by the independent evaluator), DEM round trips.
+
+use proptest::prelude::*;
+
+use risk_guidance::geo::{CrsKind, Georef};
+use risk_guidance::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
+use risk_guidance::mpc::{Control, Mpc, MpcInput, MpcParams};
+use risk_guidance::planner::{LayeredGrid, NodeId, PlanRequest, RiskAstarParams, plan_risk_astar};
+use risk_guidance::radar::{DetectionModel, Forecast, RadarEquation, RadarSite, StaticForecast};
+use risk_guidance::rcs::RcsModel;
+use risk_guidance::sim::{Evaluator, Sample};
+use risk_guidance::terrain::{DemSampleFormat, NodataPolicy, Terrain, WriteCompression, read_geotiff, write_geotiff};
+
+/// Smooth random hills: a sum of a few Gaussian bumps on a base.
+fn hills(rows: usize, cols: usize, bumps: &[(f64, f64, f64, f64)]) -> Terrain {
+    let mut z = Vec::with_capacity(rows * cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            let mut h = 500.0;
+            for &(br, bc, amp, w) in bumps {
+                h += amp * (-((r as f64 - br).powi(2) + (c as f64 - bc).powi(2)) / (w * w)).exp();
+            }
+            z.push(h as f32);
+        }
+    }
+    Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap()
+}
+
+fn bumps() -> impl Strategy<Value = Vec<(f64, f64, f64, f64)>> {
+    prop::collection::vec((0.0..60.0f64, 0.0..90.0f64, 50.0..400.0f64, 5.0..20.0f64), 1..6)
+}
+
+fn detection() -> DetectionModel {
+    DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0)
+}
+
+fn slow_limits() -> UavLimits {
+    // 100 m/s, so that a 2x down-sampled grid at 10 m layers allows climbs.
+    UavLimits { speed_mps: 100.0, omega_max_rad_s: 0.4, vz_max_mps: 20.0, h_min_agl_m: 35.0, h_max_agl_m: 250.0 }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    #[test]
+    fn risk_astar_paths_satisfy_constraints(b in bumps(), radar_c in 0.0..90.0f64, radar_r in 0.0..60.0f64) {
+        let t = hills(60, 90, &b);
+        let det = detection();
+        let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
+        let fc = StaticForecast(vec![site]);
+        let lim = slow_limits();
+        let start = UavState { r: 30.0, c: 2.0, psi_rad: 0.0, h_asl_m: t.elevation(30.0, 2.0) + 80.0 };
+        let req = PlanRequest { terrain: &t, detection: &det, limits: lim, start, start_time_s: 0.0, goal: (30.0, 86.0), goal_agl_m: 80.0, forecast: &fc, cancel: &|| false };
+        let params = RiskAstarParams { downsample: 2, start_escape_m: 0.0, masking_margin_m: 0.0, ..Default::default() };
+        if let Ok(o) = plan_risk_astar(&req, &params) {
+            for w in o.nodes.windows(2) {
+                let (a, b) = (w[0], w[1]);
+                // Terrain band at the node (the DEM sample under it).
+                let agl = b.2 - t.at(b.0 as usize, b.1 as usize);
+                prop_assert!(agl >= lim.h_min_agl_m - 1e-6 && agl <= lim.h_max_agl_m + 1e-6, "agl {agl}");
+                // Climb rate between nodes at their ETAs.
+                let dt = b.3 - a.3;
+                prop_assert!(dt > 0.0);
+                prop_assert!((b.2 - a.2).abs() / dt <= lim.vz_max_mps + 1e-6);
+                // Radar: below threshold with σ_max at the node's ETA.
+                let m = det.fused(&t, risk_guidance::terrain::GridPoint3 { r: b.0, c: b.1, h_asl_m: b.2 }, None, &[site]).metric;
+                prop_assert!(m < det.eta(), "M/eta = {}", m / det.eta());
+            }
+        }
+    }
+
+    #[test]
+    fn zero_risk_weight_matches_dijkstra(b in bumps()) {
+        let t = hills(40, 50, &b);
+        let det = detection();
+        let fc = StaticForecast(vec![]);
+        let lim = slow_limits();
+        let start = UavState { r: 20.0, c: 2.0, psi_rad: 0.0, h_asl_m: t.elevation(20.0, 2.0) + 80.0 };
+        let req = PlanRequest { terrain: &t, detection: &det, limits: lim, start, start_time_s: 0.0, goal: (20.0, 46.0), goal_agl_m: 80.0, forecast: &fc, cancel: &|| false };
+        let params = RiskAstarParams { downsample: 2, risk_weight: 0.0, ..Default::default() };
+        let astar = plan_risk_astar(&req, &params);
+        // Plain Dijkstra over the same graph.
+        let grid = LayeredGrid::new(&t, 2, params.layer_spacing_m, lim, true);
+        let (si, sj) = grid.cell_of(start.r, start.c);
+        let (lo, hi) = grid.layer_range(si, sj);
+        let sl = (((start.h_asl_m - grid.h0_m) / params.layer_spacing_m).round() as i32).clamp(lo, hi);
+        let s0 = grid.node(si, sj, sl).unwrap();
+        let (gi, gj) = grid.cell_of(20.0, 46.0);
+        let mut dist = vec![f64::INFINITY; grid.node_count()];
+        let mut heap = std::collections::BinaryHeap::new();
+        dist[s0 as usize] = 0.0;
+        heap.push(std::cmp::Reverse((0u64, s0)));
+        let mut best = None;
+        while let Some(std::cmp::Reverse((d_bits, n))) = heap.pop() {
+            let d = f64::from_bits(d_bits);
+            if d > dist[n as usize] { continue; }
+            let (i, j, _) = grid.decode(n);
+            if (i, j) == (gi, gj) { best = Some(d); break; }
+            grid.for_each_successor(n, |m: NodeId, _dxy, d3| {
+                let nd = d + d3;
+                if nd < dist[m as usize] {
+                    dist[m as usize] = nd;
+                    heap.push(std::cmp::Reverse((nd.to_bits(), m)));
+                }
+            });
+        }
+        match (astar, best) {
+            (Ok(o), Some(d)) => prop_assert!((o.cost - d).abs() <= 1e-6 * d.max(1.0), "A* {} vs Dijkstra {}", o.cost, d),
+            (Err(_), None) => {}
+            (a, d) => prop_assert!(false, "A* {:?} vs Dijkstra {:?}", a.map(|o| o.cost), d),
+        }
+    }
+
+    #[test]
+    fn mpc_command_rollout_is_never_detected(b in bumps(), radar_c in 0.0..120.0f64, radar_r in 0.0..120.0f64, psi in -3.1..3.1f64) {
+        // A 120 x 120 map (3.6 km) with a radar; the MPC at the centre.
+        let t = hills(120, 120, &b.iter().map(|&(r, c, a, w)| (r * 2.0, c * 1.3, a, w * 2.0)).collect::<Vec<_>>());
+        let det = detection();
+        let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
+        let fc = StaticForecast(vec![site]);
+        let lim = UavLimits { speed_mps: 40.0, ..UavLimits::default() };
+        let state = UavState { r: 60.0, c: 60.0, psi_rad: psi, h_asl_m: t.elevation(60.0, 60.0) + 60.0 };
+        let poly = [(60.0, 60.0, state.h_asl_m), (60.0, 110.0, state.h_asl_m)];
+        let reference = risk_guidance::planner::ReferencePath::from_polyline(&poly, 30.0, 50.0, 0.0, lim.speed_mps, |_, _, _, _| 0.0);
+        let params = MpcParams { n1: 3, n2: 3, masking_margin_m: 0.0, max_check_spacing_m: 20.0, ..MpcParams::default() };
+        let mut mpc = Mpc::new(params);
+        let out = mpc.update(&MpcInput { terrain: &t, detection: &det, limits: lim, altitude_model: AltitudeModel::Clip, state, time_s: 0.0, prev_control: Control::default(), reference: &reference, forecast: &fc });
+        prop_assume!(out.feasible);
+        // Re-fly the chosen rollout at every check point and score it with the evaluator.
+        let e = mpc.last_rollouts().iter().filter(|e| e.feasible).min_by(|x, y| x.cost.total().total_cmp(&y.cost.total())).copied().unwrap();
+        let controls = params.grid.controls(lim.omega_max_rad_s, lim.vz_max_mps);
+        let n_sub = ((lim.speed_mps * params.dt_s / params.max_check_spacing_m).ceil()) as usize;
+        let mut samples = Vec::new();
+        let mut st = state;
+        let mut t_s = 0.0;
+        for seg in 0..2 {
+            let (w, vz) = controls[if seg == 0 { e.first } else { e.second }];
+            for _ in 0..3 {
+                let mut h = st.h_asl_m;
+                let start = st;
+                for k in 1..=n_sub {
+                    let tau = params.dt_s * k as f64 / n_sub as f64;
+                    let (r, c, p) = advance_horizontal(&start, w, lim.speed_mps / 30.0, tau, Integration::Arc);
+                    let z = t.elevation(r, c);
+                    h = z + (h + vz * params.dt_s / n_sub as f64 - z).clamp(lim.h_min_agl_m, lim.h_max_agl_m);
+                    st = UavState { r, c, psi_rad: p, h_asl_m: h };
+                    samples.push(Sample { t_s: t_s + tau, state: st, h_agl_m: h - z, control: Control::default() });
+                }
+                t_s += params.dt_s;
+            }
+        }
+        let ev = Evaluator::new(t.rows(), t.cols(), 30.0, t.samples(), RadarEquation::default(), RcsModel::default(), 0.0, lim);
+        let g = *t.geometry();
+        let pos = g.to_map(risk_guidance::geo::GridPoint { r: radar_r, c: radar_c });
+        let (m, _) = ev.score(&samples, &|_| vec![(pos, 15.0)], true, false);
+        prop_assert!(m.peak_metric_ratio < 1.0, "commanded rollout reaches M/eta = {}", m.peak_metric_ratio);
+    }
+
+    #[test]
+    fn dem_reader_round_trips(vals in prop::collection::vec(-400i32..8000, 6 * 7), fmt in 0usize..5, comp in 0usize..3, pred in any::<bool>()) {
+        let z: Vec<f32> = vals.iter().map(|&v| v as f32).collect();
+        let t = Terrain::new(6, 7, 25.0, z, Georef { crs: CrsKind::Projected { epsg: Some(32648) }, origin_easting_m: 500_012.5, origin_northing_m: 3_600_012.5 }).unwrap();
+        let fmt = [DemSampleFormat::I16, DemSampleFormat::U16, DemSampleFormat::I32, DemSampleFormat::F32, DemSampleFormat::F64][fmt];
+        let comp = [WriteCompression::None, WriteCompression::Lzw, WriteCompression::Deflate][comp];
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.tif");
+        write_geotiff(&p, &t, fmt, comp, pred, Some(32648)).unwrap();
+        let back = read_geotiff(&p, &NodataPolicy::default()).unwrap();
+        let expect: Vec<f32> = if fmt == DemSampleFormat::U16 { t.samples().iter().map(|v| v.max(0.0)).collect() } else { t.samples().to_vec() };
+        prop_assert_eq!(back.samples(), &expect[..]);
+        prop_assert_eq!(back.georef(), t.georef());
+    }
+}
+
+#[test]
+fn forecast_trait_is_object_safe() {
+    let f: &dyn Forecast = &StaticForecast(vec![]);
+    let mut v = vec![RadarSite { r: 0.0, c: 0.0, antenna_asl_m: 0.0 }];
+    f.sites_at(0.0, &mut v);
+    assert!(v.is_empty());
+}
