@@ -12,7 +12,10 @@ fn main() {
         .iter()
         .map(|s| {
             let v: Vec<f64> = s.split(',').map(|x| x.parse().unwrap()).collect();
-            let p = g.to_grid(risk_guidance::geo::MapPoint { x_m: v[0], y_m: v[1] });
+            let p = g.to_grid(risk_guidance::geo::MapPoint {
+                x_m: v[0],
+                y_m: v[1],
+            });
             RadarSite::on_terrain(&t, p.r, p.c, 15.0)
         })
         .collect();
@@ -21,8 +24,14 @@ fn main() {
     idx.sort_by(|&a, &b| t.samples()[b].total_cmp(&t.samples()[a]));
     let mut peaks: Vec<(f64, f64, f64)> = Vec::new();
     for i in idx {
-        let p = g.to_map(risk_guidance::geo::GridPoint { r: (i / t.cols()) as f64, c: (i % t.cols()) as f64 });
-        if peaks.iter().all(|q| (q.0 - p.x_m).hypot(q.1 - p.y_m) > 3000.0) {
+        let p = g.to_map(risk_guidance::geo::GridPoint {
+            r: (i / t.cols()) as f64,
+            c: (i % t.cols()) as f64,
+        });
+        if peaks
+            .iter()
+            .all(|q| (q.0 - p.x_m).hypot(q.1 - p.y_m) > 3000.0)
+        {
             peaks.push((p.x_m, p.y_m, t.samples()[i] as f64));
         }
         if peaks.len() == 12 {
@@ -33,6 +42,24 @@ fn main() {
         println!("peak {:.0},{:.0} {:.0} m", p.0, p.1, p.2);
     }
     let det = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0);
-    println!("{} x {} cells of {:.1} m, {:.0}..{:.0} m", t.rows(), t.cols(), t.cell_size_m(), t.min_elevation_m(), t.max_elevation_m());
-    risk_guidance::report::plot_heatmap(std::path::Path::new(&a[2]), &a[1], &t, &det, &sites, &[], 80.0, None, &[]).unwrap();
+    println!(
+        "{} x {} cells of {:.1} m, {:.0}..{:.0} m",
+        t.rows(),
+        t.cols(),
+        t.cell_size_m(),
+        t.min_elevation_m(),
+        t.max_elevation_m()
+    );
+    risk_guidance::report::plot_heatmap(
+        std::path::Path::new(&a[2]),
+        &a[1],
+        &t,
+        &det,
+        &sites,
+        &[],
+        80.0,
+        None,
+        &[],
+    )
+    .unwrap();
 }

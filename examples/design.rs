@@ -29,15 +29,32 @@ fn main() {
             } else {
                 sc.goal = (p.r, p.c);
             }
-            let d = ((sc.goal.0 - sc.start.r).powi(2) + (sc.goal.1 - sc.start.c).powi(2)).sqrt() * g.cell_size_m;
+            let d = ((sc.goal.0 - sc.start.r).powi(2) + (sc.goal.1 - sc.start.c).powi(2)).sqrt()
+                * g.cell_size_m;
             if d > 0.4 * w.max(h) {
                 let m = straight_line_metrics(&sc, 1, 80.0);
                 if m.exposure_time_s > 0.0 {
-                    let req = PlanRequest { terrain: &sc.terrain, detection: &sc.detection, limits: sc.limits, start: sc.start, start_time_s: 0.0, goal: sc.goal, goal_agl_m: 80.0, forecast: &fc, cancel: &|| false };
+                    let req = PlanRequest {
+                        terrain: &sc.terrain,
+                        detection: &sc.detection,
+                        limits: sc.limits,
+                        start: sc.start,
+                        start_time_s: 0.0,
+                        goal: sc.goal,
+                        goal_agl_m: 80.0,
+                        forecast: &fc,
+                        cancel: &|| false,
+                    };
                     let mut pp = sc.planner;
                     pp.max_time_s = 20.0;
                     match plan_risk_astar(&req, &pp) {
-                        Ok(o) => println!("point {x:.0},{y:.0}: dist {d:.0} straight exposure {:.1}s | plan {:.0} m min margin {:.0} ({:.1}s)", m.exposure_time_s, o.path.length_m(), o.path.min_margin(), o.planning_time_s),
+                        Ok(o) => println!(
+                            "point {x:.0},{y:.0}: dist {d:.0} straight exposure {:.1}s | plan {:.0} m min margin {:.0} ({:.1}s)",
+                            m.exposure_time_s,
+                            o.path.length_m(),
+                            o.path.min_margin(),
+                            o.planning_time_s
+                        ),
                         Err(e) => println!("point {x:.0},{y:.0}: plan failed {e}"),
                     }
                 }

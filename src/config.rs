@@ -33,24 +33,44 @@ pub enum ConfigError {
 
 impl ConfigError {
     /// An [`ConfigError::Invalid`] error.
-    pub fn invalid(field: impl Into<String>, value: impl std::fmt::Display, reason: impl Into<String>) -> Self {
-        ConfigError::Invalid { field: field.into(), value: value.to_string(), reason: reason.into() }
+    pub fn invalid(
+        field: impl Into<String>,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> Self {
+        ConfigError::Invalid {
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
     }
 }
 
 /// Requires `v` finite and `> 0`.
 pub fn positive(field: &str, v: f64) -> Result<f64, ConfigError> {
-    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(ConfigError::invalid(field, v, "must be finite and > 0")) }
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(field, v, "must be finite and > 0"))
+    }
 }
 
 /// Requires `v` finite and `>= 0`.
 pub fn non_negative(field: &str, v: f64) -> Result<f64, ConfigError> {
-    if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(ConfigError::invalid(field, v, "must be finite and >= 0")) }
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(field, v, "must be finite and >= 0"))
+    }
 }
 
 /// Requires `v` finite.
 pub fn finite(field: &str, v: f64) -> Result<f64, ConfigError> {
-    if v.is_finite() { Ok(v) } else { Err(ConfigError::invalid(field, v, "must be finite")) }
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(field, v, "must be finite"))
+    }
 }
 
 #[cfg(test)]
@@ -60,7 +80,10 @@ mod tests {
     #[test]
     fn field_checks_name_field_and_value() {
         let e = positive("uav.speed_kmh", -3.0).unwrap_err();
-        assert_eq!(e.to_string(), "invalid uav.speed_kmh = -3: must be finite and > 0");
+        assert_eq!(
+            e.to_string(),
+            "invalid uav.speed_kmh = -3: must be finite and > 0"
+        );
         assert!(non_negative("x", f64::NAN).is_err());
         assert!(finite("x", f64::INFINITY).is_err());
         assert_eq!(non_negative("x", 0.0).unwrap(), 0.0);

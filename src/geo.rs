@@ -60,7 +60,11 @@ pub struct Georef {
 impl Georef {
     /// A georeference for synthetic terrain: the CRS coordinates equal map coordinates.
     pub fn synthetic() -> Self {
-        Georef { crs: CrsKind::Synthetic, origin_easting_m: 0.0, origin_northing_m: 0.0 }
+        Georef {
+            crs: CrsKind::Synthetic,
+            origin_easting_m: 0.0,
+            origin_northing_m: 0.0,
+        }
     }
 }
 
@@ -78,11 +82,17 @@ pub struct GridGeometry {
 impl GridGeometry {
     /// Grid -> map.
     pub fn to_map(&self, p: GridPoint) -> MapPoint {
-        MapPoint { x_m: p.c * self.cell_size_m, y_m: (self.rows as f64 - 1.0 - p.r) * self.cell_size_m }
+        MapPoint {
+            x_m: p.c * self.cell_size_m,
+            y_m: (self.rows as f64 - 1.0 - p.r) * self.cell_size_m,
+        }
     }
     /// Map -> grid.
     pub fn to_grid(&self, p: MapPoint) -> GridPoint {
-        GridPoint { r: self.rows as f64 - 1.0 - p.y_m / self.cell_size_m, c: p.x_m / self.cell_size_m }
+        GridPoint {
+            r: self.rows as f64 - 1.0 - p.y_m / self.cell_size_m,
+            c: p.x_m / self.cell_size_m,
+        }
     }
     /// True when `(r, c)` lies inside the sampled area `[0, rows-1] x [0, cols-1]`.
     pub fn contains(&self, r: f64, c: f64) -> bool {
@@ -90,7 +100,10 @@ impl GridGeometry {
     }
     /// Map extent `(x_max_m, y_max_m)`; the minimum is `(0, 0)`.
     pub fn extent_m(&self) -> (f64, f64) {
-        ((self.cols - 1) as f64 * self.cell_size_m, (self.rows - 1) as f64 * self.cell_size_m)
+        (
+            (self.cols - 1) as f64 * self.cell_size_m,
+            (self.rows - 1) as f64 * self.cell_size_m,
+        )
     }
 }
 
@@ -111,7 +124,11 @@ mod tests {
 
     #[test]
     fn grid_map_round_trip_and_orientation() {
-        let g = GridGeometry { rows: 11, cols: 21, cell_size_m: 30.0 };
+        let g = GridGeometry {
+            rows: 11,
+            cols: 21,
+            cell_size_m: 30.0,
+        };
         // GIVEN the south-west cell centre WHEN converted THEN it is the origin.
         let o = g.to_map(GridPoint { r: 10.0, c: 0.0 });
         assert_eq!((o.x_m, o.y_m), (0.0, 0.0));
@@ -125,7 +142,11 @@ mod tests {
     #[test]
     fn heading_conversion() {
         // psi = +pi/2 points along +row = south; ENU yaw of south is -pi/2.
-        assert!((grid_heading_to_enu_yaw(std::f64::consts::FRAC_PI_2) + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!(
+            (grid_heading_to_enu_yaw(std::f64::consts::FRAC_PI_2) + std::f64::consts::FRAC_PI_2)
+                .abs()
+                < 1e-12
+        );
         assert!((enu_yaw_to_grid_heading(0.3) + 0.3).abs() < 1e-12);
     }
 }

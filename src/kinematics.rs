@@ -82,19 +82,37 @@ pub struct UavState {
 /// Horizontal pose after flying `(ω, v_xy)` for `tau` seconds from `(r, c, ψ)`.
 /// `speed_px` is `v_xy / s` [cells/s].
 #[inline]
-pub fn advance_horizontal(s: &UavState, omega: f64, speed_px: f64, tau: f64, integration: Integration) -> (f64, f64, f64) {
+pub fn advance_horizontal(
+    s: &UavState,
+    omega: f64,
+    speed_px: f64,
+    tau: f64,
+    integration: Integration,
+) -> (f64, f64, f64) {
     match integration {
         Integration::Euler => {
             let psi = wrap_angle(s.psi_rad + omega * tau);
-            (s.r + speed_px * tau * psi.sin(), s.c + speed_px * tau * psi.cos(), psi)
+            (
+                s.r + speed_px * tau * psi.sin(),
+                s.c + speed_px * tau * psi.cos(),
+                psi,
+            )
         }
         Integration::Arc => {
             let psi1 = s.psi_rad + omega * tau;
             if omega.abs() < 1e-9 {
-                (s.r + speed_px * tau * s.psi_rad.sin(), s.c + speed_px * tau * s.psi_rad.cos(), wrap_angle(psi1))
+                (
+                    s.r + speed_px * tau * s.psi_rad.sin(),
+                    s.c + speed_px * tau * s.psi_rad.cos(),
+                    wrap_angle(psi1),
+                )
             } else {
                 let k = speed_px / omega;
-                (s.r - k * (psi1.cos() - s.psi_rad.cos()), s.c + k * (psi1.sin() - s.psi_rad.sin()), wrap_angle(psi1))
+                (
+                    s.r - k * (psi1.cos() - s.psi_rad.cos()),
+                    s.c + k * (psi1.sin() - s.psi_rad.sin()),
+                    wrap_angle(psi1),
+                )
             }
         }
     }
@@ -113,13 +131,24 @@ pub struct AltitudeUpdate {
 
 /// Vertical update at the new horizontal position: `h̃ = h + v_z τ`, then clip or check.
 #[inline]
-pub fn update_altitude(h_asl_m: f64, vz: f64, tau: f64, ground_m: f64, limits: &UavLimits, model: AltitudeModel) -> AltitudeUpdate {
+pub fn update_altitude(
+    h_asl_m: f64,
+    vz: f64,
+    tau: f64,
+    ground_m: f64,
+    limits: &UavLimits,
+    model: AltitudeModel,
+) -> AltitudeUpdate {
     let raw_asl = h_asl_m + vz * tau;
     let raw_agl = raw_asl - ground_m;
     match model {
         AltitudeModel::Clip => {
             let agl = raw_agl.clamp(limits.h_min_agl_m, limits.h_max_agl_m);
-            AltitudeUpdate { h_asl_m: ground_m + agl, h_agl_m: agl, violation: false }
+            AltitudeUpdate {
+                h_asl_m: ground_m + agl,
+                h_agl_m: agl,
+                violation: false,
+            }
         }
         AltitudeModel::Strict => AltitudeUpdate {
             h_asl_m: raw_asl,
@@ -131,6 +160,7 @@ pub fn update_altitude(h_asl_m: f64, vz: f64, tau: f64, ground_m: f64, limits: &
 
 /// One step of the paper's discrete model (MODEL §2) with controls saturated to the limits.
 /// Returns the new state and the altitude update (AGL, violation flag).
+#[allow(clippy::too_many_arguments)]
 pub fn step(
     s: &UavState,
     omega: f64,
@@ -146,7 +176,15 @@ pub fn step(
     let speed_px = limits.speed_mps / terrain.cell_size_m();
     let (r, c, psi) = advance_horizontal(s, omega, speed_px, dt, integration);
     let alt = update_altitude(s.h_asl_m, vz, dt, terrain.elevation(r, c), limits, model);
-    (UavState { r, c, psi_rad: psi, h_asl_m: alt.h_asl_m }, alt)
+    (
+        UavState {
+            r,
+            c,
+            psi_rad: psi,
+            h_asl_m: alt.h_asl_m,
+        },
+        alt,
+    )
 }
 
 #[cfg(test)]
@@ -173,24 +211,67 @@ mod tests {
         // GIVEN 150 m/s, s = 30 m, Δt = 2 s, ψ0 = 0, ω = π/4 rad/s -> ψ1 = π/2 (south).
         // THEN Euler moves 300 m = 10 cells along +r; column unchanged.
         let t = flat(100.0);
-        let lim = UavLimits { speed_mps: 150.0, omega_max_rad_s: 1.0, ..Default::default() };
-        let s0 = UavState { r: 50.0, c: 50.0, psi_rad: 0.0, h_asl_m: 180.0 };
-        let (s1, alt) = step(&s0, PI / 4.0, 5.0, 2.0, &t, &lim, AltitudeModel::Strict, Integration::Euler);
+        let lim = UavLimits {
+            speed_mps: 150.0,
+            omega_max_rad_s: 1.0,
+            ..Default::default()
+        };
+        let s0 = UavState {
+            r: 50.0,
+            c: 50.0,
+            psi_rad: 0.0,
+            h_asl_m: 180.0,
+        };
+        let (s1, alt) = step(
+            &s0,
+            PI / 4.0,
+            5.0,
+            2.0,
+            &t,
+            &lim,
+            AltitudeModel::Strict,
+            Integration::Euler,
+        );
         assert!((s1.psi_rad - FRAC_PI_2).abs() < 1e-12);
         assert!((s1.r - 60.0).abs() < 1e-9 && (s1.c - 50.0).abs() < 1e-9);
         // Vertical: 180 + 5*2 = 190 ASL, 90 AGL, inside [35, 250].
-        assert!((s1.h_asl_m - 190.0).abs() < 1e-12 && (alt.h_agl_m - 90.0).abs() < 1e-12 && !alt.violation);
+        assert!(
+            (s1.h_asl_m - 190.0).abs() < 1e-12
+                && (alt.h_agl_m - 90.0).abs() < 1e-12
+                && !alt.violation
+        );
     }
 
     #[test]
     fn arc_step_quarter_turn() {
         // Quarter turn at radius R = v/ω: from heading 0 at (r, c) the arc ends at (r + R, c + R) in cells.
         let t = flat(0.0);
-        let lim = UavLimits { speed_mps: 150.0, omega_max_rad_s: 1.0, ..Default::default() };
-        let s0 = UavState { r: 50.0, c: 50.0, psi_rad: 0.0, h_asl_m: 80.0 };
-        let (s1, _) = step(&s0, PI / 4.0, 0.0, 2.0, &t, &lim, AltitudeModel::Clip, Integration::Arc);
+        let lim = UavLimits {
+            speed_mps: 150.0,
+            omega_max_rad_s: 1.0,
+            ..Default::default()
+        };
+        let s0 = UavState {
+            r: 50.0,
+            c: 50.0,
+            psi_rad: 0.0,
+            h_asl_m: 80.0,
+        };
+        let (s1, _) = step(
+            &s0,
+            PI / 4.0,
+            0.0,
+            2.0,
+            &t,
+            &lim,
+            AltitudeModel::Clip,
+            Integration::Arc,
+        );
         let radius_cells = 150.0 / (PI / 4.0) / 30.0;
-        assert!((s1.r - (50.0 + radius_cells)).abs() < 1e-9 && (s1.c - (50.0 + radius_cells)).abs() < 1e-9);
+        assert!(
+            (s1.r - (50.0 + radius_cells)).abs() < 1e-9
+                && (s1.c - (50.0 + radius_cells)).abs() < 1e-9
+        );
     }
 
     #[test]
@@ -199,13 +280,49 @@ mod tests {
         // THEN clip puts it at h_min AGL, strict keeps -120 AGL and flags a violation.
         let t = flat(300.0);
         let lim = UavLimits::default();
-        let s0 = UavState { r: 50.0, c: 50.0, psi_rad: 0.0, h_asl_m: 180.0 };
-        let (c1, ca) = step(&s0, 0.0, 0.0, 3.0, &t, &lim, AltitudeModel::Clip, Integration::Euler);
+        let s0 = UavState {
+            r: 50.0,
+            c: 50.0,
+            psi_rad: 0.0,
+            h_asl_m: 180.0,
+        };
+        let (c1, ca) = step(
+            &s0,
+            0.0,
+            0.0,
+            3.0,
+            &t,
+            &lim,
+            AltitudeModel::Clip,
+            Integration::Euler,
+        );
         assert!((c1.h_asl_m - 335.0).abs() < 1e-12 && !ca.violation);
-        let (s1, sa) = step(&s0, 0.0, 0.0, 3.0, &t, &lim, AltitudeModel::Strict, Integration::Euler);
-        assert!((s1.h_asl_m - 180.0).abs() < 1e-12 && sa.violation && (sa.h_agl_m + 120.0).abs() < 1e-12);
+        let (s1, sa) = step(
+            &s0,
+            0.0,
+            0.0,
+            3.0,
+            &t,
+            &lim,
+            AltitudeModel::Strict,
+            Integration::Euler,
+        );
+        assert!(
+            (s1.h_asl_m - 180.0).abs() < 1e-12
+                && sa.violation
+                && (sa.h_agl_m + 120.0).abs() < 1e-12
+        );
         // Controls are saturated to the limits.
-        let (s2, _) = step(&s0, 10.0, 0.0, 1.0, &t, &lim, AltitudeModel::Clip, Integration::Euler);
+        let (s2, _) = step(
+            &s0,
+            10.0,
+            0.0,
+            1.0,
+            &t,
+            &lim,
+            AltitudeModel::Clip,
+            Integration::Euler,
+        );
         assert!((s2.psi_rad - lim.omega_max_rad_s).abs() < 1e-12);
     }
 }

@@ -16,7 +16,10 @@ pub struct RcsModel {
 
 impl Default for RcsModel {
     fn default() -> Self {
-        RcsModel { sigma_front_m2: 0.1, sigma_side_m2: 1.0 }
+        RcsModel {
+            sigma_front_m2: 0.1,
+            sigma_side_m2: 1.0,
+        }
     }
 }
 

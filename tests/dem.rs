@@ -4,43 +4,99 @@
 mod common;
 
 use risk_guidance::geo::{CrsKind, Georef};
-use risk_guidance::terrain::{DemError, DemSampleFormat, NodataPolicy, Terrain, WriteCompression, read_geotiff, write_geotiff};
+use risk_guidance::terrain::{
+    DemError, DemSampleFormat, NodataPolicy, Terrain, WriteCompression, read_geotiff, write_geotiff,
+};
 
 #[test]
 fn all_four_fixtures_load() {
     let Some(dir) = common::dem_dir() else { return };
     let cases = [
-        ("srtm_bigtujunga30m_utm11.tif", 643, 1197, 315.0, 2295.0, Some(32611)),
-        ("baja_sspm_aster30m.tif", 749, 623, 850.0, 2802.0, Some(32611)),
-        ("qinling_foping_aster30m.tif", 58, 78, 2014.0, 2569.0, Some(32648)),
+        (
+            "srtm_bigtujunga30m_utm11.tif",
+            643,
+            1197,
+            315.0,
+            2295.0,
+            Some(32611),
+        ),
+        (
+            "baja_sspm_aster30m.tif",
+            749,
+            623,
+            850.0,
+            2802.0,
+            Some(32611),
+        ),
+        (
+            "qinling_foping_aster30m.tif",
+            58,
+            78,
+            2014.0,
+            2569.0,
+            Some(32648),
+        ),
     ];
     for (name, rows, cols, zmin, zmax, epsg) in cases {
-        let t = read_geotiff(&dir.join(name), &NodataPolicy::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let t = read_geotiff(&dir.join(name), &NodataPolicy::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!((t.rows(), t.cols()), (rows, cols), "{name}");
-        assert!((t.cell_size_m() - 30.0).abs() < 0.5, "{name}: {}", t.cell_size_m());
-        assert!((t.min_elevation_m() - zmin).abs() < 2.0 && (t.max_elevation_m() - zmax).abs() < 2.0, "{name}: {} {}", t.min_elevation_m(), t.max_elevation_m());
+        assert!(
+            (t.cell_size_m() - 30.0).abs() < 0.5,
+            "{name}: {}",
+            t.cell_size_m()
+        );
+        assert!(
+            (t.min_elevation_m() - zmin).abs() < 2.0 && (t.max_elevation_m() - zmax).abs() < 2.0,
+            "{name}: {} {}",
+            t.min_elevation_m(),
+            t.max_elevation_m()
+        );
         assert_eq!(t.georef().crs, CrsKind::Projected { epsg }, "{name}");
         // UTM eastings are within (100 km, 900 km).
         assert!(t.georef().origin_easting_m > 1e5 && t.georef().origin_easting_m < 9e5);
     }
     // Geographic: resampled to a local metric grid of ~230 m.
     let t = read_geotiff(&dir.join("rmnp-dem.tif"), &NodataPolicy::default()).unwrap();
-    assert!(matches!(t.georef().crs, CrsKind::LocalFromGeographic { epsg: Some(4326), .. }));
-    assert!(t.cell_size_m() > 150.0 && t.cell_size_m() < 260.0, "{}", t.cell_size_m());
+    assert!(matches!(
+        t.georef().crs,
+        CrsKind::LocalFromGeographic {
+            epsg: Some(4326),
+            ..
+        }
+    ));
+    assert!(
+        t.cell_size_m() > 150.0 && t.cell_size_m() < 260.0,
+        "{}",
+        t.cell_size_m()
+    );
     let (w, h) = t.geometry().extent_m();
-    assert!(w > 30_000.0 && w < 40_000.0 && h > 38_000.0 && h < 48_000.0, "{w} x {h}");
-    assert!((t.max_elevation_m() - 4261.0).abs() < 120.0, "{}", t.max_elevation_m());
+    assert!(
+        w > 30_000.0 && w < 40_000.0 && h > 38_000.0 && h < 48_000.0,
+        "{w} x {h}"
+    );
+    assert!(
+        (t.max_elevation_m() - 4261.0).abs() < 120.0,
+        "{}",
+        t.max_elevation_m()
+    );
 }
 
 #[test]
 fn mount_lukens_reads_published_height() {
     let Some(dir) = common::dem_dir() else { return };
-    let t = read_geotiff(&dir.join("srtm_bigtujunga30m_utm11.tif"), &NodataPolicy::default()).unwrap();
+    let t = read_geotiff(
+        &dir.join("srtm_bigtujunga30m_utm11.tif"),
+        &NodataPolicy::default(),
+    )
+    .unwrap();
     // Mount Lukens, 34.2689 N 118.2384 W = UTM 11N E 386_470, N 3_792_450 (approx).
     let g = t.georef();
     let x = 386_470.0 - g.origin_easting_m;
     let y = 3_792_450.0 - g.origin_northing_m;
-    let p = t.geometry().to_grid(risk_guidance::geo::MapPoint { x_m: x, y_m: y });
+    let p = t
+        .geometry()
+        .to_grid(risk_guidance::geo::MapPoint { x_m: x, y_m: y });
     // Highest point within 300 m.
     let mut best = f64::MIN;
     for dr in -10..=10 {
@@ -52,16 +108,39 @@ fn mount_lukens_reads_published_height() {
 }
 
 fn sample_terrain() -> Terrain {
-    let z: Vec<f32> = (0..40 * 30).map(|i| (1000 + (i * 37) % 500) as f32).collect();
-    Terrain::new(40, 30, 30.0, z, Georef { crs: CrsKind::Projected { epsg: Some(32611) }, origin_easting_m: 400_015.0, origin_northing_m: 3_700_015.0 }).unwrap()
+    let z: Vec<f32> = (0..40 * 30)
+        .map(|i| (1000 + (i * 37) % 500) as f32)
+        .collect();
+    Terrain::new(
+        40,
+        30,
+        30.0,
+        z,
+        Georef {
+            crs: CrsKind::Projected { epsg: Some(32611) },
+            origin_easting_m: 400_015.0,
+            origin_northing_m: 3_700_015.0,
+        },
+    )
+    .unwrap()
 }
 
 #[test]
 fn writer_round_trips_every_format_and_compression() {
     let t = sample_terrain();
     let dir = tempfile::tempdir().unwrap();
-    for fmt in [DemSampleFormat::I16, DemSampleFormat::U16, DemSampleFormat::I32, DemSampleFormat::F32, DemSampleFormat::F64] {
-        for comp in [WriteCompression::None, WriteCompression::Lzw, WriteCompression::Deflate] {
+    for fmt in [
+        DemSampleFormat::I16,
+        DemSampleFormat::U16,
+        DemSampleFormat::I32,
+        DemSampleFormat::F32,
+        DemSampleFormat::F64,
+    ] {
+        for comp in [
+            WriteCompression::None,
+            WriteCompression::Lzw,
+            WriteCompression::Deflate,
+        ] {
             for pred in [false, true] {
                 let path = dir.path().join(format!("{fmt:?}-{comp:?}-{pred}.tif"));
                 write_geotiff(&path, &t, fmt, comp, pred, Some(32611)).unwrap();
@@ -88,16 +167,33 @@ fn bad_files_give_clear_errors() {
     assert!(matches!(e, DemError::Io { .. }));
     // Truncated.
     let good = dir.path().join("good.tif");
-    write_geotiff(&good, &sample_terrain(), DemSampleFormat::I16, WriteCompression::None, false, None).unwrap();
+    write_geotiff(
+        &good,
+        &sample_terrain(),
+        DemSampleFormat::I16,
+        WriteCompression::None,
+        false,
+        None,
+    )
+    .unwrap();
     let bytes = std::fs::read(&good).unwrap();
     let cut = dir.path().join("cut.tif");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let e = read_geotiff(&cut, &NodataPolicy::default()).unwrap_err();
-    assert!(matches!(e, DemError::Decode { .. } | DemError::NotTiff { .. } | DemError::MissingTag { .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            DemError::Decode { .. } | DemError::NotTiff { .. } | DemError::MissingTag { .. }
+        ),
+        "{e}"
+    );
     // Zero pixel size: patch the ModelPixelScale doubles.
     let mut zero = bytes.clone();
     let needle = 30.0f64.to_le_bytes();
-    let pos = zero.windows(8).position(|w| w == needle).expect("pixel scale in file");
+    let pos = zero
+        .windows(8)
+        .position(|w| w == needle)
+        .expect("pixel scale in file");
     zero[pos..pos + 8].copy_from_slice(&0.0f64.to_le_bytes());
     let zp = dir.path().join("zero.tif");
     std::fs::write(&zp, &zero).unwrap();
@@ -117,7 +213,8 @@ fn unsupported_sample_format_is_refused() {
     let p = dir.path().join("rgb.tif");
     let f = std::fs::File::create(&p).unwrap();
     let mut enc = tiff::encoder::TiffEncoder::new(f).unwrap();
-    enc.write_image::<tiff::encoder::colortype::RGB8>(2, 2, &[0u8; 12]).unwrap();
+    enc.write_image::<tiff::encoder::colortype::RGB8>(2, 2, &[0u8; 12])
+        .unwrap();
     let e = read_geotiff(&p, &NodataPolicy::default()).unwrap_err();
     assert!(matches!(e, DemError::UnsupportedSampleFormat { .. }), "{e}");
 }

@@ -4,13 +4,17 @@
 use proptest::prelude::*;
 
 use risk_guidance::geo::{CrsKind, Georef};
-use risk_guidance::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
+use risk_guidance::kinematics::{
+    AltitudeModel, Integration, UavLimits, UavState, advance_horizontal,
+};
 use risk_guidance::mpc::{Control, Mpc, MpcInput, MpcParams};
 use risk_guidance::planner::{LayeredGrid, NodeId, PlanRequest, RiskAstarParams, plan_risk_astar};
 use risk_guidance::radar::{DetectionModel, Forecast, RadarEquation, RadarSite, StaticForecast};
 use risk_guidance::rcs::RcsModel;
 use risk_guidance::sim::{Evaluator, Sample};
-use risk_guidance::terrain::{DemSampleFormat, NodataPolicy, Terrain, WriteCompression, read_geotiff, write_geotiff};
+use risk_guidance::terrain::{
+    DemSampleFormat, NodataPolicy, Terrain, WriteCompression, read_geotiff, write_geotiff,
+};
 
 /// Smooth random hills: a sum of a few Gaussian bumps on a base.
 fn hills(rows: usize, cols: usize, bumps: &[(f64, f64, f64, f64)]) -> Terrain {
@@ -28,7 +32,10 @@ fn hills(rows: usize, cols: usize, bumps: &[(f64, f64, f64, f64)]) -> Terrain {
 }
 
 fn bumps() -> impl Strategy<Value = Vec<(f64, f64, f64, f64)>> {
-    prop::collection::vec((0.0..60.0f64, 0.0..90.0f64, 50.0..400.0f64, 5.0..20.0f64), 1..6)
+    prop::collection::vec(
+        (0.0..60.0f64, 0.0..90.0f64, 50.0..400.0f64, 5.0..20.0f64),
+        1..6,
+    )
 }
 
 fn detection() -> DetectionModel {
@@ -37,7 +44,13 @@ fn detection() -> DetectionModel {
 
 fn slow_limits() -> UavLimits {
     // 100 m/s, so that a 2x down-sampled grid at 10 m layers allows climbs.
-    UavLimits { speed_mps: 100.0, omega_max_rad_s: 0.4, vz_max_mps: 20.0, h_min_agl_m: 35.0, h_max_agl_m: 250.0 }
+    UavLimits {
+        speed_mps: 100.0,
+        omega_max_rad_s: 0.4,
+        vz_max_mps: 20.0,
+        h_min_agl_m: 35.0,
+        h_max_agl_m: 250.0,
+    }
 }
 
 proptest! {
@@ -176,7 +189,11 @@ proptest! {
 #[test]
 fn forecast_trait_is_object_safe() {
     let f: &dyn Forecast = &StaticForecast(vec![]);
-    let mut v = vec![RadarSite { r: 0.0, c: 0.0, antenna_asl_m: 0.0 }];
+    let mut v = vec![RadarSite {
+        r: 0.0,
+        c: 0.0,
+        antenna_asl_m: 0.0,
+    }];
     f.sites_at(0.0, &mut v);
     assert!(v.is_empty());
 }

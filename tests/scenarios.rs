@@ -9,21 +9,34 @@ use std::path::PathBuf;
 use risk_guidance::sim::{Scenario, SimError, run_trial, straight_line_metrics};
 
 fn scenario_file(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/scenarios").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("config/scenarios")
+        .join(name)
 }
 
 fn fly_trials(sc: &Scenario, seeds: &[u64]) {
     for &seed in seeds {
-        let r = run_trial(sc, seed, &|_| {}).unwrap_or_else(|e| panic!("{} seed {seed}: {e}", sc.name));
+        let r =
+            run_trial(sc, seed, &|_| {}).unwrap_or_else(|e| panic!("{} seed {seed}: {e}", sc.name));
         let m = &r.metrics;
         assert!(m.reached_goal, "{} seed {seed}: goal not reached", sc.name);
         assert_eq!(m.exposure_time_s, 0.0, "{} seed {seed}: exposed", sc.name);
-        assert!(m.peak_metric_ratio < 1.0, "{} seed {seed}: peak M/eta {}", sc.name, m.peak_metric_ratio);
+        assert!(
+            m.peak_metric_ratio < 1.0,
+            "{} seed {seed}: peak M/eta {}",
+            sc.name,
+            m.peak_metric_ratio
+        );
         assert!(m.success);
         // The executed path is at least the straight-line distance and flown at v_xy.
         let expect_l = m.total_time_s * sc.limits.speed_mps;
         assert!((m.path_length_m - expect_l).abs() < 0.01 * expect_l + 50.0);
-        assert!(r.samples.windows(2).all(|w| w[1].t_s - w[0].t_s <= 0.1 + 1e-9), "plant sampled at >= 10 Hz");
+        assert!(
+            r.samples
+                .windows(2)
+                .all(|w| w[1].t_s - w[0].t_s <= 0.1 + 1e-9),
+            "plant sampled at >= 10 Hz"
+        );
     }
 }
 
@@ -32,7 +45,10 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 #[test]
 fn default_scenario_succeeds_unexposed() {
     let sc = Scenario::embedded_default().unwrap();
-    assert!(straight_line_metrics(&sc, 1, 80.0).exposure_time_s > 0.0, "the direct route must be detected");
+    assert!(
+        straight_line_metrics(&sc, 1, 80.0).exposure_time_s > 0.0,
+        "the direct route must be detected"
+    );
     fly_trials(&sc, &SEEDS);
 }
 
@@ -63,7 +79,10 @@ fn impossible_scenario_reports_failure() {
     let sc = Scenario::from_yaml(&yaml, "impossible", None, None).unwrap();
     match run_trial(&sc, 1, &|_| {}) {
         Err(SimError::Plan(e)) => assert!(e.to_string().contains("no valid path"), "{e}"),
-        Ok(r) => assert!(!r.metrics.success && r.metrics.exposure_time_s > 0.0, "claimed success next to a radar"),
+        Ok(r) => assert!(
+            !r.metrics.success && r.metrics.exposure_time_s > 0.0,
+            "claimed success next to a radar"
+        ),
     }
 }
 
@@ -78,9 +97,28 @@ fn strict_altitude_model_scores_violations() {
     let t = risk_guidance::terrain::Terrain::new(50, 50, 30.0, z, Georef::synthetic()).unwrap();
     let lim = UavLimits::default();
     let samples: Vec<Sample> = (0..40)
-        .map(|k| Sample { t_s: k as f64 * 0.1, state: UavState { r: 25.0, c: k as f64, psi_rad: 0.0, h_asl_m: 100.0 }, h_agl_m: 0.0, control: Control::default() })
+        .map(|k| Sample {
+            t_s: k as f64 * 0.1,
+            state: UavState {
+                r: 25.0,
+                c: k as f64,
+                psi_rad: 0.0,
+                h_asl_m: 100.0,
+            },
+            h_agl_m: 0.0,
+            control: Control::default(),
+        })
         .collect();
-    let ev = Evaluator::new(50, 50, 30.0, t.samples(), Default::default(), Default::default(), 0.0, lim);
+    let ev = Evaluator::new(
+        50,
+        50,
+        30.0,
+        t.samples(),
+        Default::default(),
+        Default::default(),
+        0.0,
+        lim,
+    );
     let (m, _) = ev.score(&samples, &|_| vec![], true, true);
     assert!(m.agl_violations > 0 && !m.success && m.min_agl_m < 0.0);
     let (m2, _) = ev.score(&samples, &|_| vec![], true, false);

@@ -17,7 +17,11 @@ use risk_guidance::report::{self, SummaryJson};
 use risk_guidance::sim::{Scenario, TrialResult, radar_truth, run_trial, tracks_at};
 
 #[derive(Parser)]
-#[command(name = "risk-guidance", version, about = "Detection-risk-aware low-altitude guidance: Risk-A* + finite-control-set MPC")]
+#[command(
+    name = "risk-guidance",
+    version,
+    about = "Detection-risk-aware low-altitude guidance: Risk-A* + finite-control-set MPC"
+)]
 struct Cli {
     /// Directory against which relative DEM paths resolve (else $RISK_GUIDANCE_DATA_DIR, else ../shared/data/dem).
     #[arg(long, global = true)]
@@ -87,11 +91,17 @@ enum Cmd {
 fn parse_floats<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
     let v: Vec<&str> = s.split(',').collect();
     if v.len() != N {
-        return Err(format!("{what}: expected {N} comma-separated numbers, got {:?}", s));
+        return Err(format!(
+            "{what}: expected {N} comma-separated numbers, got {:?}",
+            s
+        ));
     }
     let mut out = [0.0; N];
     for (i, t) in v.iter().enumerate() {
-        let x: f64 = t.trim().parse().map_err(|_| format!("{what}: {t:?} is not a number"))?;
+        let x: f64 = t
+            .trim()
+            .parse()
+            .map_err(|_| format!("{what}: {t:?} is not a number"))?;
         if !x.is_finite() {
             return Err(format!("{what}: value {i} is {x}, must be finite"));
         }
@@ -109,9 +119,12 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
 fn load(scenario: Option<&Path>, data_dir: Option<&Path>, dem: Option<&Path>) -> Result<Scenario> {
     let sc = match scenario {
         Some(p) => Scenario::load(p, data_dir, dem)?,
-        None if dem.is_some() => {
-            Scenario::from_yaml(risk_guidance::sim::DEFAULT_SCENARIO_YAML, "<embedded default>", data_dir, dem)?
-        }
+        None if dem.is_some() => Scenario::from_yaml(
+            risk_guidance::sim::DEFAULT_SCENARIO_YAML,
+            "<embedded default>",
+            data_dir,
+            dem,
+        )?,
         None => Scenario::embedded_default()?,
     };
     Ok(sc)
@@ -129,18 +142,36 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     let data_dir = cli.data_dir.as_deref();
     match cli.cmd {
-        Cmd::Simulate { scenario, dem, trials, seed, out, no_figures } => {
+        Cmd::Simulate {
+            scenario,
+            dem,
+            trials,
+            seed,
+            out,
+            no_figures,
+        } => {
             if trials == 0 {
                 bail!("--trials must be >= 1");
             }
             let sc = load(scenario.as_deref(), data_dir, dem.as_deref())?;
             simulate(&sc, trials, seed, &out, !no_figures)
         }
-        Cmd::Plan { scenario, seed, out } => {
+        Cmd::Plan {
+            scenario,
+            seed,
+            out,
+        } => {
             let sc = load(scenario.as_deref(), data_dir, None)?;
             plan(&sc, seed, &out)
         }
-        Cmd::MpcStep { scenario, time, state, prev_control, seed, json } => {
+        Cmd::MpcStep {
+            scenario,
+            time,
+            state,
+            prev_control,
+            seed,
+            json,
+        } => {
             let sc = load(scenario.as_deref(), data_dir, None)?;
             mpc_step(&sc, time, state, prev_control, seed, &json)
         }
@@ -161,7 +192,11 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
         sc.sim.altitude_model
     );
     let bar = ProgressBar::new((trials * 1000) as u64);
-    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% {msg}").unwrap().progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% {msg}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
     let done = std::sync::atomic::AtomicUsize::new(0);
     let t0 = Instant::now();
     // Trials run one after another; each MPC update is itself parallel over rollouts.
@@ -169,9 +204,14 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
     let mut failures: Vec<(usize, u64, String)> = Vec::new();
     for k in 0..trials {
         let s = seed + k as u64;
-        match run_trial(sc, s, &|f| bar.set_position((k * 1000) as u64 + (f * 1000.0) as u64)) {
+        match run_trial(sc, s, &|f| {
+            bar.set_position((k * 1000) as u64 + (f * 1000.0) as u64)
+        }) {
             Ok(r) => {
-                bar.set_message(format!("trial {k}: {}", if r.metrics.success { "success" } else { "FAIL" }));
+                bar.set_message(format!(
+                    "trial {k}: {}",
+                    if r.metrics.success { "success" } else { "FAIL" }
+                ));
                 results.push(r);
             }
             Err(e) => {
@@ -184,23 +224,60 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
     }
     bar.finish_and_clear();
     let mut summary = SummaryJson::new(sc, &results);
-    summary.failed_to_start = failures.iter().map(|(k, s, m)| report::FailedTrial { trial: *k, seed: *s, error: m.clone() }).collect();
+    summary.failed_to_start = failures
+        .iter()
+        .map(|(k, s, m)| report::FailedTrial {
+            trial: *k,
+            seed: *s,
+            error: m.clone(),
+        })
+        .collect();
     for (i, t) in summary.trials.iter_mut().enumerate() {
         // Trial indices count the failed ones too.
         t.trial = (results[i].seed - seed) as usize;
     }
-    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
     for (k, r) in results.iter().enumerate() {
-        std::fs::write(out.join(format!("trajectory_{k:03}.csv")), report::trajectory_csv(sc, r))?;
+        std::fs::write(
+            out.join(format!("trajectory_{k:03}.csv")),
+            report::trajectory_csv(sc, r),
+        )?;
     }
     if let Some(r) = results.first() {
-        std::fs::write(out.join("reference_000.csv"), report::reference_csv(sc, &r.reference))?;
+        std::fs::write(
+            out.join("reference_000.csv"),
+            report::reference_csv(sc, &r.reference),
+        )?;
     }
-    println!("{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>7} {:>6}", "trial", "success", "goal", "T [s]", "L [m]", "LOS [s]", "Texp [s]", "min marg", "replan", "infeas");
+    println!(
+        "{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>7} {:>6}",
+        "trial",
+        "success",
+        "goal",
+        "T [s]",
+        "L [m]",
+        "LOS [s]",
+        "Texp [s]",
+        "min marg",
+        "replan",
+        "infeas"
+    );
     for t in &summary.trials {
         println!(
             "{:>5} {:>8} {:>8} {:>8.1} {:>10.0} {:>8.1} {:>8.1} {:>10.1} {:>7} {:>6}",
-            t.trial, t.success, t.reached_goal, t.total_time_s, t.path_length_m, t.los_visible_s, t.exposure_time_s, t.min_margin, t.replans, t.infeasible_updates
+            t.trial,
+            t.success,
+            t.reached_goal,
+            t.total_time_s,
+            t.path_length_m,
+            t.los_visible_s,
+            t.exposure_time_s,
+            t.min_margin,
+            t.replans,
+            t.infeasible_updates
         );
     }
     for f in &summary.failed_to_start {
@@ -209,7 +286,14 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
     let m = summary.mpc_solve_ms;
     println!(
         "success {}/{} | MPC solve ms: mean {:.1}, median {:.1}, p95 {:.1}, max {:.1} over {} updates | wall {:.1} s",
-        summary.successes, trials, m.mean, m.median, m.p95, m.max, m.count, t0.elapsed().as_secs_f64()
+        summary.successes,
+        trials,
+        m.mean,
+        m.median,
+        m.p95,
+        m.max,
+        m.count,
+        t0.elapsed().as_secs_f64()
     );
     if figures && let Some(r) = results.first() {
         write_figures(sc, r, out)?;
@@ -218,7 +302,11 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
     Ok(())
 }
 
-fn radar_sites_at(sc: &Scenario, tracks: &[risk_guidance::radar::RadarTrack], t: f64) -> Vec<risk_guidance::radar::RadarSite> {
+fn radar_sites_at(
+    sc: &Scenario,
+    tracks: &[risk_guidance::radar::RadarTrack],
+    t: f64,
+) -> Vec<risk_guidance::radar::RadarSite> {
     use risk_guidance::radar::Forecast;
     let mut v = Vec::new();
     TrackForecast::new(&sc.terrain, tracks).sites_at(t, &mut v);
@@ -226,7 +314,10 @@ fn radar_sites_at(sc: &Scenario, tracks: &[risk_guidance::radar::RadarTrack], t:
 }
 
 fn routes(sc: &Scenario) -> Vec<Vec<(f64, f64)>> {
-    sc.radars.iter().map(|r| r.route.iter().map(|p| (p.x_m, p.y_m)).collect()).collect()
+    sc.radars
+        .iter()
+        .map(|r| r.route.iter().map(|p| (p.x_m, p.y_m)).collect())
+        .collect()
 }
 
 fn write_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<()> {
@@ -235,7 +326,10 @@ fn write_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<()> {
     let agl = sc.sim.heatmap_agl_m;
     report::plot_heatmap(
         &out.join("risk_heatmap.png"),
-        &format!("{}: risk at {agl:.0} m AGL (t = 0, sigma_max), trial seed {}", sc.name, r.seed),
+        &format!(
+            "{}: risk at {agl:.0} m AGL (t = 0, sigma_max), trial seed {}",
+            sc.name, r.seed
+        ),
         &sc.terrain,
         &sc.detection,
         &sites,
@@ -244,12 +338,38 @@ fn write_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<()> {
         Some(&r.reference),
         &[&r.samples],
     )?;
-    report::plot_terrain_3d(&out.join("terrain_3d.png"), &format!("{}: terrain and executed trajectory", sc.name), &sc.terrain, &r.samples)?;
+    report::plot_terrain_3d(
+        &out.join("terrain_3d.png"),
+        &format!("{}: terrain and executed trajectory", sc.name),
+        &sc.terrain,
+        &r.samples,
+    )?;
     let t: Vec<f64> = r.samples.iter().map(|s| s.t_s).collect();
-    report::plot_series(&out.join("metric.png"), "Fused detectability M(t) / eta", "M / eta", &t, &[("M / eta", &r.series.metric_ratio)], Some(("threshold (M = eta)", 1.0)))?;
+    report::plot_series(
+        &out.join("metric.png"),
+        "Fused detectability M(t) / eta",
+        "M / eta",
+        &t,
+        &[("M / eta", &r.series.metric_ratio)],
+        Some(("threshold (M = eta)", 1.0)),
+    )?;
     let los: Vec<f64> = r.series.los.iter().map(|&b| b as u8 as f64).collect();
-    report::plot_series(&out.join("los.png"), "LOS to any radar in range", "LOS", &t, &[("LOS", &los)], None)?;
-    report::plot_series(&out.join("sigma.png"), "RCS towards the most detecting (else nearest) radar", "sigma [m^2]", &t, &[("sigma(alpha)", &r.series.sigma_m2)], None)?;
+    report::plot_series(
+        &out.join("los.png"),
+        "LOS to any radar in range",
+        "LOS",
+        &t,
+        &[("LOS", &los)],
+        None,
+    )?;
+    report::plot_series(
+        &out.join("sigma.png"),
+        "RCS towards the most detecting (else nearest) radar",
+        "sigma [m^2]",
+        &t,
+        &[("sigma(alpha)", &r.series.sigma_m2)],
+        None,
+    )?;
     Ok(())
 }
 
@@ -280,12 +400,21 @@ fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
         o.path.min_margin(),
         sc.detection.eta()
     );
-    std::fs::write(out.join("reference.json"), serde_json::to_string_pretty(&o)?)?;
-    std::fs::write(out.join("reference.csv"), report::reference_csv(sc, &o.path))?;
+    std::fs::write(
+        out.join("reference.json"),
+        serde_json::to_string_pretty(&o)?,
+    )?;
+    std::fs::write(
+        out.join("reference.csv"),
+        report::reference_csv(sc, &o.path),
+    )?;
     let sites = radar_sites_at(sc, &tracks, 0.0);
     report::plot_heatmap(
         &out.join("reference.png"),
-        &format!("{}: Risk-A* reference over risk at {:.0} m AGL (t = 0)", sc.name, sc.sim.heatmap_agl_m),
+        &format!(
+            "{}: Risk-A* reference over risk at {:.0} m AGL (t = 0)",
+            sc.name, sc.sim.heatmap_agl_m
+        ),
         &sc.terrain,
         &sc.detection,
         &sites,
@@ -298,13 +427,41 @@ fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn mpc_step(sc: &Scenario, time: f64, st: [f64; 4], prev: Option<[f64; 2]>, seed: u64, json: &Path) -> Result<()> {
-    let state = UavState { r: st[0], c: st[1], psi_rad: wrap_angle(st[2]), h_asl_m: st[3] };
+fn mpc_step(
+    sc: &Scenario,
+    time: f64,
+    st: [f64; 4],
+    prev: Option<[f64; 2]>,
+    seed: u64,
+    json: &Path,
+) -> Result<()> {
+    let state = UavState {
+        r: st[0],
+        c: st[1],
+        psi_rad: wrap_angle(st[2]),
+        h_asl_m: st[3],
+    };
     if !sc.terrain.contains(state.r, state.c) {
-        bail!("--state: position (r={}, c={}) is outside the map ({} x {} cells)", state.r, state.c, sc.terrain.rows(), sc.terrain.cols());
+        bail!(
+            "--state: position (r={}, c={}) is outside the map ({} x {} cells)",
+            state.r,
+            state.c,
+            sc.terrain.rows(),
+            sc.terrain.cols()
+        );
     }
     let tracks = if seed == 0 {
-        let nominal: Vec<_> = sc.radars.iter().map(|r| risk_guidance::radar::RadarTrajectory::nominal(&r.path, r.speed_mps, r.start_offset_m)).collect();
+        let nominal: Vec<_> = sc
+            .radars
+            .iter()
+            .map(|r| {
+                risk_guidance::radar::RadarTrajectory::nominal(
+                    &r.path,
+                    r.speed_mps,
+                    r.start_offset_m,
+                )
+            })
+            .collect();
         tracks_at(sc, &nominal, time)
     } else {
         tracks_at(sc, &radar_truth(sc, seed), time)
@@ -322,9 +479,15 @@ fn mpc_step(sc: &Scenario, time: f64, st: [f64; 4], prev: Option<[f64; 2]>, seed
         forecast: &fc,
         cancel: &|| false,
     };
-    let plan = plan_risk_astar(&req, &sc.planner).context("planning the reference for the MPC step")?;
+    let plan =
+        plan_risk_astar(&req, &sc.planner).context("planning the reference for the MPC step")?;
     let mut mpc = Mpc::new(sc.mpc);
-    let prev_control = prev.map(|p| Control { heading_rate_rad_s: p[0], climb_rate_m_s: p[1] }).unwrap_or_default();
+    let prev_control = prev
+        .map(|p| Control {
+            heading_rate_rad_s: p[0],
+            climb_rate_m_s: p[1],
+        })
+        .unwrap_or_default();
     let out = mpc.update(&MpcInput {
         terrain: &sc.terrain,
         detection: &sc.detection,
@@ -336,7 +499,11 @@ fn mpc_step(sc: &Scenario, time: f64, st: [f64; 4], prev: Option<[f64; 2]>, seed
         reference: &plan.path,
         forecast: &fc,
     });
-    let grid = if out.status.mode == risk_guidance::mpc::MpcMode::Stall { sc.mpc.stall_grid } else { sc.mpc.grid };
+    let grid = if out.status.mode == risk_guidance::mpc::MpcMode::Stall {
+        sc.mpc.stall_grid
+    } else {
+        sc.mpc.grid
+    };
     let controls = grid.controls(sc.limits.omega_max_rad_s, sc.limits.vz_max_mps);
     let g = sc.terrain.geometry();
     let radar_steps: Vec<_> = mpc

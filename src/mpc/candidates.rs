@@ -24,7 +24,13 @@ impl CandidateGrid {
     }
     /// The control pairs `(ω [rad/s], v_z [m/s])`, ω-major.
     pub fn controls(&self, omega_max: f64, vz_max: f64) -> Vec<(f64, f64)> {
-        let lin = |n: usize, m: f64, i: usize| if n == 1 { 0.0 } else { -m + 2.0 * m * i as f64 / (n - 1) as f64 };
+        let lin = |n: usize, m: f64, i: usize| {
+            if n == 1 {
+                0.0
+            } else {
+                -m + 2.0 * m * i as f64 / (n - 1) as f64
+            }
+        };
         let mut out = Vec::with_capacity(self.pairs());
         for i in 0..self.n_omega {
             for k in 0..self.n_vz {
@@ -41,9 +47,19 @@ mod tests {
 
     #[test]
     fn paper_counts_and_values() {
-        let g = CandidateGrid { n_omega: 9, n_vz: 5 };
+        let g = CandidateGrid {
+            n_omega: 9,
+            n_vz: 5,
+        };
         assert_eq!(g.rollouts(), 2025);
-        assert_eq!(CandidateGrid { n_omega: 13, n_vz: 5 }.rollouts(), 4225);
+        assert_eq!(
+            CandidateGrid {
+                n_omega: 13,
+                n_vz: 5
+            }
+            .rollouts(),
+            4225
+        );
         let c = g.controls(1.0, 8.0);
         assert_eq!(c[0], (-1.0, -8.0));
         assert_eq!(c[22], (0.0, 0.0));

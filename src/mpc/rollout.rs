@@ -151,7 +151,8 @@ impl UpdateCtx<'_> {
                 let raw = st.h_asl_m + vz * tau;
                 let (h, agl) = match self.altitude_model {
                     AltitudeModel::Clip => {
-                        let agl = (h_seq + vz * self.dt / self.n_sub as f64 - z).clamp(self.limits.h_min_agl_m, self.limits.h_max_agl_m);
+                        let agl = (h_seq + vz * self.dt / self.n_sub as f64 - z)
+                            .clamp(self.limits.h_min_agl_m, self.limits.h_max_agl_m);
                         h_seq = z + agl;
                         (z + agl, agl)
                     }
@@ -177,20 +178,30 @@ impl UpdateCtx<'_> {
                     if instant {
                         metric_end = m;
                     }
-                } else if violation.is_none() && self.det.exceeds(self.terrain, p, Some(psi), sites) {
+                } else if violation.is_none() && self.det.exceeds(self.terrain, p, Some(psi), sites)
+                {
                     violation = Some(RejectReason::Detected);
                 }
                 if let Some(reason) = violation {
                     out.violations += 1;
                     if out.reject.is_none() {
-                        out.reject = Some(Reject { reason, step, substep: sub });
+                        out.reject = Some(Reject {
+                            reason,
+                            step,
+                            substep: sub,
+                        });
                     }
                     if !full {
                         return out;
                     }
                 }
                 if instant {
-                    st = UavState { r, c, psi_rad: psi, h_asl_m: h };
+                    st = UavState {
+                        r,
+                        c,
+                        psi_rad: psi,
+                        h_asl_m: h,
+                    };
                     agl_end = agl;
                 }
             }
@@ -201,7 +212,8 @@ impl UpdateCtx<'_> {
             out.cost.altitude += w.altitude * (agl_end - self.h_ref_agl_m).powi(2);
             out.cost.smoothing += w.omega * omega * omega + w.climb * vz * vz;
             if k == 0 {
-                out.cost.smoothing += w.delta_omega * (omega - u_prev.0).powi(2) + w.delta_climb * (vz - u_prev.1).powi(2);
+                out.cost.smoothing += w.delta_omega * (omega - u_prev.0).powi(2)
+                    + w.delta_climb * (vz - u_prev.1).powi(2);
             }
             let margin = self.eta - metric_end;
             out.min_margin = out.min_margin.min(margin);

@@ -68,8 +68,14 @@ impl Default for MpcParams {
             dt_s: 3.0,
             n1: 6,
             n2: 6,
-            grid: CandidateGrid { n_omega: 9, n_vz: 5 },
-            stall_grid: CandidateGrid { n_omega: 13, n_vz: 5 },
+            grid: CandidateGrid {
+                n_omega: 9,
+                n_vz: 5,
+            },
+            stall_grid: CandidateGrid {
+                n_omega: 13,
+                n_vz: 5,
+            },
             max_check_spacing_m: 100.0,
             integration: Integration::Arc,
             h_ref_agl_m: 80.0,
@@ -210,7 +216,9 @@ impl Mpc {
     /// The radar sites used at each control instant of the last update.
     pub fn last_instant_sites(&self) -> Vec<Vec<RadarSite>> {
         let n_sub = self.last_n_sub.max(1);
-        (1..=self.params.n1 + self.params.n2).map(|j| self.sites[j * n_sub - 1].clone()).collect()
+        (1..=self.params.n1 + self.params.n2)
+            .map(|j| self.sites[j * n_sub - 1].clone())
+            .collect()
     }
 
     /// Runs one update.
@@ -237,8 +245,14 @@ impl Mpc {
             s0 = path.closest_s(inp.state.r, inp.state.c, 0.0, f64::INFINITY);
         }
         self.last_s = Some(s0);
-        let stalled = self.stall.update(s0, &p.stall, step_m, path.length_m() - s0);
-        let la_m = if p.lookahead_m > 0.0 { p.lookahead_m } else { steps as f64 * step_m };
+        let stalled = self
+            .stall
+            .update(s0, &p.stall, step_m, path.length_m() - s0);
+        let la_m = if p.lookahead_m > 0.0 {
+            p.lookahead_m
+        } else {
+            steps as f64 * step_m
+        };
         let (lr, lc, _) = path.at(s0 + la_m);
         let refs: Vec<(f64, f64)> = (1..=steps)
             .map(|j| match p.tracking {
@@ -282,30 +296,52 @@ impl Mpc {
             hard: p.hard_fraction * eta,
             stall_radius_m: p.stall_radius_m,
         };
-        let u_prev = (inp.prev_control.heading_rate_rad_s, inp.prev_control.climb_rate_m_s);
+        let u_prev = (
+            inp.prev_control.heading_rate_rad_s,
+            inp.prev_control.climb_rate_m_s,
+        );
         let state = inp.state;
 
         // First segments (shared by every rollout that starts with them).
         self.first.clear();
-        self.first
-            .par_extend((0..np).into_par_iter().map(|a| ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, false, None)));
+        self.first.par_extend(
+            (0..np)
+                .into_par_iter()
+                .map(|a| ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, false, None)),
+        );
         let first = &self.first;
         let n_evals = np * np;
-        self.evals[..n_evals].par_iter_mut().enumerate().for_each(|(idx, ev)| {
-            let (a, b) = (idx / np, idx % np);
-            let fa = &first[a];
-            *ev = RolloutEval { first: a, second: b, ..RolloutEval::empty() };
-            if fa.reject.is_some() {
-                ev.reject = fa.reject;
-                ev.cost = fa.cost;
-                return;
-            }
-            let sb = ctx.propagate(&fa.end, p.n1, p.n2, controls[b], controls[a], true, false, None);
-            ev.cost = fa.cost.add(&sb.cost);
-            ev.reject = sb.reject;
-            ev.feasible = sb.reject.is_none();
-            ev.min_margin = fa.min_margin.min(sb.min_margin);
-        });
+        self.evals[..n_evals]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(idx, ev)| {
+                let (a, b) = (idx / np, idx % np);
+                let fa = &first[a];
+                *ev = RolloutEval {
+                    first: a,
+                    second: b,
+                    ..RolloutEval::empty()
+                };
+                if fa.reject.is_some() {
+                    ev.reject = fa.reject;
+                    ev.cost = fa.cost;
+                    return;
+                }
+                let sb = ctx.propagate(
+                    &fa.end,
+                    p.n1,
+                    p.n2,
+                    controls[b],
+                    controls[a],
+                    true,
+                    false,
+                    None,
+                );
+                ev.cost = fa.cost.add(&sb.cost);
+                ev.reject = sb.reject;
+                ev.feasible = sb.reject.is_none();
+                ev.min_margin = fa.min_margin.min(sb.min_margin);
+            });
         self.n_evals = n_evals;
 
         // Deterministic argmin: cost, then candidate index.
@@ -319,19 +355,40 @@ impl Mpc {
             .map(|(i, _)| i);
 
         let (chosen, mode, reason) = match best {
-            Some(i) => (i, if stalled { MpcMode::Stall } else { MpcMode::Normal }, None),
+            Some(i) => (
+                i,
+                if stalled {
+                    MpcMode::Stall
+                } else {
+                    MpcMode::Normal
+                },
+                None,
+            ),
             None => {
                 // Fallback: evaluate every rollout fully; least violations, then lowest peak
                 // M/η, then cost, then index.
-                self.evals[..n_evals].par_iter_mut().enumerate().for_each(|(idx, ev)| {
-                    let (a, b) = (idx / np, idx % np);
-                    let fa = ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, true, None);
-                    let sb = ctx.propagate(&fa.end, p.n1, p.n2, controls[b], controls[a], true, true, None);
-                    ev.cost = fa.cost.add(&sb.cost);
-                    ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
-                    ev.violations = fa.violations + sb.violations;
-                    ev.min_margin = fa.min_margin.min(sb.min_margin);
-                });
+                self.evals[..n_evals]
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(idx, ev)| {
+                        let (a, b) = (idx / np, idx % np);
+                        let fa =
+                            ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, true, None);
+                        let sb = ctx.propagate(
+                            &fa.end,
+                            p.n1,
+                            p.n2,
+                            controls[b],
+                            controls[a],
+                            true,
+                            true,
+                            None,
+                        );
+                        ev.cost = fa.cost.add(&sb.cost);
+                        ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
+                        ev.violations = fa.violations + sb.violations;
+                        ev.min_margin = fa.min_margin.min(sb.min_margin);
+                    });
                 let evals = &self.evals[..n_evals];
                 let i = (0..n_evals)
                     .min_by(|&i, &j| {
@@ -345,7 +402,10 @@ impl Mpc {
                     .unwrap_or(0);
                 let e = &evals[i];
                 let why = match e.reject {
-                    Some(r) => format!("no feasible rollout of {n_evals}; least-detectable has {} violating checks (first {:?} at step {}), peak M/eta {:.3}", e.violations, r.reason, r.step, e.peak_ratio),
+                    Some(r) => format!(
+                        "no feasible rollout of {n_evals}; least-detectable has {} violating checks (first {:?} at step {}), peak M/eta {:.3}",
+                        e.violations, r.reason, r.step, e.peak_ratio
+                    ),
                     None => format!("no feasible rollout of {n_evals}"),
                 };
                 (i, MpcMode::Fallback, Some(why))
@@ -354,11 +414,32 @@ impl Mpc {
         let e = self.evals[chosen];
         let (a, b) = (e.first, e.second);
         let mut predicted = Vec::with_capacity(steps);
-        let fa = ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, true, Some(&mut predicted));
-        ctx.propagate(&fa.end, p.n1, p.n2, controls[b], controls[a], true, true, Some(&mut predicted));
+        let fa = ctx.propagate(
+            &state,
+            0,
+            p.n1,
+            controls[a],
+            u_prev,
+            false,
+            true,
+            Some(&mut predicted),
+        );
+        ctx.propagate(
+            &fa.end,
+            p.n1,
+            p.n2,
+            controls[b],
+            controls[a],
+            true,
+            true,
+            Some(&mut predicted),
+        );
         let (w, vz) = controls[a];
         MpcOutput {
-            control: Control { heading_rate_rad_s: w, climb_rate_m_s: vz },
+            control: Control {
+                heading_rate_rad_s: w,
+                climb_rate_m_s: vz,
+            },
             feasible: mode != MpcMode::Fallback,
             status: MpcStatus {
                 candidates: n_evals,

@@ -16,7 +16,10 @@ pub struct StallParams {
 
 impl Default for StallParams {
     fn default() -> Self {
-        StallParams { window_updates: 4, min_progress_fraction: 0.25 }
+        StallParams {
+            window_updates: 4,
+            min_progress_fraction: 0.25,
+        }
     }
 }
 

@@ -8,7 +8,16 @@ use crate::terrain::Terrain;
 pub type NodeId = u32;
 
 /// 8-connected moves: (d_row, d_col).
-const MOVES: [(i32, i32); 8] = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)];
+const MOVES: [(i32, i32); 8] = [
+    (-1, 0),
+    (1, 0),
+    (0, -1),
+    (0, 1),
+    (-1, -1),
+    (-1, 1),
+    (1, -1),
+    (1, 1),
+];
 
 /// The layered graph of MODEL §6. Planning cell `(i, j)` sits on DEM sample `(i·f, j·f)`;
 /// layer `l` is at `h0 + l·Δh` ASL; a cell's valid layers satisfy `h_min ≤ h − Ẑ ≤ h_max`.
@@ -34,12 +43,19 @@ pub struct LayeredGrid<'a> {
 
 impl<'a> LayeredGrid<'a> {
     /// Builds the graph. `check_edges` enables terrain clearance sampled along every edge.
-    pub fn new(terrain: &'a Terrain, factor: usize, layer_spacing_m: f64, limits: UavLimits, check_edges: bool) -> Self {
+    pub fn new(
+        terrain: &'a Terrain,
+        factor: usize,
+        layer_spacing_m: f64,
+        limits: UavLimits,
+        check_edges: bool,
+    ) -> Self {
         let f = factor.max(1);
         let rows = (terrain.rows() - 1) / f + 1;
         let cols = (terrain.cols() - 1) / f + 1;
         let h0 = terrain.min_elevation_m() + limits.h_min_agl_m;
-        let slots = ((limits.h_max_agl_m - limits.h_min_agl_m) / layer_spacing_m).floor() as usize + 1;
+        let slots =
+            ((limits.h_max_agl_m - limits.h_min_agl_m) / layer_spacing_m).floor() as usize + 1;
         let mut lo = Vec::with_capacity(rows * cols);
         let mut hi = Vec::with_capacity(rows * cols);
         for i in 0..rows {
@@ -51,7 +67,19 @@ impl<'a> LayeredGrid<'a> {
                 hi.push(l_hi.min(l_lo + slots as i32 - 1));
             }
         }
-        LayeredGrid { terrain, factor: f, rows, cols, layer_spacing_m, h0_m: h0, slots, lo, hi, limits, check_edges }
+        LayeredGrid {
+            terrain,
+            factor: f,
+            rows,
+            cols,
+            layer_spacing_m,
+            h0_m: h0,
+            slots,
+            lo,
+            hi,
+            limits,
+            check_edges,
+        }
     }
 
     /// Number of node slots (`cells × slots`).
@@ -61,13 +89,18 @@ impl<'a> LayeredGrid<'a> {
     /// Node of `(i, j)` at global layer `l`, if valid.
     pub fn node(&self, i: usize, j: usize, l: i32) -> Option<NodeId> {
         let cell = i * self.cols + j;
-        (l >= self.lo[cell] && l <= self.hi[cell]).then(|| (cell * self.slots + (l - self.lo[cell]) as usize) as NodeId)
+        (l >= self.lo[cell] && l <= self.hi[cell])
+            .then(|| (cell * self.slots + (l - self.lo[cell]) as usize) as NodeId)
     }
     /// `(i, j, l)` of a node.
     pub fn decode(&self, n: NodeId) -> (usize, usize, i32) {
         let n = n as usize;
         let cell = n / self.slots;
-        (cell / self.cols, cell % self.cols, self.lo[cell] + (n % self.slots) as i32)
+        (
+            cell / self.cols,
+            cell % self.cols,
+            self.lo[cell] + (n % self.slots) as i32,
+        )
     }
     /// Valid global layer range of cell `(i, j)`.
     pub fn layer_range(&self, i: usize, j: usize) -> (i32, i32) {
@@ -77,12 +110,19 @@ impl<'a> LayeredGrid<'a> {
     /// DEM grid position `(r, c)` and altitude ASL of a node.
     pub fn position(&self, n: NodeId) -> (f64, f64, f64) {
         let (i, j, l) = self.decode(n);
-        ((i * self.factor) as f64, (j * self.factor) as f64, self.h0_m + l as f64 * self.layer_spacing_m)
+        (
+            (i * self.factor) as f64,
+            (j * self.factor) as f64,
+            self.h0_m + l as f64 * self.layer_spacing_m,
+        )
     }
     /// Planning cell nearest to DEM position `(r, c)`.
     pub fn cell_of(&self, r: f64, c: f64) -> (usize, usize) {
         let f = self.factor as f64;
-        (((r / f).round().max(0.0) as usize).min(self.rows - 1), ((c / f).round().max(0.0) as usize).min(self.cols - 1))
+        (
+            ((r / f).round().max(0.0) as usize).min(self.rows - 1),
+            ((c / f).round().max(0.0) as usize).min(self.cols - 1),
+        )
     }
 
     /// Calls `visit(neighbour, horizontal_distance_m, distance_3d_m)` for every feasible edge
@@ -97,7 +137,11 @@ impl<'a> LayeredGrid<'a> {
                 continue;
             }
             let (ni, nj) = (ni as usize, nj as usize);
-            let d_xy = if di != 0 && dj != 0 { s * std::f64::consts::SQRT_2 } else { s };
+            let d_xy = if di != 0 && dj != 0 {
+                s * std::f64::consts::SQRT_2
+            } else {
+                s
+            };
             let max_dh = self.limits.vz_max_mps * d_xy / self.limits.speed_mps;
             let k = (max_dh / self.layer_spacing_m + 1e-9).floor() as i32;
             let (lo, hi) = self.layer_range(ni, nj);
@@ -121,7 +165,9 @@ impl<'a> LayeredGrid<'a> {
         let n = self.factor.max(1);
         (1..n).all(|k| {
             let t = k as f64 / n as f64;
-            let z = self.terrain.elevation(r0 + t * (r1 - r0), c0 + t * (c1 - c0));
+            let z = self
+                .terrain
+                .elevation(r0 + t * (r1 - r0), c0 + t * (c1 - c0));
             h + t * (nh - h) - z >= self.limits.h_min_agl_m - 1e-9
         })
     }

@@ -55,12 +55,30 @@ impl ReferencePath {
             }
             let (a, b) = (poly[seg], poly[(seg + 1).min(poly.len() - 1)]);
             let len = cum.get(seg + 1).copied().unwrap_or(total) - cum[seg];
-            let f = if len > 0.0 { ((s - cum[seg]) / len).clamp(0.0, 1.0) } else { 0.0 };
-            let (r, c, h) = (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1), a.2 + f * (b.2 - a.2));
+            let f = if len > 0.0 {
+                ((s - cum[seg]) / len).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let (r, c, h) = (
+                a.0 + f * (b.0 - a.0),
+                a.1 + f * (b.1 - a.1),
+                a.2 + f * (b.2 - a.2),
+            );
             let eta = t0_s + s / speed_mps;
-            points.push(RefPoint { r, c, h_asl_m: h, s_m: s, eta_s: eta, margin: margin(r, c, h, eta) });
+            points.push(RefPoint {
+                r,
+                c,
+                h_asl_m: h,
+                s_m: s,
+                eta_s: eta,
+                margin: margin(r, c, h, eta),
+            });
         }
-        ReferencePath { points, cell_size_m }
+        ReferencePath {
+            points,
+            cell_size_m,
+        }
     }
 
     /// Total horizontal length [m].
@@ -71,7 +89,10 @@ impl ReferencePath {
     /// Interpolated `(r, c, h_asl)` at arc length `s_m` (clamped to the path).
     pub fn at(&self, s_m: f64) -> (f64, f64, f64) {
         let s = s_m.clamp(0.0, self.length_m());
-        let i = self.points.partition_point(|p| p.s_m <= s).clamp(1, self.points.len().max(2) - 1);
+        let i = self
+            .points
+            .partition_point(|p| p.s_m <= s)
+            .clamp(1, self.points.len().max(2) - 1);
         if self.points.len() < 2 {
             let p = self.points[0];
             return (p.r, p.c, p.h_asl_m);
@@ -79,7 +100,11 @@ impl ReferencePath {
         let (a, b) = (self.points[i - 1], self.points[i]);
         let len = b.s_m - a.s_m;
         let f = if len > 0.0 { (s - a.s_m) / len } else { 0.0 };
-        (a.r + f * (b.r - a.r), a.c + f * (b.c - a.c), a.h_asl_m + f * (b.h_asl_m - a.h_asl_m))
+        (
+            a.r + f * (b.r - a.r),
+            a.c + f * (b.c - a.c),
+            a.h_asl_m + f * (b.h_asl_m - a.h_asl_m),
+        )
     }
 
     /// Arc length [m] of the point of the path closest to `(r, c)`, searched only where
@@ -93,7 +118,11 @@ impl ReferencePath {
             }
             let (dr, dc) = (b.r - a.r, b.c - a.c);
             let l2 = dr * dr + dc * dc;
-            let f = if l2 > 0.0 { (((r - a.r) * dr + (c - a.c) * dc) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let f = if l2 > 0.0 {
+                (((r - a.r) * dr + (c - a.c) * dc) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let (qr, qc) = (a.r + f * dr, a.c + f * dc);
             let d = (r - qr).powi(2) + (c - qc).powi(2);
             let s = (a.s_m + f * (b.s_m - a.s_m)).clamp(s_lo, s_hi);
@@ -106,7 +135,10 @@ impl ReferencePath {
 
     /// Smallest per-point margin.
     pub fn min_margin(&self) -> f64 {
-        self.points.iter().map(|p| p.margin).fold(f64::INFINITY, f64::min)
+        self.points
+            .iter()
+            .map(|p| p.margin)
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -122,7 +154,11 @@ mod tests {
         assert_eq!(p.points.len(), 7);
         assert!((p.length_m() - 600.0).abs() < 1e-9);
         let mid = p.points[3];
-        assert!((mid.r - 0.0).abs() < 1e-9 && (mid.c - 10.0).abs() < 1e-9 && (mid.eta_s - 7.0).abs() < 1e-9);
+        assert!(
+            (mid.r - 0.0).abs() < 1e-9
+                && (mid.c - 10.0).abs() < 1e-9
+                && (mid.eta_s - 7.0).abs() < 1e-9
+        );
         assert!((p.points[6].h_asl_m - 200.0).abs() < 1e-9);
         assert!((p.closest_s(5.0, 12.0, 0.0, f64::INFINITY) - 450.0).abs() < 1e-9);
         let (r, c, h) = p.at(450.0);

@@ -180,7 +180,8 @@ impl SiteCache<'_> {
         }
         if self.slots[k].is_none() {
             let mut v = Vec::new();
-            self.forecast.sites_at(self.t0 + k as f64 * self.step, &mut v);
+            self.forecast
+                .sites_at(self.t0 + k as f64 * self.step, &mut v);
             self.slots[k] = Some(v);
         }
         self.slots[k].as_deref().unwrap()
@@ -197,18 +198,25 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         return Err(PlanError::StartOutsideMap { r: sr, c: sc });
     }
     if !terrain.contains(req.goal.0, req.goal.1) {
-        return Err(PlanError::GoalOutsideMap { r: req.goal.0, c: req.goal.1 });
+        return Err(PlanError::GoalOutsideMap {
+            r: req.goal.0,
+            c: req.goal.1,
+        });
     }
     let start_agl = req.start.h_asl_m - terrain.elevation(sr, sc);
     if start_agl < lim.h_min_agl_m - 1e-6 {
         return Err(PlanError::StartInTerrain { agl_m: start_agl });
     }
     if req.goal_agl_m < lim.h_min_agl_m || req.goal_agl_m > lim.h_max_agl_m {
-        return Err(PlanError::GoalInTerrain { agl_m: req.goal_agl_m });
+        return Err(PlanError::GoalInTerrain {
+            agl_m: req.goal_agl_m,
+        });
     }
     let s = terrain.cell_size_m();
     let factor = if p.downsample == 0 {
-        ((p.layer_spacing_m * lim.speed_mps / lim.vz_max_mps) / s).ceil().max(1.0) as usize
+        ((p.layer_spacing_m * lim.speed_mps / lim.vz_max_mps) / s)
+            .ceil()
+            .max(1.0) as usize
     } else {
         p.downsample
     };
@@ -217,7 +225,12 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let eta = det.eta();
     let kappa = p.kappa_fraction * eta;
     let prune = p.prune_fraction * eta;
-    let mut sites = SiteCache { forecast: req.forecast, t0: req.start_time_s, step: p.forecast_step_s.max(1e-3), slots: Vec::new() };
+    let mut sites = SiteCache {
+        forecast: req.forecast,
+        t0: req.start_time_s,
+        step: p.forecast_step_s.max(1e-3),
+        slots: Vec::new(),
+    };
 
     let (si, sj) = grid.cell_of(sr, sc);
     let (lo, hi) = grid.layer_range(si, sj);
@@ -227,7 +240,9 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let fs = s * factor as f64;
     let heur = |n: NodeId| {
         let (i, j, _) = grid.decode(n);
-        p.distance_weight * fs * (((i as f64 - gi as f64).powi(2) + (j as f64 - gj as f64).powi(2)).sqrt())
+        p.distance_weight
+            * fs
+            * (((i as f64 - gi as f64).powi(2) + (j as f64 - gj as f64).powi(2)).sqrt())
     };
 
     let nn = grid.node_count();
@@ -236,7 +251,10 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let mut parent = vec![u32::MAX; nn];
     let mut closed = vec![false; nn];
     let mut heap: BinaryHeap<Reverse<(u64, NodeId)>> = BinaryHeap::new();
-    let snap_d = ((si as f64 * factor as f64 - sr).powi(2) + (sj as f64 * factor as f64 - sc).powi(2)).sqrt() * s;
+    let snap_d = ((si as f64 * factor as f64 - sr).powi(2)
+        + (sj as f64 * factor as f64 - sc).powi(2))
+    .sqrt()
+        * s;
     g[start as usize] = 0.0;
     time[start as usize] = (snap_d / lim.speed_mps) as f32;
     heap.push(Reverse((heur(start).to_bits(), start)));
@@ -253,13 +271,16 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
             goal_node = Some(n);
             break;
         }
-        if expansions % 4096 == 0 {
+        if expansions.is_multiple_of(4096) {
             if (req.cancel)() {
                 return Err(PlanError::Cancelled);
             }
             let el = t_start.elapsed().as_secs_f64();
             if expansions >= p.max_expansions || el > p.max_time_s {
-                return Err(PlanError::BudgetExhausted { expansions, elapsed_s: el });
+                return Err(PlanError::BudgetExhausted {
+                    expansions,
+                    elapsed_s: el,
+                });
             }
         }
         let gn = g[n as usize];
@@ -286,7 +307,11 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
                 let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
                 for q in 1..k {
                     let a = q as f64 / k as f64;
-                    let pt = GridPoint3 { r: nr + a * (r - nr), c: nc + a * (c - nc), h_asl_m: nh + a * (h - nh) };
+                    let pt = GridPoint3 {
+                        r: nr + a * (r - nr),
+                        c: nc + a * (c - nc),
+                        h_asl_m: nh + a * (h - nh),
+                    };
                     let sites_q = sites.at(req.start_time_s + tn + a * (tm - tn));
                     let hit = if p.prune_fraction >= 1.0 {
                         det.exceeds(terrain, pt, None, sites_q)
@@ -328,14 +353,24 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let last = *poly.last().unwrap();
     let d_last = ((req.goal.0 - last.0).powi(2) + (req.goal.1 - last.1).powi(2)).sqrt() * s;
     let reach = lim.vz_max_mps * d_last / lim.speed_mps;
-    let goal_h = (terrain.elevation(req.goal.0, req.goal.1) + req.goal_agl_m).clamp(last.2 - reach, last.2 + reach);
+    let goal_h = (terrain.elevation(req.goal.0, req.goal.1) + req.goal_agl_m)
+        .clamp(last.2 - reach, last.2 + reach);
     poly.push((req.goal.0, req.goal.1, goal_h));
     poly.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
     let mut buf = Vec::new();
-    let path = ReferencePath::from_polyline(&poly, s, p.resample_step_m, req.start_time_s, lim.speed_mps, |r, c, h, t| {
-        req.forecast.sites_at(t, &mut buf);
-        eta - det.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, &buf).metric
-    });
+    let path = ReferencePath::from_polyline(
+        &poly,
+        s,
+        p.resample_step_m,
+        req.start_time_s,
+        lim.speed_mps,
+        |r, c, h, t| {
+            req.forecast.sites_at(t, &mut buf);
+            eta - det
+                .fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, &buf)
+                .metric
+        },
+    );
     let node_list = nodes
         .iter()
         .map(|&n| {
@@ -343,5 +378,12 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
             (r, c, h, req.start_time_s + time[n as usize] as f64)
         })
         .collect();
-    Ok(PlanOutcome { path, expansions, planning_time_s: t_start.elapsed().as_secs_f64(), cost: g[goal as usize], downsample: factor, nodes: node_list })
+    Ok(PlanOutcome {
+        path,
+        expansions,
+        planning_time_s: t_start.elapsed().as_secs_f64(),
+        cost: g[goal as usize],
+        downsample: factor,
+        nodes: node_list,
+    })
 }

@@ -19,10 +19,18 @@ pub struct RadarSite {
 impl RadarSite {
     /// A site on the terrain at `(r, c)` with the antenna `antenna_agl_m` above ground.
     pub fn on_terrain(terrain: &Terrain, r: f64, c: f64, antenna_agl_m: f64) -> Self {
-        RadarSite { r, c, antenna_asl_m: terrain.elevation(r, c) + antenna_agl_m }
+        RadarSite {
+            r,
+            c,
+            antenna_asl_m: terrain.elevation(r, c) + antenna_agl_m,
+        }
     }
     fn point(&self) -> GridPoint3 {
-        GridPoint3 { r: self.r, c: self.c, h_asl_m: self.antenna_asl_m }
+        GridPoint3 {
+            r: self.r,
+            c: self.c,
+            h_asl_m: self.antenna_asl_m,
+        }
     }
 }
 
@@ -55,14 +63,23 @@ pub struct DetectionModel {
 impl DetectionModel {
     /// Builds the model; `equation` must be valid.
     pub fn new(equation: RadarEquation, rcs: RcsModel, los_clearance_m: f64) -> Self {
-        DetectionModel { equation, rcs, los_clearance_m, k: equation.constant(), eta: equation.eta() }
+        DetectionModel {
+            equation,
+            rcs,
+            los_clearance_m,
+            k: equation.constant(),
+            eta: equation.eta(),
+        }
     }
 
     /// A copy whose LOS test needs terrain at least `margin_m` above a ray to call it blocked
     /// (`ε' = ε − margin`): every ray this model's original calls visible stays visible, so
     /// planning with it is conservative with respect to the evaluated model.
     pub fn with_masking_margin(&self, margin_m: f64) -> Self {
-        DetectionModel { los_clearance_m: self.los_clearance_m - margin_m, ..*self }
+        DetectionModel {
+            los_clearance_m: self.los_clearance_m - margin_m,
+            ..*self
+        }
     }
 
     /// The threshold `η`.
@@ -80,7 +97,13 @@ impl DetectionModel {
     /// `M_m` for one radar with RCS `sigma_m2`: `1[r ≤ R_max] · 1[LOS] · Metric(r, σ)`;
     /// also returns whether the radar has LOS inside the gate.
     #[inline]
-    pub fn radar_metric(&self, terrain: &Terrain, uav: GridPoint3, site: &RadarSite, sigma_m2: f64) -> (f64, bool) {
+    pub fn radar_metric(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        site: &RadarSite,
+        sigma_m2: f64,
+    ) -> (f64, bool) {
         let range = self.range_m(terrain, uav.r, uav.c, site);
         if range > self.equation.r_max_m {
             return (0.0, false);
@@ -96,20 +119,38 @@ impl DetectionModel {
     #[inline]
     pub fn sigma_towards(&self, uav: GridPoint3, psi_rad: Option<f64>, site: &RadarSite) -> f64 {
         match psi_rad {
-            Some(psi) => self.rcs.sigma(aspect_angle(uav.r, uav.c, psi, site.r, site.c)),
+            Some(psi) => self
+                .rcs
+                .sigma(aspect_angle(uav.r, uav.c, psi, site.r, site.c)),
             None => self.rcs.sigma_max(),
         }
     }
 
     /// Fused detectability `M = max_m M_m` at `uav` with heading `psi_rad` (None: `σ_max`).
-    pub fn fused(&self, terrain: &Terrain, uav: GridPoint3, psi_rad: Option<f64>, sites: &[RadarSite]) -> FusedDetection {
-        let mut out = FusedDetection { metric: 0.0, radar: None, sigma_m2: 0.0, los_any: false };
+    pub fn fused(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+    ) -> FusedDetection {
+        let mut out = FusedDetection {
+            metric: 0.0,
+            radar: None,
+            sigma_m2: 0.0,
+            los_any: false,
+        };
         for (i, site) in sites.iter().enumerate() {
             let sigma = self.sigma_towards(uav, psi_rad, site);
             let (m, los) = self.radar_metric(terrain, uav, site, sigma);
             out.los_any |= los;
             if m > out.metric {
-                out = FusedDetection { metric: m, radar: Some(i), sigma_m2: sigma, los_any: out.los_any };
+                out = FusedDetection {
+                    metric: m,
+                    radar: Some(i),
+                    sigma_m2: sigma,
+                    los_any: out.los_any,
+                };
             }
         }
         out
@@ -119,7 +160,13 @@ impl DetectionModel {
     /// range is inside the detection range for the current RCS, so this is cheaper than
     /// [`DetectionModel::fused`] and gives the same answer as `fused(..).metric >= eta`.
     #[inline]
-    pub fn exceeds(&self, terrain: &Terrain, uav: GridPoint3, psi_rad: Option<f64>, sites: &[RadarSite]) -> bool {
+    pub fn exceeds(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+    ) -> bool {
         let s2 = terrain.cell_size_m() * terrain.cell_size_m();
         let rmax2 = self.equation.r_max_m * self.equation.r_max_m;
         sites.iter().any(|site| {
@@ -154,7 +201,11 @@ mod tests {
         let near = RadarSite::on_terrain(&t, 0.0, 1.0, 15.0);
         // UAV 30 km south of the radar (1000 cells) heading east (psi = 0): the radar is
         // broadside (α = π/2, σ = 1): Metric/η = (40/30)^4 ≈ 3.16 -> detected.
-        let uav = GridPoint3 { r: 1000.0, c: 1.0, h_asl_m: 100.0 };
+        let uav = GridPoint3 {
+            r: 1000.0,
+            c: 1.0,
+            h_asl_m: 100.0,
+        };
         let f = dm.fused(&t, uav, Some(0.0), &[near]);
         assert!((f.metric / dm.eta() - (40.0f64 / 30.0).powi(4)).abs() < 1e-9);
         assert!(dm.exceeds(&t, uav, Some(0.0), &[near]));
@@ -163,7 +214,11 @@ mod tests {
         assert!((f.metric / dm.eta() - 0.1 * (40.0f64 / 30.0).powi(4)).abs() < 1e-9 && f.los_any);
         assert!(!dm.exceeds(&t, uav, Some(-std::f64::consts::FRAC_PI_2), &[near]));
         // Beyond R_max (45 km): gated out.
-        let far = GridPoint3 { r: 1500.0, c: 1.0, h_asl_m: 100.0 };
+        let far = GridPoint3 {
+            r: 1500.0,
+            c: 1.0,
+            h_asl_m: 100.0,
+        };
         let f = dm.fused(&t, far, None, &[near]);
         assert_eq!(f.metric, 0.0);
         assert!(!f.los_any);

@@ -147,9 +147,17 @@ mod tests {
     #[test]
     fn calibration_invariant() {
         // Metric/η = (σ/σ_ref)(R_max/r)⁴ for any r and σ.
-        let eq = RadarEquation { sigma_ref_m2: 2.0, ..Default::default() };
+        let eq = RadarEquation {
+            sigma_ref_m2: 2.0,
+            ..Default::default()
+        };
         let eta = eq.eta();
-        for (r, s) in [(10_000.0, 0.1), (25_000.0, 1.0), (40_000.0, 2.0), (55_000.0, 0.7)] {
+        for (r, s) in [
+            (10_000.0, 0.1),
+            (25_000.0, 1.0),
+            (40_000.0, 2.0),
+            (55_000.0, 0.7),
+        ] {
             let expect = (s / 2.0) * (40_000.0f64 / r).powi(4);
             assert!((eq.metric(r, s) / eta - expect).abs() < 1e-9 * expect.max(1.0));
         }
@@ -162,9 +170,19 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        let e = RadarEquation { bandwidth_hz: -1.0, ..Default::default() }.validate().unwrap_err();
+        let e = RadarEquation {
+            bandwidth_hz: -1.0,
+            ..Default::default()
+        }
+        .validate()
+        .unwrap_err();
         assert_eq!(e.field, "bandwidth_hz");
-        let e = RadarEquation { losses_db: f64::NAN, ..Default::default() }.validate().unwrap_err();
+        let e = RadarEquation {
+            losses_db: f64::NAN,
+            ..Default::default()
+        }
+        .validate()
+        .unwrap_err();
         assert_eq!(e.field, "losses_db");
     }
 }

@@ -6,6 +6,6 @@ mod forecast;
 mod patrol;
 
 pub use detect::{DetectionModel, FusedDetection, RadarSite};
-pub use forecast::{Forecast, StaticForecast, TrackForecast};
 pub use equation::{RadarEquation, RadarEquationError};
+pub use forecast::{Forecast, StaticForecast, TrackForecast};
 pub use patrol::{PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory};

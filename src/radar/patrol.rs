@@ -60,9 +60,23 @@ impl PatrolPath {
         };
         let seg = self.cum[i + 1] - self.cum[i];
         let (a, b) = (self.pts[i], self.pts[i + 1]);
-        let f = if seg > 0.0 { (s - self.cum[i]) / seg } else { 0.0 };
-        let t = if seg > 0.0 { ((b.x_m - a.x_m) / seg, (b.y_m - a.y_m) / seg) } else { (0.0, 0.0) };
-        (MapPoint { x_m: a.x_m + f * (b.x_m - a.x_m), y_m: a.y_m + f * (b.y_m - a.y_m) }, t)
+        let f = if seg > 0.0 {
+            (s - self.cum[i]) / seg
+        } else {
+            0.0
+        };
+        let t = if seg > 0.0 {
+            ((b.x_m - a.x_m) / seg, (b.y_m - a.y_m) / seg)
+        } else {
+            (0.0, 0.0)
+        };
+        (
+            MapPoint {
+                x_m: a.x_m + f * (b.x_m - a.x_m),
+                y_m: a.y_m + f * (b.y_m - a.y_m),
+            },
+            t,
+        )
     }
     /// Arc length of the point of the loop closest to `p`, preferring segments whose direction
     /// agrees with `velocity` (so the two legs of a ping-pong route are told apart).
@@ -79,7 +93,11 @@ impl PatrolPath {
             let f = (((p.x_m - a.x_m) * dx + (p.y_m - a.y_m) * dy) / seg2).clamp(0.0, 1.0);
             let (qx, qy) = (a.x_m + f * dx, a.y_m + f * dy);
             let dist = ((p.x_m - qx).powi(2) + (p.y_m - qy).powi(2)).sqrt();
-            let agree = if speed > 0.1 { (velocity.0 * dx + velocity.1 * dy) / (speed * seg2.sqrt()) } else { 0.0 };
+            let agree = if speed > 0.1 {
+                (velocity.0 * dx + velocity.1 * dy) / (speed * seg2.sqrt())
+            } else {
+                0.0
+            };
             // A wrong-direction leg costs 100 m: legs closer than that are told apart by direction.
             let score = dist + 50.0 * (1.0 - agree);
             if score < best.0 {
@@ -104,7 +122,11 @@ pub struct PatrolRandomization {
 
 impl Default for PatrolRandomization {
     fn default() -> Self {
-        PatrolRandomization { waypoint_jitter_m: 300.0, dwell_max_s: 20.0, start_phase_max_m: 2000.0 }
+        PatrolRandomization {
+            waypoint_jitter_m: 300.0,
+            dwell_max_s: 20.0,
+            start_phase_max_m: 2000.0,
+        }
     }
 }
 
@@ -127,7 +149,12 @@ pub struct RadarTrajectory {
 impl RadarTrajectory {
     /// The nominal motion: no jitter and no dwell, starting `start_offset_m` along the route.
     pub fn nominal(path: &PatrolPath, speed_mps: f64, start_offset_m: f64) -> Self {
-        Self::build(path.points(), &vec![0.0; path.points().len()], speed_mps, start_offset_m)
+        Self::build(
+            path.points(),
+            &vec![0.0; path.points().len()],
+            speed_mps,
+            start_offset_m,
+        )
     }
 
     /// A seeded realization of the nominal route (`waypoints`, `mode`): jittered waypoints,
@@ -155,7 +182,9 @@ impl RadarTrajectory {
             })
             .collect();
         let path = PatrolPath::new(&jittered, mode);
-        let dwell: Vec<f64> = (0..path.points().len()).map(|_| rnd.dwell_max_s * rng.random::<f64>()).collect();
+        let dwell: Vec<f64> = (0..path.points().len())
+            .map(|_| rnd.dwell_max_s * rng.random::<f64>())
+            .collect();
         let phase = rnd.start_phase_max_m * rng.random::<f64>();
         Self::build(path.points(), &dwell, speed_mps, start_offset_m + phase)
     }
@@ -165,26 +194,55 @@ impl RadarTrajectory {
         let mut t = 0.0;
         for i in 0..pts.len() - 1 {
             if dwell[i] > 0.0 {
-                legs.push(Leg { t0: t, t1: t + dwell[i], a: pts[i], b: pts[i] });
+                legs.push(Leg {
+                    t0: t,
+                    t1: t + dwell[i],
+                    a: pts[i],
+                    b: pts[i],
+                });
                 t += dwell[i];
             }
-            let d = ((pts[i + 1].x_m - pts[i].x_m).powi(2) + (pts[i + 1].y_m - pts[i].y_m).powi(2)).sqrt();
+            let d = ((pts[i + 1].x_m - pts[i].x_m).powi(2) + (pts[i + 1].y_m - pts[i].y_m).powi(2))
+                .sqrt();
             let dt = d / speed_mps;
-            legs.push(Leg { t0: t, t1: t + dt, a: pts[i], b: pts[i + 1] });
+            legs.push(Leg {
+                t0: t,
+                t1: t + dt,
+                a: pts[i],
+                b: pts[i + 1],
+            });
             t += dt;
         }
-        RadarTrajectory { legs, period_s: t.max(1e-9), t_offset_s: start_offset_m / speed_mps }
+        RadarTrajectory {
+            legs,
+            period_s: t.max(1e-9),
+            t_offset_s: start_offset_m / speed_mps,
+        }
     }
 
     /// Position [m] and velocity [m/s] at time `t_s`.
     pub fn state_at(&self, t_s: f64) -> (MapPoint, (f64, f64)) {
         let t = (t_s + self.t_offset_s).rem_euclid(self.period_s);
-        let i = self.legs.partition_point(|l| l.t1 <= t).min(self.legs.len() - 1);
+        let i = self
+            .legs
+            .partition_point(|l| l.t1 <= t)
+            .min(self.legs.len() - 1);
         let l = &self.legs[i];
         let dur = l.t1 - l.t0;
-        let f = if dur > 0.0 { ((t - l.t0) / dur).clamp(0.0, 1.0) } else { 0.0 };
-        let p = MapPoint { x_m: l.a.x_m + f * (l.b.x_m - l.a.x_m), y_m: l.a.y_m + f * (l.b.y_m - l.a.y_m) };
-        let v = if dur > 0.0 { ((l.b.x_m - l.a.x_m) / dur, (l.b.y_m - l.a.y_m) / dur) } else { (0.0, 0.0) };
+        let f = if dur > 0.0 {
+            ((t - l.t0) / dur).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let p = MapPoint {
+            x_m: l.a.x_m + f * (l.b.x_m - l.a.x_m),
+            y_m: l.a.y_m + f * (l.b.y_m - l.a.y_m),
+        };
+        let v = if dur > 0.0 {
+            ((l.b.x_m - l.a.x_m) / dur, (l.b.y_m - l.a.y_m) / dur)
+        } else {
+            (0.0, 0.0)
+        };
         (p, v)
     }
 }
@@ -216,7 +274,10 @@ impl RadarTrack {
                 let (p, _) = path.at(s0 + speed * dt);
                 // Keep the observed offset from the route (it decays over 60 s).
                 let w = (1.0 - dt.abs() / 60.0).max(0.0);
-                MapPoint { x_m: p.x_m + w * (self.position.x_m - p0.x_m), y_m: p.y_m + w * (self.position.y_m - p0.y_m) }
+                MapPoint {
+                    x_m: p.x_m + w * (self.position.x_m - p0.x_m),
+                    y_m: p.y_m + w * (self.position.y_m - p0.y_m),
+                }
             }
             None => MapPoint {
                 x_m: self.position.x_m + self.velocity_mps.0 * dt,
@@ -233,8 +294,14 @@ mod tests {
     fn square() -> Vec<MapPoint> {
         vec![
             MapPoint { x_m: 0.0, y_m: 0.0 },
-            MapPoint { x_m: 1000.0, y_m: 0.0 },
-            MapPoint { x_m: 1000.0, y_m: 1000.0 },
+            MapPoint {
+                x_m: 1000.0,
+                y_m: 0.0,
+            },
+            MapPoint {
+                x_m: 1000.0,
+                y_m: 1000.0,
+            },
         ]
     }
 
@@ -244,7 +311,11 @@ mod tests {
         assert!((path.length_m() - 4000.0).abs() < 1e-9);
         let tr = RadarTrajectory::nominal(&path, 10.0, 0.0);
         let (p, v) = tr.state_at(150.0);
-        assert!((p.x_m - 1000.0).abs() < 1e-9 && (p.y_m - 500.0).abs() < 1e-9 && (v.1 - 10.0).abs() < 1e-9);
+        assert!(
+            (p.x_m - 1000.0).abs() < 1e-9
+                && (p.y_m - 500.0).abs() < 1e-9
+                && (v.1 - 10.0).abs() < 1e-9
+        );
         // Coming back: at 250 s it is 500 m back along the second leg.
         let (p, v) = tr.state_at(250.0);
         assert!((p.y_m - 500.0).abs() < 1e-9 && (v.1 + 10.0).abs() < 1e-9);
@@ -255,24 +326,57 @@ mod tests {
     #[test]
     fn realization_is_seeded_and_prediction_follows_route() {
         let r = PatrolRandomization::default();
-        let a = RadarTrajectory::realize(&square(), PatrolMode::Loop, 8.0, 0.0, &r, 42, (5000.0, 5000.0));
-        let b = RadarTrajectory::realize(&square(), PatrolMode::Loop, 8.0, 0.0, &r, 42, (5000.0, 5000.0));
-        let c = RadarTrajectory::realize(&square(), PatrolMode::Loop, 8.0, 0.0, &r, 43, (5000.0, 5000.0));
+        let a = RadarTrajectory::realize(
+            &square(),
+            PatrolMode::Loop,
+            8.0,
+            0.0,
+            &r,
+            42,
+            (5000.0, 5000.0),
+        );
+        let b = RadarTrajectory::realize(
+            &square(),
+            PatrolMode::Loop,
+            8.0,
+            0.0,
+            &r,
+            42,
+            (5000.0, 5000.0),
+        );
+        let c = RadarTrajectory::realize(
+            &square(),
+            PatrolMode::Loop,
+            8.0,
+            0.0,
+            &r,
+            43,
+            (5000.0, 5000.0),
+        );
         assert_eq!(a, b);
         assert_ne!(a, c);
         // Prediction on a ping-pong route: observed going back down the second leg.
         let path = PatrolPath::new(&square(), PatrolMode::PingPong);
         let track = RadarTrack {
             t_obs_s: 10.0,
-            position: MapPoint { x_m: 1000.0, y_m: 500.0 },
+            position: MapPoint {
+                x_m: 1000.0,
+                y_m: 500.0,
+            },
             velocity_mps: (0.0, -10.0),
             antenna_agl_m: 15.0,
             route: Some((path, 10.0)),
         };
         let p = track.predict(70.0);
-        assert!((p.y_m - 0.0).abs() < 1e-6 && (p.x_m - 900.0).abs() < 1e-6, "{p:?}");
+        assert!(
+            (p.y_m - 0.0).abs() < 1e-6 && (p.x_m - 900.0).abs() < 1e-6,
+            "{p:?}"
+        );
         // Without a route: constant velocity.
-        let cv = RadarTrack { route: None, ..track };
+        let cv = RadarTrack {
+            route: None,
+            ..track
+        };
         let p = cv.predict(20.0);
         assert!((p.y_m - 400.0).abs() < 1e-9);
     }

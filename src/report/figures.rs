@@ -22,14 +22,21 @@ pub struct FigureError {
 }
 
 fn fig_err(path: &Path, e: impl std::fmt::Display) -> FigureError {
-    FigureError { path: path.display().to_string(), message: e.to_string() }
+    FigureError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
 }
 
 static FONT: Once = Once::new();
 
 fn register_font() {
     FONT.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
         let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
     });
 }
@@ -44,7 +51,11 @@ fn heat_colour(ratio: f64, ground: f64) -> RGBColor {
         return RGBColor(200, 20, 30);
     }
     let t = (1.0 + ratio.log10() / 3.0).clamp(0.0, 1.0); // 1e-3 .. 1
-    RGBColor((230.0 + 25.0 * t) as u8, (230.0 - 160.0 * t) as u8, (120.0 - 100.0 * t) as u8)
+    RGBColor(
+        (230.0 + 25.0 * t) as u8,
+        (230.0 - 160.0 * t) as u8,
+        (120.0 - 100.0 * t) as u8,
+    )
 }
 
 /// Risk heat map at `agl_m` above ground for radar `sites` (with `σ_max`), with the reference
@@ -66,7 +77,10 @@ pub fn plot_heatmap(
     let (w_m, h_m) = g.extent_m();
     let px = 300usize;
     let f = ((terrain.cols().max(terrain.rows()) as f64) / px as f64).max(1.0);
-    let (nc, nr) = ((terrain.cols() as f64 / f) as usize, (terrain.rows() as f64 / f) as usize);
+    let (nc, nr) = (
+        (terrain.cols() as f64 / f) as usize,
+        (terrain.rows() as f64 / f) as usize,
+    );
     let (zmin, zmax) = (terrain.min_elevation_m(), terrain.max_elevation_m());
     let cells: Vec<(usize, usize, RGBColor)> = (0..nr * nc)
         .into_par_iter()
@@ -74,11 +88,27 @@ pub fn plot_heatmap(
             let (i, j) = (k / nc, k % nc);
             let (r, c) = (i as f64 * f, j as f64 * f);
             let z = terrain.elevation(r, c);
-            let m = det.fused(terrain, GridPoint3 { r, c, h_asl_m: z + agl_m }, None, sites).metric / det.eta();
+            let m = det
+                .fused(
+                    terrain,
+                    GridPoint3 {
+                        r,
+                        c,
+                        h_asl_m: z + agl_m,
+                    },
+                    None,
+                    sites,
+                )
+                .metric
+                / det.eta();
             (i, j, heat_colour(m, (z - zmin) / (zmax - zmin).max(1.0)))
         })
         .collect();
-    let root = BitMapBackend::new(path, (1000, (1000.0 * h_m / w_m).clamp(300.0, 1400.0) as u32 + 80)).into_drawing_area();
+    let root = BitMapBackend::new(
+        path,
+        (1000, (1000.0 * h_m / w_m).clamp(300.0, 1400.0) as u32 + 80),
+    )
+    .into_drawing_area();
     root.fill(&WHITE).map_err(|e| fig_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -87,7 +117,13 @@ pub fn plot_heatmap(
         .y_label_area_size(55)
         .build_cartesian_2d(0.0..w_m / 1000.0, 0.0..h_m / 1000.0)
         .map_err(|e| fig_err(path, e))?;
-    chart.configure_mesh().x_desc("east [km]").y_desc("north [km]").disable_mesh().draw().map_err(|e| fig_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("east [km]")
+        .y_desc("north [km]")
+        .disable_mesh()
+        .draw()
+        .map_err(|e| fig_err(path, e))?;
     let cell_km = f * terrain.cell_size_m() / 1000.0;
     chart
         .draw_series(cells.iter().map(|&(i, j, col)| {
@@ -102,22 +138,32 @@ pub fn plot_heatmap(
     };
     for route in routes {
         chart
-            .draw_series(LineSeries::new(route.iter().map(|&(x, y)| (x / 1000.0, y / 1000.0)), ShapeStyle::from(&BLUE.mix(0.6)).stroke_width(2)))
+            .draw_series(LineSeries::new(
+                route.iter().map(|&(x, y)| (x / 1000.0, y / 1000.0)),
+                ShapeStyle::from(&BLUE.mix(0.6)).stroke_width(2),
+            ))
             .map_err(|e| fig_err(path, e))?;
     }
     if let Some(rp) = reference {
         chart
-            .draw_series(LineSeries::new(rp.points.iter().map(|p| to_km(p.r, p.c)), ShapeStyle::from(&GREEN).stroke_width(2)))
+            .draw_series(LineSeries::new(
+                rp.points.iter().map(|p| to_km(p.r, p.c)),
+                ShapeStyle::from(&GREEN).stroke_width(2),
+            ))
             .map_err(|e| fig_err(path, e))?
             .label("Risk-A* reference")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREEN.stroke_width(2)));
     }
     for (k, ex) in executed.iter().enumerate() {
         let s = chart
-            .draw_series(LineSeries::new(ex.iter().map(|s| to_km(s.state.r, s.state.c)), ShapeStyle::from(&BLACK).stroke_width(2)))
+            .draw_series(LineSeries::new(
+                ex.iter().map(|s| to_km(s.state.r, s.state.c)),
+                ShapeStyle::from(&BLACK).stroke_width(2),
+            ))
             .map_err(|e| fig_err(path, e))?;
         if k == 0 {
-            s.label("executed").legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+            s.label("executed")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
         }
     }
     chart
@@ -140,7 +186,12 @@ pub fn plot_heatmap(
 }
 
 /// 3-D view of the terrain surface (decimated) with a trajectory.
-pub fn plot_terrain_3d(path: &Path, title: &str, terrain: &Terrain, trajectory: &[Sample]) -> Result<(), FigureError> {
+pub fn plot_terrain_3d(
+    path: &Path,
+    title: &str,
+    terrain: &Terrain,
+    trajectory: &[Sample],
+) -> Result<(), FigureError> {
     register_font();
     let g = terrain.geometry();
     let (w_m, h_m) = g.extent_m();
@@ -159,9 +210,18 @@ pub fn plot_terrain_3d(path: &Path, title: &str, terrain: &Terrain, trajectory: 
         p.scale = 0.9;
         p.into_matrix()
     });
-    chart.configure_axes().draw().map_err(|e| fig_err(path, e))?;
-    let xs: Vec<f64> = (0..terrain.cols()).step_by(f).map(|c| c as f64 * terrain.cell_size_m() / 1000.0).collect();
-    let ys: Vec<f64> = (0..terrain.rows()).step_by(f).map(|r| r as f64 * terrain.cell_size_m() / 1000.0).collect();
+    chart
+        .configure_axes()
+        .draw()
+        .map_err(|e| fig_err(path, e))?;
+    let xs: Vec<f64> = (0..terrain.cols())
+        .step_by(f)
+        .map(|c| c as f64 * terrain.cell_size_m() / 1000.0)
+        .collect();
+    let ys: Vec<f64> = (0..terrain.rows())
+        .step_by(f)
+        .map(|r| r as f64 * terrain.cell_size_m() / 1000.0)
+        .collect();
     let s = terrain.cell_size_m();
     let rows = terrain.rows();
     chart
@@ -173,14 +233,23 @@ pub fn plot_terrain_3d(path: &Path, title: &str, terrain: &Terrain, trajectory: 
             })
             .style_func(&|&z| {
                 let t = ((z - zmin) / (zmax - zmin)).clamp(0.0, 1.0);
-                RGBColor((90.0 + 120.0 * t) as u8, (140.0 + 60.0 * t) as u8, (80.0 + 100.0 * t) as u8).mix(0.85).filled()
+                RGBColor(
+                    (90.0 + 120.0 * t) as u8,
+                    (140.0 + 60.0 * t) as u8,
+                    (80.0 + 100.0 * t) as u8,
+                )
+                .mix(0.85)
+                .filled()
             }),
         )
         .map_err(|e| fig_err(path, e))?;
     chart
         .draw_series(LineSeries::new(
             trajectory.iter().step_by(5).map(|p| {
-                let m = g.to_map(crate::geo::GridPoint { r: p.state.r, c: p.state.c });
+                let m = g.to_map(crate::geo::GridPoint {
+                    r: p.state.r,
+                    c: p.state.c,
+                });
                 (m.x_m / 1000.0, p.state.h_asl_m, m.y_m / 1000.0)
             }),
             ShapeStyle::from(&RED).stroke_width(3),
@@ -191,12 +260,22 @@ pub fn plot_terrain_3d(path: &Path, title: &str, terrain: &Terrain, trajectory: 
 }
 
 /// A time-series figure: each `(name, values)` against `t_s`, with an optional horizontal line.
-pub fn plot_series(path: &Path, title: &str, y_desc: &str, t_s: &[f64], series: &[(&str, &[f64])], hline: Option<(&str, f64)>) -> Result<(), FigureError> {
+pub fn plot_series(
+    path: &Path,
+    title: &str,
+    y_desc: &str,
+    t_s: &[f64],
+    series: &[(&str, &[f64])],
+    hline: Option<(&str, f64)>,
+) -> Result<(), FigureError> {
     register_font();
     let root = BitMapBackend::new(path, (1000, 420)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fig_err(path, e))?;
     let t_max = t_s.last().copied().unwrap_or(1.0).max(1.0);
-    let mut y_max = series.iter().flat_map(|(_, v)| v.iter().copied()).fold(0.0f64, f64::max);
+    let mut y_max = series
+        .iter()
+        .flat_map(|(_, v)| v.iter().copied())
+        .fold(0.0f64, f64::max);
     if let Some((_, h)) = hline {
         y_max = y_max.max(h * 1.2);
     }
@@ -208,12 +287,20 @@ pub fn plot_series(path: &Path, title: &str, y_desc: &str, t_s: &[f64], series: 
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..t_max, 0.0..y_max)
         .map_err(|e| fig_err(path, e))?;
-    chart.configure_mesh().x_desc("t [s]").y_desc(y_desc).draw().map_err(|e| fig_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| fig_err(path, e))?;
     let colours = [BLUE, BLACK, MAGENTA, CYAN];
     for (k, (name, v)) in series.iter().enumerate() {
         let col = colours[k % colours.len()];
         chart
-            .draw_series(LineSeries::new(t_s.iter().copied().zip(v.iter().copied()), col.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                t_s.iter().copied().zip(v.iter().copied()),
+                col.stroke_width(2),
+            ))
             .map_err(|e| fig_err(path, e))?
             .label(*name)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
@@ -225,7 +312,12 @@ pub fn plot_series(path: &Path, title: &str, y_desc: &str, t_s: &[f64], series: 
             .label(name)
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).draw().map_err(|e| fig_err(path, e))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| fig_err(path, e))?;
     root.present().map_err(|e| fig_err(path, e))?;
     Ok(())
 }

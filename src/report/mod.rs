@@ -4,4 +4,6 @@ mod figures;
 mod summary;
 
 pub use figures::{FigureError, plot_heatmap, plot_series, plot_terrain_3d};
-pub use summary::{FailedTrial, SolveStats, SummaryJson, TrialSummary, reference_csv, trajectory_csv};
+pub use summary::{
+    FailedTrial, SolveStats, SummaryJson, TrialSummary, reference_csv, trajectory_csv,
+};

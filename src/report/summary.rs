@@ -26,12 +26,24 @@ impl SolveStats {
     /// Statistics of `ms` (all zero when empty).
     pub fn of(ms: &[f64]) -> Self {
         if ms.is_empty() {
-            return SolveStats { mean: 0.0, median: 0.0, p95: 0.0, max: 0.0, count: 0 };
+            return SolveStats {
+                mean: 0.0,
+                median: 0.0,
+                p95: 0.0,
+                max: 0.0,
+                count: 0,
+            };
         }
         let mut v = ms.to_vec();
         v.sort_by(f64::total_cmp);
         let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
-        SolveStats { mean: v.iter().sum::<f64>() / v.len() as f64, median: rank(0.5), p95: rank(0.95), max: v[v.len() - 1], count: v.len() }
+        SolveStats {
+            mean: v.iter().sum::<f64>() / v.len() as f64,
+            median: rank(0.5),
+            p95: rank(0.95),
+            max: v[v.len() - 1],
+            count: v.len(),
+        }
     }
 }
 
@@ -135,7 +147,10 @@ impl SummaryJson {
                 mpc_solve_ms: SolveStats::of(&r.mpc_solve_ms),
             })
             .collect();
-        let all: Vec<f64> = results.iter().flat_map(|r| r.mpc_solve_ms.iter().copied()).collect();
+        let all: Vec<f64> = results
+            .iter()
+            .flat_map(|r| r.mpc_solve_ms.iter().copied())
+            .collect();
         SummaryJson {
             scenario: sc.name.clone(),
             terrain: sc.terrain_source.clone(),
@@ -152,9 +167,14 @@ impl SummaryJson {
 /// Trajectory CSV: one row per plant sample, with the evaluator's series.
 pub fn trajectory_csv(sc: &Scenario, r: &TrialResult) -> String {
     let g = sc.terrain.geometry();
-    let mut out = String::from("t_s,x_m,y_m,row,col,heading_rad,h_asl_m,h_agl_m,heading_rate_rad_s,climb_rate_m_s,metric_over_eta,los,sigma_m2\n");
+    let mut out = String::from(
+        "t_s,x_m,y_m,row,col,heading_rad,h_asl_m,h_agl_m,heading_rate_rad_s,climb_rate_m_s,metric_over_eta,los,sigma_m2\n",
+    );
     for (k, s) in r.samples.iter().enumerate() {
-        let p = g.to_map(crate::geo::GridPoint { r: s.state.r, c: s.state.c });
+        let p = g.to_map(crate::geo::GridPoint {
+            r: s.state.r,
+            c: s.state.c,
+        });
         let _ = writeln!(
             out,
             "{:.2},{:.2},{:.2},{:.3},{:.3},{:.5},{:.2},{:.2},{:.5},{:.3},{:.5},{},{:.4}",
@@ -182,7 +202,11 @@ pub fn reference_csv(sc: &Scenario, path: &ReferencePath) -> String {
     let mut out = String::from("s_m,x_m,y_m,row,col,h_asl_m,eta_s,margin\n");
     for p in &path.points {
         let m = g.to_map(crate::geo::GridPoint { r: p.r, c: p.c });
-        let _ = writeln!(out, "{:.1},{:.2},{:.2},{:.3},{:.3},{:.2},{:.2},{:.2}", p.s_m, m.x_m, m.y_m, p.r, p.c, p.h_asl_m, p.eta_s, p.margin);
+        let _ = writeln!(
+            out,
+            "{:.1},{:.2},{:.2},{:.3},{:.3},{:.2},{:.2},{:.2}",
+            p.s_m, m.x_m, m.y_m, p.r, p.c, p.h_asl_m, p.eta_s, p.margin
+        );
     }
     out
 }
@@ -195,6 +219,9 @@ mod tests {
     fn solve_stats_nearest_rank() {
         let v: Vec<f64> = (1..=20).map(f64::from).collect();
         let s = SolveStats::of(&v);
-        assert_eq!((s.mean, s.median, s.p95, s.max, s.count), (10.5, 10.0, 19.0, 20.0, 20));
+        assert_eq!(
+            (s.mean, s.median, s.p95, s.max, s.count),
+            (10.5, 10.0, 19.0, 20.0, 20)
+        );
     }
 }

@@ -69,9 +69,28 @@ pub struct Evaluator<'a> {
 impl<'a> Evaluator<'a> {
     /// An evaluator on a raw grid (row-major, row 0 north).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(rows: usize, cols: usize, cell_m: f64, z: &'a [f32], radar: RadarEquation, rcs: RcsModel, clearance_m: f64, limits: UavLimits) -> Self {
+    pub fn new(
+        rows: usize,
+        cols: usize,
+        cell_m: f64,
+        z: &'a [f32],
+        radar: RadarEquation,
+        rcs: RcsModel,
+        clearance_m: f64,
+        limits: UavLimits,
+    ) -> Self {
         let z_max = z.iter().fold(f64::MIN, |m, &v| m.max(v as f64));
-        Evaluator { rows, cols, cell_m, z, z_max, radar, rcs, clearance_m, limits }
+        Evaluator {
+            rows,
+            cols,
+            cell_m,
+            z,
+            z_max,
+            radar,
+            rcs,
+            clearance_m,
+            limits,
+        }
     }
 
     fn height(&self, r: f64, c: f64) -> f64 {
@@ -101,7 +120,10 @@ impl<'a> Evaluator<'a> {
             if ray > self.z_max + self.clearance_m {
                 continue;
             }
-            let ground = self.height(radar.0 + l * (target.0 - radar.0), radar.1 + l * (target.1 - radar.1));
+            let ground = self.height(
+                radar.0 + l * (target.0 - radar.0),
+                radar.1 + l * (target.1 - radar.1),
+            );
             if ground + self.clearance_m >= ray {
                 return false;
             }
@@ -114,8 +136,21 @@ impl<'a> Evaluator<'a> {
         let from_db = |x: f64| 10f64.powf(x / 10.0);
         let lambda = 299_792_458.0 / p.frequency_hz;
         let four_pi_cubed = (4.0 * std::f64::consts::PI).powi(3);
-        from_db(p.processing_gain_db) * p.n_coherent * p.peak_power_w * from_db(p.gain_tx_db) * from_db(p.gain_rx_db) * lambda * lambda * sigma
-            / (four_pi_cubed * range_m.max(1.0).powi(4) * 1.380_649e-23 * p.noise_temperature_k * p.bandwidth_hz * from_db(p.noise_figure_db) * from_db(p.losses_db))
+        from_db(p.processing_gain_db)
+            * p.n_coherent
+            * p.peak_power_w
+            * from_db(p.gain_tx_db)
+            * from_db(p.gain_rx_db)
+            * lambda
+            * lambda
+            * sigma
+            / (four_pi_cubed
+                * range_m.max(1.0).powi(4)
+                * 1.380_649e-23
+                * p.noise_temperature_k
+                * p.bandwidth_hz
+                * from_db(p.noise_figure_db)
+                * from_db(p.losses_db))
     }
 
     /// Scores `samples` (uniformly spaced) with radar truth `radars_at(t) -> [(position, antenna AGL)]`.
@@ -132,7 +167,8 @@ impl<'a> Evaluator<'a> {
             success: false,
             reached_goal,
             exposure_time_s: 0.0,
-            total_time_s: samples.last().map(|s| s.t_s).unwrap_or(0.0) - samples.first().map(|s| s.t_s).unwrap_or(0.0),
+            total_time_s: samples.last().map(|s| s.t_s).unwrap_or(0.0)
+                - samples.first().map(|s| s.t_s).unwrap_or(0.0),
             path_length_m: 0.0,
             los_visible_s: 0.0,
             min_margin: eta,
@@ -142,10 +178,15 @@ impl<'a> Evaluator<'a> {
             min_agl_m: f64::INFINITY,
         };
         for (k, s) in samples.iter().enumerate() {
-            let dt = if k == 0 { 0.0 } else { s.t_s - samples[k - 1].t_s };
+            let dt = if k == 0 {
+                0.0
+            } else {
+                s.t_s - samples[k - 1].t_s
+            };
             if k > 0 {
                 let p = &samples[k - 1].state;
-                m.path_length_m += ((s.state.r - p.r).powi(2) + (s.state.c - p.c).powi(2)).sqrt() * self.cell_m;
+                m.path_length_m +=
+                    ((s.state.r - p.r).powi(2) + (s.state.c - p.c).powi(2)).sqrt() * self.cell_m;
             }
             let (r, c, h) = (s.state.r, s.state.c, s.state.h_asl_m);
             let agl = h - self.height(r, c);
@@ -168,7 +209,8 @@ impl<'a> Evaluator<'a> {
                 while a < -std::f64::consts::PI {
                     a += std::f64::consts::TAU;
                 }
-                let sigma = self.rcs.sigma_front_m2 + (self.rcs.sigma_side_m2 - self.rcs.sigma_front_m2) * a.sin().powi(2);
+                let sigma = self.rcs.sigma_front_m2
+                    + (self.rcs.sigma_side_m2 - self.rcs.sigma_front_m2) * a.sin().powi(2);
                 if range < nearest.0 {
                     nearest = (range, sigma);
                 }

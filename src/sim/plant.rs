@@ -32,17 +32,42 @@ pub struct Plant<'a> {
 
 impl<'a> Plant<'a> {
     /// A plant at `state`, time `t_s`.
-    pub fn new(terrain: &'a Terrain, limits: UavLimits, model: AltitudeModel, state: UavState, t_s: f64) -> Self {
-        Plant { terrain, limits, model, state, t_s }
+    pub fn new(
+        terrain: &'a Terrain,
+        limits: UavLimits,
+        model: AltitudeModel,
+        state: UavState,
+        t_s: f64,
+    ) -> Self {
+        Plant {
+            terrain,
+            limits,
+            model,
+            state,
+            t_s,
+        }
     }
 
     /// Flies `control` (saturated to the limits) for `duration_s`, appending a sample every
     /// `sample_dt_s` (the last one exactly at the end). Under `clip` the AGL is clipped at
     /// every sample.
-    pub fn fly(&mut self, control: Control, duration_s: f64, sample_dt_s: f64, out: &mut Vec<Sample>) {
-        let w = control.heading_rate_rad_s.clamp(-self.limits.omega_max_rad_s, self.limits.omega_max_rad_s);
-        let vz = control.climb_rate_m_s.clamp(-self.limits.vz_max_mps, self.limits.vz_max_mps);
-        let applied = Control { heading_rate_rad_s: w, climb_rate_m_s: vz };
+    pub fn fly(
+        &mut self,
+        control: Control,
+        duration_s: f64,
+        sample_dt_s: f64,
+        out: &mut Vec<Sample>,
+    ) {
+        let w = control
+            .heading_rate_rad_s
+            .clamp(-self.limits.omega_max_rad_s, self.limits.omega_max_rad_s);
+        let vz = control
+            .climb_rate_m_s
+            .clamp(-self.limits.vz_max_mps, self.limits.vz_max_mps);
+        let applied = Control {
+            heading_rate_rad_s: w,
+            climb_rate_m_s: vz,
+        };
         let speed_px = self.limits.speed_mps / self.terrain.cell_size_m();
         let n = (duration_s / sample_dt_s).ceil().max(1.0) as usize;
         let start = self.state;
@@ -57,8 +82,18 @@ impl<'a> Plant<'a> {
             if self.model == AltitudeModel::Clip {
                 h = z + (h - z).clamp(self.limits.h_min_agl_m, self.limits.h_max_agl_m);
             }
-            self.state = UavState { r, c, psi_rad: psi, h_asl_m: h };
-            out.push(Sample { t_s: self.t_s + tau, state: self.state, h_agl_m: h - z, control: applied });
+            self.state = UavState {
+                r,
+                c,
+                psi_rad: psi,
+                h_asl_m: h,
+            };
+            out.push(Sample {
+                t_s: self.t_s + tau,
+                state: self.state,
+                h_agl_m: h - z,
+                control: applied,
+            });
         }
         self.t_s += duration_s;
     }

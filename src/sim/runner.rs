@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use super::{Evaluator, EvalSeries, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
+use super::{EvalSeries, Evaluator, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
 use crate::geo::MapPoint;
 use crate::kinematics::AltitudeModel;
 use crate::mpc::{Control, Mpc, MpcInput, MpcMode};
@@ -56,8 +56,18 @@ pub fn radar_truth(sc: &Scenario, seed: u64) -> Vec<RadarTrajectory> {
         .iter()
         .enumerate()
         .map(|(i, r)| {
-            let s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64 * 0xD1B5_4A32_D192_ED03 + 1);
-            RadarTrajectory::realize(&r.route, r.mode, r.speed_mps, r.start_offset_m, &sc.randomization, s, ext)
+            let s = seed
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                .wrapping_add(i as u64 * 0xD1B5_4A32_D192_ED03 + 1);
+            RadarTrajectory::realize(
+                &r.route,
+                r.mode,
+                r.speed_mps,
+                r.start_offset_m,
+                &sc.randomization,
+                s,
+                ext,
+            )
         })
         .collect()
 }
@@ -69,12 +79,23 @@ pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<Rada
         .zip(truth)
         .map(|(spec, tr)| {
             let (p, v) = tr.state_at(t_s);
-            RadarTrack { t_obs_s: t_s, position: p, velocity_mps: v, antenna_agl_m: spec.antenna_agl_m, route: Some((spec.path.clone(), spec.speed_mps)) }
+            RadarTrack {
+                t_obs_s: t_s,
+                position: p,
+                velocity_mps: v,
+                antenna_agl_m: spec.antenna_agl_m,
+                route: Some((spec.path.clone(), spec.speed_mps)),
+            }
         })
         .collect()
 }
 
-fn plan(sc: &Scenario, tracks: &[RadarTrack], state: crate::kinematics::UavState, t: f64) -> Result<PlanOutcome, PlanError> {
+fn plan(
+    sc: &Scenario,
+    tracks: &[RadarTrack],
+    state: crate::kinematics::UavState,
+    t: f64,
+) -> Result<PlanOutcome, PlanError> {
     let fc = TrackForecast::new(&sc.terrain, tracks);
     let req = PlanRequest {
         terrain: &sc.terrain,
@@ -91,7 +112,11 @@ fn plan(sc: &Scenario, tracks: &[RadarTrack], state: crate::kinematics::UavState
 }
 
 /// Runs one trial with seed `seed`. `progress(fraction)` is called after every MPC update.
-pub fn run_trial(sc: &Scenario, seed: u64, progress: &dyn Fn(f64)) -> Result<TrialResult, SimError> {
+pub fn run_trial(
+    sc: &Scenario,
+    seed: u64,
+    progress: &dyn Fn(f64),
+) -> Result<TrialResult, SimError> {
     let truth = radar_truth(sc, seed);
     let tracks0 = tracks_at(sc, &truth, 0.0);
     let first = plan(sc, &tracks0, sc.start, 0.0)?;
@@ -99,7 +124,12 @@ pub fn run_trial(sc: &Scenario, seed: u64, progress: &dyn Fn(f64)) -> Result<Tri
     let mut plan_tracks = tracks0;
     let mut mpc = Mpc::new(sc.mpc);
     let mut plant = Plant::new(&sc.terrain, sc.limits, sc.sim.altitude_model, sc.start, 0.0);
-    let mut samples = vec![Sample { t_s: 0.0, state: sc.start, h_agl_m: sc.start.h_asl_m - sc.terrain.elevation(sc.start.r, sc.start.c), control: Control::default() }];
+    let mut samples = vec![Sample {
+        t_s: 0.0,
+        state: sc.start,
+        h_agl_m: sc.start.h_asl_m - sc.terrain.elevation(sc.start.r, sc.start.c),
+        control: Control::default(),
+    }];
     let mut prev = Control::default();
     let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
     let mut reached = false;
@@ -123,7 +153,9 @@ pub fn run_trial(sc: &Scenario, seed: u64, progress: &dyn Fn(f64)) -> Result<Tri
                         mpc.reset_tracking();
                         replans += 1;
                     }
-                    Err(e) => log::warn!("replan at t={t:.1}s failed ({e}); keeping the previous reference"),
+                    Err(e) => log::warn!(
+                        "replan at t={t:.1}s failed ({e}); keeping the previous reference"
+                    ),
                 }
                 plan_tracks = tracks.clone();
             }
@@ -154,20 +186,46 @@ pub fn run_trial(sc: &Scenario, seed: u64, progress: &dyn Fn(f64)) -> Result<Tri
         let n0 = samples.len();
         plant.fly(out.control, sc.mpc.dt_s, dt_sample, &mut samples);
         // Goal reached: stop at the first sample inside the goal radius.
-        if let Some(k) = samples[n0..].iter().position(|x| ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s <= sc.goal_radius_m) {
+        if let Some(k) = samples[n0..].iter().position(|x| {
+            ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s
+                <= sc.goal_radius_m
+        }) {
             samples.truncate(n0 + k + 1);
             reached = true;
         }
         // Leaving the map ends the trial (unreached).
-        if samples.last().is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c)) {
+        if samples
+            .last()
+            .is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c))
+        {
             break;
         }
         progress((plant.t_s / t_max).min(1.0));
     }
-    let ev = Evaluator::new(sc.terrain.rows(), sc.terrain.cols(), s, sc.terrain.samples(), sc.detection.equation, sc.detection.rcs, sc.detection.los_clearance_m, sc.limits);
+    let ev = Evaluator::new(
+        sc.terrain.rows(),
+        sc.terrain.cols(),
+        s,
+        sc.terrain.samples(),
+        sc.detection.equation,
+        sc.detection.rcs,
+        sc.detection.los_clearance_m,
+        sc.limits,
+    );
     let antennas: Vec<f64> = sc.radars.iter().map(|r| r.antenna_agl_m).collect();
-    let radars_at = |t: f64| -> Vec<(MapPoint, f64)> { truth.iter().zip(&antennas).map(|(tr, &a)| (tr.state_at(t).0, a)).collect() };
-    let (metrics, series) = ev.score(&samples, &radars_at, reached, sc.sim.altitude_model == AltitudeModel::Strict);
+    let radars_at = |t: f64| -> Vec<(MapPoint, f64)> {
+        truth
+            .iter()
+            .zip(&antennas)
+            .map(|(tr, &a)| (tr.state_at(t).0, a))
+            .collect()
+    };
+    let (metrics, series) = ev.score(
+        &samples,
+        &radars_at,
+        reached,
+        sc.sim.altitude_model == AltitudeModel::Strict,
+    );
     Ok(TrialResult {
         seed,
         metrics,
@@ -200,11 +258,36 @@ pub fn straight_line_metrics(sc: &Scenario, seed: u64, agl_m: f64) -> TrialMetri
             let f = k as f64 / n as f64;
             let (r, c) = (sc.start.r + f * dr, sc.start.c + f * dc);
             let z = sc.terrain.elevation(r, c);
-            Sample { t_s: f * dist / sc.limits.speed_mps, state: crate::kinematics::UavState { r, c, psi_rad: psi, h_asl_m: z + agl_m }, h_agl_m: agl_m, control: Control::default() }
+            Sample {
+                t_s: f * dist / sc.limits.speed_mps,
+                state: crate::kinematics::UavState {
+                    r,
+                    c,
+                    psi_rad: psi,
+                    h_asl_m: z + agl_m,
+                },
+                h_agl_m: agl_m,
+                control: Control::default(),
+            }
         })
         .collect();
-    let ev = Evaluator::new(sc.terrain.rows(), sc.terrain.cols(), s, sc.terrain.samples(), sc.detection.equation, sc.detection.rcs, sc.detection.los_clearance_m, sc.limits);
+    let ev = Evaluator::new(
+        sc.terrain.rows(),
+        sc.terrain.cols(),
+        s,
+        sc.terrain.samples(),
+        sc.detection.equation,
+        sc.detection.rcs,
+        sc.detection.los_clearance_m,
+        sc.limits,
+    );
     let antennas: Vec<f64> = sc.radars.iter().map(|r| r.antenna_agl_m).collect();
-    let radars_at = |t: f64| -> Vec<(MapPoint, f64)> { truth.iter().zip(&antennas).map(|(tr, &a)| (tr.state_at(t).0, a)).collect() };
+    let radars_at = |t: f64| -> Vec<(MapPoint, f64)> {
+        truth
+            .iter()
+            .zip(&antennas)
+            .map(|(tr, &a)| (tr.state_at(t).0, a))
+            .collect()
+    };
     ev.score(&samples, &radars_at, true, false).0
 }

@@ -72,7 +72,13 @@ struct RawUav {
 
 impl Default for RawUav {
     fn default() -> Self {
-        RawUav { speed_kmh: 600.0, omega_max_deg_s: 25.0, vz_max_m_s: 8.0, h_min_agl_m: 35.0, h_max_agl_m: 250.0 }
+        RawUav {
+            speed_kmh: 600.0,
+            omega_max_deg_s: 25.0,
+            vz_max_m_s: 8.0,
+            h_min_agl_m: 35.0,
+            h_max_agl_m: 250.0,
+        }
     }
 }
 
@@ -241,7 +247,11 @@ pub fn resolve_data_file(file: &Path, data_dir: Option<&Path>) -> Result<PathBuf
     } else {
         Err(ConfigError::File {
             field: "terrain.dem".into(),
-            message: format!("{} not found (looked in {}; set --data-dir or RISK_GUIDANCE_DATA_DIR)", file.display(), dir.display()),
+            message: format!(
+                "{} not found (looked in {}; set --data-dir or RISK_GUIDANCE_DATA_DIR)",
+                file.display(),
+                dir.display()
+            ),
         })
     }
 }
@@ -253,36 +263,77 @@ impl Scenario {
     }
 
     /// Loads a scenario file. `dem_override` replaces the terrain.
-    pub fn load(path: &Path, data_dir: Option<&Path>, dem_override: Option<&Path>) -> Result<Scenario, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::File { field: "--scenario".into(), message: format!("{}: {e}", path.display()) })?;
+    pub fn load(
+        path: &Path,
+        data_dir: Option<&Path>,
+        dem_override: Option<&Path>,
+    ) -> Result<Scenario, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+            field: "--scenario".into(),
+            message: format!("{}: {e}", path.display()),
+        })?;
         Self::from_yaml(&text, &path.display().to_string(), data_dir, dem_override)
     }
 
     /// Parses and validates YAML text.
-    pub fn from_yaml(text: &str, source_name: &str, data_dir: Option<&Path>, dem_override: Option<&Path>) -> Result<Scenario, ConfigError> {
-        let raw: RawScenario = serde_norway::from_str(text)
-            .map_err(|e| ConfigError::Parse { source_name: source_name.to_string(), message: e.to_string() })?;
+    pub fn from_yaml(
+        text: &str,
+        source_name: &str,
+        data_dir: Option<&Path>,
+        dem_override: Option<&Path>,
+    ) -> Result<Scenario, ConfigError> {
+        let raw: RawScenario = serde_norway::from_str(text).map_err(|e| ConfigError::Parse {
+            source_name: source_name.to_string(),
+            message: e.to_string(),
+        })?;
         Self::validate(raw, data_dir, dem_override)
     }
 
-    fn validate(raw: RawScenario, data_dir: Option<&Path>, dem_override: Option<&Path>) -> Result<Scenario, ConfigError> {
-        let policy = NodataPolicy { max_fill_cells: raw.terrain.nodata_max_fill_cells };
+    fn validate(
+        raw: RawScenario,
+        data_dir: Option<&Path>,
+        dem_override: Option<&Path>,
+    ) -> Result<Scenario, ConfigError> {
+        let policy = NodataPolicy {
+            max_fill_cells: raw.terrain.nodata_max_fill_cells,
+        };
         let load_dem = |f: &Path| -> Result<(Terrain, String), ConfigError> {
             let p = resolve_data_file(f, data_dir)?;
-            let t = read_geotiff(&p, &policy).map_err(|e| ConfigError::File { field: "terrain.dem".into(), message: e.to_string() })?;
+            let t = read_geotiff(&p, &policy).map_err(|e| ConfigError::File {
+                field: "terrain.dem".into(),
+                message: e.to_string(),
+            })?;
             Ok((t, p.display().to_string()))
         };
-        let (terrain, terrain_source) = match (dem_override, &raw.terrain.dem, &raw.terrain.synthetic) {
-            (Some(f), _, _) => load_dem(f)?,
-            (None, Some(f), None) => load_dem(f)?,
-            (None, None, Some(s)) => {
-                let t = s.generate().map_err(|e| ConfigError::invalid(format!("terrain.synthetic.{}", e.field), e.value, "invalid synthetic terrain parameter"))?;
-                (t, format!("synthetic(seed={})", s.seed))
-            }
-            (None, Some(_), Some(_)) => return Err(ConfigError::invalid("terrain", "dem and synthetic", "give exactly one of terrain.dem or terrain.synthetic")),
-            (None, None, None) => return Err(ConfigError::invalid("terrain", "{}", "give terrain.dem or terrain.synthetic")),
-        };
+        let (terrain, terrain_source) =
+            match (dem_override, &raw.terrain.dem, &raw.terrain.synthetic) {
+                (Some(f), _, _) => load_dem(f)?,
+                (None, Some(f), None) => load_dem(f)?,
+                (None, None, Some(s)) => {
+                    let t = s.generate().map_err(|e| {
+                        ConfigError::invalid(
+                            format!("terrain.synthetic.{}", e.field),
+                            e.value,
+                            "invalid synthetic terrain parameter",
+                        )
+                    })?;
+                    (t, format!("synthetic(seed={})", s.seed))
+                }
+                (None, Some(_), Some(_)) => {
+                    return Err(ConfigError::invalid(
+                        "terrain",
+                        "dem and synthetic",
+                        "give exactly one of terrain.dem or terrain.synthetic",
+                    ));
+                }
+                (None, None, None) => {
+                    return Err(ConfigError::invalid(
+                        "terrain",
+                        "{}",
+                        "give terrain.dem or terrain.synthetic",
+                    ));
+                }
+            };
         let u = &raw.uav;
         let limits = UavLimits {
             speed_mps: positive("uav.speed_kmh", u.speed_kmh)? / 3.6,
@@ -292,9 +343,19 @@ impl Scenario {
             h_max_agl_m: positive("uav.h_max_agl_m", u.h_max_agl_m)?,
         };
         if limits.h_max_agl_m <= limits.h_min_agl_m {
-            return Err(ConfigError::invalid("uav.h_max_agl_m", u.h_max_agl_m, "must exceed uav.h_min_agl_m"));
+            return Err(ConfigError::invalid(
+                "uav.h_max_agl_m",
+                u.h_max_agl_m,
+                "must exceed uav.h_min_agl_m",
+            ));
         }
-        raw.radar.validate().map_err(|e| ConfigError::invalid(format!("radar.{}", e.field), e.value, "must be finite (and > 0 where physical)"))?;
+        raw.radar.validate().map_err(|e| {
+            ConfigError::invalid(
+                format!("radar.{}", e.field),
+                e.value,
+                "must be finite (and > 0 where physical)",
+            )
+        })?;
         positive("rcs.sigma_front_m2", raw.rcs.sigma_front_m2)?;
         positive("rcs.sigma_side_m2", raw.rcs.sigma_side_m2)?;
         non_negative("los_clearance_m", raw.los_clearance_m)?;
@@ -306,7 +367,11 @@ impl Scenario {
             finite(&format!("{field}.x_m"), x)?;
             finite(&format!("{field}.y_m"), y)?;
             if !(0.0..=xmax).contains(&x) || !(0.0..=ymax).contains(&y) {
-                return Err(ConfigError::invalid(field, format!("({x}, {y})"), format!("outside the map [0, {xmax:.0}] x [0, {ymax:.0}] m")));
+                return Err(ConfigError::invalid(
+                    field,
+                    format!("({x}, {y})"),
+                    format!("outside the map [0, {xmax:.0}] x [0, {ymax:.0}] m"),
+                ));
             }
             let p = g.to_grid(MapPoint { x_m: x, y_m: y });
             Ok((p.r, p.c))
@@ -316,20 +381,43 @@ impl Scenario {
         let (gr, gc) = in_map("mission.goal", m.goal.x_m, m.goal.y_m)?;
         finite("mission.start.agl_m", m.start.agl_m)?;
         if m.start.agl_m < limits.h_min_agl_m || m.start.agl_m > limits.h_max_agl_m {
-            return Err(ConfigError::invalid("mission.start.agl_m", m.start.agl_m, format!("start is in terrain or above the band: need [{}, {}] m AGL", limits.h_min_agl_m, limits.h_max_agl_m)));
+            return Err(ConfigError::invalid(
+                "mission.start.agl_m",
+                m.start.agl_m,
+                format!(
+                    "start is in terrain or above the band: need [{}, {}] m AGL",
+                    limits.h_min_agl_m, limits.h_max_agl_m
+                ),
+            ));
         }
         if m.goal.agl_m < limits.h_min_agl_m || m.goal.agl_m > limits.h_max_agl_m {
-            return Err(ConfigError::invalid("mission.goal.agl_m", m.goal.agl_m, format!("need [{}, {}] m AGL", limits.h_min_agl_m, limits.h_max_agl_m)));
+            return Err(ConfigError::invalid(
+                "mission.goal.agl_m",
+                m.goal.agl_m,
+                format!(
+                    "need [{}, {}] m AGL",
+                    limits.h_min_agl_m, limits.h_max_agl_m
+                ),
+            ));
         }
         positive("mission.goal_radius_m", m.goal_radius_m)?;
         let yaw = match m.start.heading_deg {
             Some(h) => finite("mission.start.heading_deg", h)?.to_radians(),
             None => (m.goal.y_m - m.start.y_m).atan2(m.goal.x_m - m.start.x_m),
         };
-        let start = UavState { r: sr, c: sc, psi_rad: crate::geo::enu_yaw_to_grid_heading(yaw), h_asl_m: terrain.elevation(sr, sc) + m.start.agl_m };
+        let start = UavState {
+            r: sr,
+            c: sc,
+            psi_rad: crate::geo::enu_yaw_to_grid_heading(yaw),
+            h_asl_m: terrain.elevation(sr, sc) + m.start.agl_m,
+        };
 
         if raw.radars.is_empty() {
-            return Err(ConfigError::invalid("radars", "[]", "at least one radar is required"));
+            return Err(ConfigError::invalid(
+                "radars",
+                "[]",
+                "at least one radar is required",
+            ));
         }
         let mut radars = Vec::with_capacity(raw.radars.len());
         for (i, r) in raw.radars.iter().enumerate() {
@@ -338,28 +426,57 @@ impl Scenario {
             positive(&f("speed_m_s"), r.speed_m_s)?;
             finite(&f("start_offset_m"), r.start_offset_m)?;
             if r.route.len() < 2 {
-                return Err(ConfigError::invalid(f("route"), format!("{} waypoints", r.route.len()), "need at least 2 waypoints"));
+                return Err(ConfigError::invalid(
+                    f("route"),
+                    format!("{} waypoints", r.route.len()),
+                    "need at least 2 waypoints",
+                ));
             }
             let mut route = Vec::new();
             for (k, w) in r.route.iter().enumerate() {
                 in_map(&f(&format!("route[{k}]")), w[0], w[1])?;
-                route.push(MapPoint { x_m: w[0], y_m: w[1] });
+                route.push(MapPoint {
+                    x_m: w[0],
+                    y_m: w[1],
+                });
             }
             let path = PatrolPath::new(&route, r.mode);
             if path.length_m() <= 0.0 {
-                return Err(ConfigError::invalid(f("route"), "all waypoints equal", "route must have length > 0"));
+                return Err(ConfigError::invalid(
+                    f("route"),
+                    "all waypoints equal",
+                    "route must have length > 0",
+                ));
             }
-            radars.push(RadarSpec { id: r.id.clone(), antenna_agl_m: r.antenna_agl_m, speed_mps: r.speed_m_s, mode: r.mode, start_offset_m: r.start_offset_m, route, path });
+            radars.push(RadarSpec {
+                id: r.id.clone(),
+                antenna_agl_m: r.antenna_agl_m,
+                speed_mps: r.speed_m_s,
+                mode: r.mode,
+                start_offset_m: r.start_offset_m,
+                route,
+                path,
+            });
         }
         let pr = &raw.patrol_randomization;
-        non_negative("patrol_randomization.waypoint_jitter_m", pr.waypoint_jitter_m)?;
+        non_negative(
+            "patrol_randomization.waypoint_jitter_m",
+            pr.waypoint_jitter_m,
+        )?;
         non_negative("patrol_randomization.dwell_max_s", pr.dwell_max_s)?;
-        non_negative("patrol_randomization.start_phase_max_m", pr.start_phase_max_m)?;
+        non_negative(
+            "patrol_randomization.start_phase_max_m",
+            pr.start_phase_max_m,
+        )?;
         validate_planner(&raw.planner)?;
         validate_mpc(&raw.mpc)?;
         let s = &raw.sim;
         if !(s.sample_hz.is_finite() && s.sample_hz >= 10.0) {
-            return Err(ConfigError::invalid("sim.sample_hz", s.sample_hz, "must be >= 10"));
+            return Err(ConfigError::invalid(
+                "sim.sample_hz",
+                s.sample_hz,
+                "must be >= 10",
+            ));
         }
         non_negative("sim.max_time_s", s.max_time_s)?;
         non_negative("sim.replan_deviation_m", s.replan_deviation_m)?;
@@ -387,7 +504,9 @@ impl Scenario {
         if self.sim.max_time_s > 0.0 {
             return self.sim.max_time_s;
         }
-        let d = ((self.goal.0 - self.start.r).powi(2) + (self.goal.1 - self.start.c).powi(2)).sqrt() * self.terrain.cell_size_m();
+        let d = ((self.goal.0 - self.start.r).powi(2) + (self.goal.1 - self.start.c).powi(2))
+            .sqrt()
+            * self.terrain.cell_size_m();
         3.0 * d / self.limits.speed_mps + 300.0
     }
 }
@@ -405,7 +524,11 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     non_negative("planner.masking_margin_m", p.masking_margin_m)?;
     non_negative("planner.start_escape_m", p.start_escape_m)?;
     if p.max_expansions == 0 {
-        return Err(ConfigError::invalid("planner.max_expansions", 0, "must be > 0"));
+        return Err(ConfigError::invalid(
+            "planner.max_expansions",
+            0,
+            "must be > 0",
+        ));
     }
     Ok(())
 }
@@ -413,11 +536,19 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
 fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
     positive("mpc.dt_s", p.dt_s)?;
     if p.n1 == 0 || p.n2 == 0 {
-        return Err(ConfigError::invalid("mpc.n1/n2", format!("{}/{}", p.n1, p.n2), "both segments need >= 1 step"));
+        return Err(ConfigError::invalid(
+            "mpc.n1/n2",
+            format!("{}/{}", p.n1, p.n2),
+            "both segments need >= 1 step",
+        ));
     }
     for (name, g) in [("mpc.grid", p.grid), ("mpc.stall_grid", p.stall_grid)] {
         if g.n_omega == 0 || g.n_vz == 0 || g.pairs() > 400 {
-            return Err(ConfigError::invalid(name, format!("{} x {}", g.n_omega, g.n_vz), "need 1..=400 pairs per segment"));
+            return Err(ConfigError::invalid(
+                name,
+                format!("{} x {}", g.n_omega, g.n_vz),
+                "need 1..=400 pairs per segment",
+            ));
         }
     }
     positive("mpc.max_check_spacing_m", p.max_check_spacing_m)?;

@@ -87,7 +87,9 @@ pub enum DemError {
         detail: String,
     },
     /// A no-data void is too large to fill.
-    #[error("DEM {path}: no-data void of {cells} cells around row {row}, col {col} exceeds max_fill_cells = {max}")]
+    #[error(
+        "DEM {path}: no-data void of {cells} cells around row {row}, col {col} exceeds max_fill_cells = {max}"
+    )]
     VoidTooLarge {
         /// File path.
         path: PathBuf,
@@ -150,7 +152,9 @@ pub struct NodataPolicy {
 
 impl Default for NodataPolicy {
     fn default() -> Self {
-        NodataPolicy { max_fill_cells: 256 }
+        NodataPolicy {
+            max_fill_cells: 256,
+        }
     }
 }
 
@@ -181,58 +185,109 @@ pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemEr
     let p = || path.to_path_buf();
     let file = File::open(path).map_err(|source| DemError::Io { path: p(), source })?;
     let mut dec = Decoder::new(BufReader::new(file))
-        .map_err(|e| DemError::NotTiff { path: p(), detail: e.to_string() })?
+        .map_err(|e| DemError::NotTiff {
+            path: p(),
+            detail: e.to_string(),
+        })?
         .with_limits(Limits::unlimited());
-    let (width, height) = dec.dimensions().map_err(|e| DemError::Decode { path: p(), detail: e.to_string() })?;
+    let (width, height) = dec.dimensions().map_err(|e| DemError::Decode {
+        path: p(),
+        detail: e.to_string(),
+    })?;
     let (cols, rows) = (width as usize, height as usize);
     match dec.colortype() {
         Ok(tiff::ColorType::Gray(_)) => {}
         Ok(other) => {
-            return Err(DemError::UnsupportedSampleFormat { path: p(), detail: format!("{other:?} (need one gray band)") });
+            return Err(DemError::UnsupportedSampleFormat {
+                path: p(),
+                detail: format!("{other:?} (need one gray band)"),
+            });
         }
-        Err(e) => return Err(DemError::UnsupportedSampleFormat { path: p(), detail: e.to_string() }),
+        Err(e) => {
+            return Err(DemError::UnsupportedSampleFormat {
+                path: p(),
+                detail: e.to_string(),
+            });
+        }
     }
 
     let scale = dec
         .find_tag(Tag::ModelPixelScaleTag)
         .ok()
         .flatten()
-        .ok_or(DemError::MissingTag { path: p(), tag: "ModelPixelScale" })?
+        .ok_or(DemError::MissingTag {
+            path: p(),
+            tag: "ModelPixelScale",
+        })?
         .into_f64_vec()
-        .map_err(|e| DemError::BadGeoreference { path: p(), field: "ModelPixelScale", value: e.to_string() })?;
+        .map_err(|e| DemError::BadGeoreference {
+            path: p(),
+            field: "ModelPixelScale",
+            value: e.to_string(),
+        })?;
     let tie = dec
         .find_tag(Tag::ModelTiepointTag)
         .ok()
         .flatten()
-        .ok_or(DemError::MissingTag { path: p(), tag: "ModelTiepoint" })?
+        .ok_or(DemError::MissingTag {
+            path: p(),
+            tag: "ModelTiepoint",
+        })?
         .into_f64_vec()
-        .map_err(|e| DemError::BadGeoreference { path: p(), field: "ModelTiepoint", value: e.to_string() })?;
+        .map_err(|e| DemError::BadGeoreference {
+            path: p(),
+            field: "ModelTiepoint",
+            value: e.to_string(),
+        })?;
     let keys = match dec.find_tag(Tag::GeoKeyDirectoryTag).ok().flatten() {
-        Some(v) => v
-            .into_u16_vec()
-            .map_err(|e| DemError::BadGeoreference { path: p(), field: "GeoKeyDirectory", value: e.to_string() })?,
-        None => return Err(DemError::MissingTag { path: p(), tag: "GeoKeyDirectory" }),
+        Some(v) => v.into_u16_vec().map_err(|e| DemError::BadGeoreference {
+            path: p(),
+            field: "GeoKeyDirectory",
+            value: e.to_string(),
+        })?,
+        None => {
+            return Err(DemError::MissingTag {
+                path: p(),
+                tag: "GeoKeyDirectory",
+            });
+        }
     };
     let nodata = match dec.find_tag(Tag::GdalNodata).ok().flatten() {
         Some(v) => {
             let s = v.into_string().unwrap_or_default();
             let s = s.trim_matches(char::from(0)).trim();
-            Some(s.parse::<f64>().map_err(|_| DemError::BadGeoreference { path: p(), field: "GDAL_NODATA", value: s.to_string() })?)
+            Some(s.parse::<f64>().map_err(|_| DemError::BadGeoreference {
+                path: p(),
+                field: "GDAL_NODATA",
+                value: s.to_string(),
+            })?)
         }
         None => None,
     };
 
     if scale.len() < 2 {
-        return Err(DemError::BadGeoreference { path: p(), field: "ModelPixelScale", value: format!("{scale:?}") });
+        return Err(DemError::BadGeoreference {
+            path: p(),
+            field: "ModelPixelScale",
+            value: format!("{scale:?}"),
+        });
     }
     let (sx, sy) = (scale[0], scale[1]);
     for (field, v) in [("ModelPixelScale.x", sx), ("ModelPixelScale.y", sy)] {
         if !(v.is_finite() && v > 0.0) {
-            return Err(DemError::BadGeoreference { path: p(), field, value: v.to_string() });
+            return Err(DemError::BadGeoreference {
+                path: p(),
+                field,
+                value: v.to_string(),
+            });
         }
     }
     if tie.len() < 6 || tie.iter().any(|v| !v.is_finite()) {
-        return Err(DemError::BadGeoreference { path: p(), field: "ModelTiepoint", value: format!("{tie:?}") });
+        return Err(DemError::BadGeoreference {
+            path: p(),
+            field: "ModelTiepoint",
+            value: format!("{tie:?}"),
+        });
     }
     let geokeys = parse_geokeys(&keys);
     let key = |id: u16| geokeys.iter().find(|(k, _)| *k == id).map(|(_, v)| *v);
@@ -241,18 +296,25 @@ pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemEr
     let geographic = match model {
         Some(1) => false,
         Some(2) => true,
-        Some(other) => return Err(DemError::UnsupportedCrs { path: p(), detail: format!("GTModelTypeGeoKey = {other}") }),
+        Some(other) => {
+            return Err(DemError::UnsupportedCrs {
+                path: p(),
+                detail: format!("GTModelTypeGeoKey = {other}"),
+            });
+        }
         None => key(GEOKEY_PROJECTED_TYPE).is_none() && key(GEOKEY_GEOGRAPHIC_TYPE).is_some(),
     };
-    if !geographic {
-        if let Some(units) = key(GEOKEY_PROJ_LINEAR_UNITS) {
-            if units != 9001 {
-                return Err(DemError::UnsupportedCrs { path: p(), detail: format!("ProjLinearUnitsGeoKey = {units} (only 9001, metre)") });
-            }
-        }
+    if let Some(units) = key(GEOKEY_PROJ_LINEAR_UNITS).filter(|&u| !geographic && u != 9001) {
+        return Err(DemError::UnsupportedCrs {
+            path: p(),
+            detail: format!("ProjLinearUnitsGeoKey = {units} (only 9001, metre)"),
+        });
     }
 
-    let raw = dec.read_image().map_err(|e| DemError::Decode { path: p(), detail: e.to_string() })?;
+    let raw = dec.read_image().map_err(|e| DemError::Decode {
+        path: p(),
+        detail: e.to_string(),
+    })?;
     let mut z: Vec<f64> = match raw {
         DecodingResult::I16(v) => v.into_iter().map(f64::from).collect(),
         DecodingResult::U16(v) => v.into_iter().map(f64::from).collect(),
@@ -269,20 +331,31 @@ pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemEr
                 DecodingResult::F16(_) => "float16",
                 _ => "unknown",
             };
-            return Err(DemError::UnsupportedSampleFormat { path: p(), detail: name.to_string() });
+            return Err(DemError::UnsupportedSampleFormat {
+                path: p(),
+                detail: name.to_string(),
+            });
         }
     };
     if z.len() != rows * cols {
-        return Err(DemError::Truncated { expected: rows * cols, got: z.len() });
+        return Err(DemError::Truncated {
+            expected: rows * cols,
+            got: z.len(),
+        });
     }
-    let void: Vec<bool> = z.iter().map(|&v| !v.is_finite() || nodata.is_some_and(|nd| v == nd)).collect();
+    let void: Vec<bool> = z
+        .iter()
+        .map(|&v| !v.is_finite() || nodata.is_some_and(|nd| v == nd))
+        .collect();
     if void.iter().any(|&b| b) {
-        nodata::fill_voids(&mut z, &void, rows, cols, policy.max_fill_cells).map_err(|v| DemError::VoidTooLarge {
-            path: p(),
-            cells: v.cells,
-            row: v.row,
-            col: v.col,
-            max: policy.max_fill_cells,
+        nodata::fill_voids(&mut z, &void, rows, cols, policy.max_fill_cells).map_err(|v| {
+            DemError::VoidTooLarge {
+                path: p(),
+                cells: v.cells,
+                row: v.row,
+                col: v.col,
+                max: policy.max_fill_cells,
+            }
         })?;
     }
 
@@ -291,22 +364,49 @@ pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemEr
     let x00 = tie[3] + (half - tie[0]) * sx;
     let y00 = tie[4] - (half - tie[1]) * sy;
     let (dx_m, dy_m, crs, x00_m, y00_m) = if geographic {
-        let epsg = key(GEOKEY_GEOGRAPHIC_TYPE).filter(|&c| c != USER_DEFINED).map(u32::from);
+        let epsg = key(GEOKEY_GEOGRAPHIC_TYPE)
+            .filter(|&c| c != USER_DEFINED)
+            .map(u32::from);
         let lat_c = y00 - sy * (rows as f64 - 1.0) / 2.0;
         let lon_c = x00 + sx * (cols as f64 - 1.0) / 2.0;
         if !(-85.0..=85.0).contains(&lat_c) {
-            return Err(DemError::UnsupportedCrs { path: p(), detail: format!("geographic DEM centred at latitude {lat_c}") });
+            return Err(DemError::UnsupportedCrs {
+                path: p(),
+                detail: format!("geographic DEM centred at latitude {lat_c}"),
+            });
         }
         let (m_lat, m_lon) = metres_per_degree(lat_c);
-        let crs = CrsKind::LocalFromGeographic { epsg, lat0_deg: lat_c, lon0_deg: lon_c };
-        (sx * m_lon, sy * m_lat, crs, (x00 - lon_c) * m_lon, (y00 - lat_c) * m_lat)
+        let crs = CrsKind::LocalFromGeographic {
+            epsg,
+            lat0_deg: lat_c,
+            lon0_deg: lon_c,
+        };
+        (
+            sx * m_lon,
+            sy * m_lat,
+            crs,
+            (x00 - lon_c) * m_lon,
+            (y00 - lat_c) * m_lat,
+        )
     } else {
-        let epsg = key(GEOKEY_PROJECTED_TYPE).filter(|&c| c != USER_DEFINED).map(u32::from);
+        let epsg = key(GEOKEY_PROJECTED_TYPE)
+            .filter(|&c| c != USER_DEFINED)
+            .map(u32::from);
         (sx, sy, CrsKind::Projected { epsg }, x00, y00)
     };
     let (z, rows2, cols2, s) = resample_to_square(z, rows, cols, dy_m, dx_m);
-    let georef = Georef { crs, origin_easting_m: x00_m, origin_northing_m: y00_m - (rows2 as f64 - 1.0) * s };
-    Terrain::new(rows2, cols2, s, z.into_iter().map(|v| v as f32).collect(), georef)
+    let georef = Georef {
+        crs,
+        origin_easting_m: x00_m,
+        origin_northing_m: y00_m - (rows2 as f64 - 1.0) * s,
+    };
+    Terrain::new(
+        rows2,
+        cols2,
+        s,
+        z.into_iter().map(|v| v as f32).collect(),
+        georef,
+    )
 }
 
 /// Parses GeoKeyDirectory entries with inline SHORT values into `(key, value)` pairs.
@@ -333,7 +433,13 @@ fn metres_per_degree(lat_deg: f64) -> (f64, f64) {
 
 /// Resamples a grid with pixel sizes `dy` x `dx` [m] onto a square grid of `min(dx, dy)`.
 /// Returns the grid unchanged when the pixels are square within 0.1 %.
-fn resample_to_square(z: Vec<f64>, rows: usize, cols: usize, dy: f64, dx: f64) -> (Vec<f64>, usize, usize, f64) {
+fn resample_to_square(
+    z: Vec<f64>,
+    rows: usize,
+    cols: usize,
+    dy: f64,
+    dx: f64,
+) -> (Vec<f64>, usize, usize, f64) {
     if ((dx - dy) / dx).abs() < 1e-3 {
         return (z, rows, cols, dx);
     }
@@ -381,16 +487,29 @@ pub fn write_geotiff(
     predictor: bool,
     epsg: Option<u16>,
 ) -> Result<(), DemError> {
-    let err = |e: tiff::TiffError| DemError::Write { path: path.to_path_buf(), detail: e.to_string() };
-    let file = File::create(path).map_err(|source| DemError::Io { path: path.to_path_buf(), source })?;
+    let err = |e: tiff::TiffError| DemError::Write {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    };
+    let file = File::create(path).map_err(|source| DemError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let comp = match compression {
         WriteCompression::None => Compression::Uncompressed,
         WriteCompression::Lzw => Compression::Lzw,
         WriteCompression::Deflate => Compression::Deflate(DeflateLevel::default()),
     };
     let int_format = !matches!(format, DemSampleFormat::F32 | DemSampleFormat::F64);
-    let pred = if predictor && int_format { Predictor::Horizontal } else { Predictor::None };
-    let mut enc = TiffEncoder::new(BufWriter::new(file)).map_err(err)?.with_compression(comp).with_predictor(pred);
+    let pred = if predictor && int_format {
+        Predictor::Horizontal
+    } else {
+        Predictor::None
+    };
+    let mut enc = TiffEncoder::new(BufWriter::new(file))
+        .map_err(err)?
+        .with_compression(comp)
+        .with_predictor(pred);
     let (w, h) = (terrain.cols() as u32, terrain.rows() as u32);
     let s = terrain.cell_size_m();
     let g = terrain.georef();
@@ -398,15 +517,38 @@ pub fn write_geotiff(
     let y_ul = g.origin_northing_m + (terrain.rows() as f64 - 1.0) * s + 0.5 * s;
     let scale = [s, s, 0.0];
     let tie = [0.0, 0.0, 0.0, x_ul, y_ul, 0.0];
-    let keys: [u16; 16] = [1, 1, 0, 3, GEOKEY_MODEL_TYPE, 0, 1, 1, GEOKEY_RASTER_TYPE, 0, 1, 1, GEOKEY_PROJECTED_TYPE, 0, 1, epsg.unwrap_or(USER_DEFINED)];
+    let keys: [u16; 16] = [
+        1,
+        1,
+        0,
+        3,
+        GEOKEY_MODEL_TYPE,
+        0,
+        1,
+        1,
+        GEOKEY_RASTER_TYPE,
+        0,
+        1,
+        1,
+        GEOKEY_PROJECTED_TYPE,
+        0,
+        1,
+        epsg.unwrap_or(USER_DEFINED),
+    ];
     let zs = terrain.samples();
     macro_rules! write_as {
         ($ct:ty, $conv:expr) => {{
             let data: Vec<_> = zs.iter().map($conv).collect();
             let mut img = enc.new_image::<$ct>(w, h).map_err(err)?;
-            img.encoder().write_tag(Tag::ModelPixelScaleTag, &scale[..]).map_err(err)?;
-            img.encoder().write_tag(Tag::ModelTiepointTag, &tie[..]).map_err(err)?;
-            img.encoder().write_tag(Tag::GeoKeyDirectoryTag, &keys[..]).map_err(err)?;
+            img.encoder()
+                .write_tag(Tag::ModelPixelScaleTag, &scale[..])
+                .map_err(err)?;
+            img.encoder()
+                .write_tag(Tag::ModelTiepointTag, &tie[..])
+                .map_err(err)?;
+            img.encoder()
+                .write_tag(Tag::GeoKeyDirectoryTag, &keys[..])
+                .map_err(err)?;
             img.write_data(&data).map_err(err)?;
         }};
     }

@@ -6,7 +6,9 @@ mod geotiff;
 mod nodata;
 mod synthetic;
 
-pub use geotiff::{DemError, DemSampleFormat, NodataPolicy, WriteCompression, read_geotiff, write_geotiff};
+pub use geotiff::{
+    DemError, DemSampleFormat, NodataPolicy, WriteCompression, read_geotiff, write_geotiff,
+};
 pub use synthetic::{SyntheticTerrain, SyntheticTerrainError};
 
 use crate::geo::{Georef, GridGeometry};
@@ -35,7 +37,13 @@ pub struct Terrain {
 impl Terrain {
     /// Builds a terrain from row-major elevations [m]. `z.len()` must be `rows * cols`, with at
     /// least 2 rows and 2 columns, all values finite, and `cell_size_m > 0`.
-    pub fn new(rows: usize, cols: usize, cell_size_m: f64, z: Vec<f32>, georef: Georef) -> Result<Self, DemError> {
+    pub fn new(
+        rows: usize,
+        cols: usize,
+        cell_size_m: f64,
+        z: Vec<f32>,
+        georef: Georef,
+    ) -> Result<Self, DemError> {
         if rows < 2 || cols < 2 {
             return Err(DemError::TooSmall { rows, cols });
         }
@@ -43,17 +51,33 @@ impl Terrain {
             return Err(DemError::BadPixelSize { value: cell_size_m });
         }
         if z.len() != rows * cols {
-            return Err(DemError::Truncated { expected: rows * cols, got: z.len() });
+            return Err(DemError::Truncated {
+                expected: rows * cols,
+                got: z.len(),
+            });
         }
         if let Some(i) = z.iter().position(|v| !v.is_finite()) {
-            return Err(DemError::NonFinite { row: i / cols, col: i % cols });
+            return Err(DemError::NonFinite {
+                row: i / cols,
+                col: i % cols,
+            });
         }
         let (mut min_m, mut max_m) = (f64::INFINITY, f64::NEG_INFINITY);
         for &v in &z {
             min_m = min_m.min(v as f64);
             max_m = max_m.max(v as f64);
         }
-        Ok(Terrain { geometry: GridGeometry { rows, cols, cell_size_m }, z, georef, min_m, max_m })
+        Ok(Terrain {
+            geometry: GridGeometry {
+                rows,
+                cols,
+                cell_size_m,
+            },
+            z,
+            georef,
+            min_m,
+            max_m,
+        })
     }
 
     /// Grid geometry (size, cell size, conversions).
@@ -160,8 +184,14 @@ impl Terrain {
                 z.push(self.z[i * f * self.cols() + j * f]);
             }
         }
-        Terrain::new(rows.max(2), cols.max(2), self.cell_size_m() * f as f64, z, self.georef.clone())
-            .expect("decimated terrain of a valid terrain is valid")
+        Terrain::new(
+            rows.max(2),
+            cols.max(2),
+            self.cell_size_m() * f as f64,
+            z,
+            self.georef.clone(),
+        )
+        .expect("decimated terrain of a valid terrain is valid")
     }
 }
 
@@ -196,25 +226,76 @@ mod tests {
             z[r * 11 + 5] = 100.0;
         }
         let t = Terrain::new(11, 11, 30.0, z, Georef::synthetic()).unwrap();
-        let radar = GridPoint3 { r: 5.0, c: 0.0, h_asl_m: 15.0 };
+        let radar = GridPoint3 {
+            r: 5.0,
+            c: 0.0,
+            h_asl_m: 15.0,
+        };
         // Target behind the ridge at 50 m: the ray at the ridge is ~32 m < 100 m: blocked.
-        assert!(!t.line_of_sight(radar, GridPoint3 { r: 5.0, c: 10.0, h_asl_m: 50.0 }, 0.0));
+        assert!(!t.line_of_sight(
+            radar,
+            GridPoint3 {
+                r: 5.0,
+                c: 10.0,
+                h_asl_m: 50.0
+            },
+            0.0
+        ));
         // Target at 400 m: the ray passes the ridge at ~207 m: clear.
-        assert!(t.line_of_sight(radar, GridPoint3 { r: 5.0, c: 10.0, h_asl_m: 400.0 }, 0.0));
+        assert!(t.line_of_sight(
+            radar,
+            GridPoint3 {
+                r: 5.0,
+                c: 10.0,
+                h_asl_m: 400.0
+            },
+            0.0
+        ));
         // Same side of the ridge: clear.
-        assert!(t.line_of_sight(radar, GridPoint3 { r: 5.0, c: 3.0, h_asl_m: 50.0 }, 0.0));
+        assert!(t.line_of_sight(
+            radar,
+            GridPoint3 {
+                r: 5.0,
+                c: 3.0,
+                h_asl_m: 50.0
+            },
+            0.0
+        ));
         // Clearance epsilon blocks a ray that grazes flat ground at 1 m.
         let flat = Terrain::new(3, 3, 30.0, vec![0.0; 9], Georef::synthetic()).unwrap();
-        let a = GridPoint3 { r: 0.0, c: 0.0, h_asl_m: 1.0 };
-        let b = GridPoint3 { r: 2.0, c: 2.0, h_asl_m: 1.0 };
+        let a = GridPoint3 {
+            r: 0.0,
+            c: 0.0,
+            h_asl_m: 1.0,
+        };
+        let b = GridPoint3 {
+            r: 2.0,
+            c: 2.0,
+            h_asl_m: 1.0,
+        };
         assert!(flat.line_of_sight(a, b, 0.0));
         assert!(!flat.line_of_sight(a, b, 2.0));
     }
 
     #[test]
     fn rejects_bad_grids() {
-        assert!(matches!(Terrain::new(1, 5, 30.0, vec![0.0; 5], Georef::synthetic()), Err(DemError::TooSmall { .. })));
-        assert!(matches!(Terrain::new(2, 2, 0.0, vec![0.0; 4], Georef::synthetic()), Err(DemError::BadPixelSize { .. })));
-        assert!(matches!(Terrain::new(2, 2, 1.0, vec![0.0, f32::NAN, 0.0, 0.0], Georef::synthetic()), Err(DemError::NonFinite { row: 0, col: 1 })));
+        assert!(matches!(
+            Terrain::new(1, 5, 30.0, vec![0.0; 5], Georef::synthetic()),
+            Err(DemError::TooSmall { .. })
+        ));
+        assert!(matches!(
+            Terrain::new(2, 2, 0.0, vec![0.0; 4], Georef::synthetic()),
+            Err(DemError::BadPixelSize { .. })
+        ));
+        assert!(matches!(
+            Terrain::new(
+                2,
+                2,
+                1.0,
+                vec![0.0, f32::NAN, 0.0, 0.0],
+                Georef::synthetic()
+            ),
+            Err(DemError::NonFinite { row: 0, col: 1 })
+        ));
     }
 }

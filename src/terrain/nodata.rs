@@ -12,7 +12,13 @@ pub(crate) struct LargeVoid {
 /// assigns every void cell that has valid 8-neighbours their mean, until none is left
 /// (onion peeling; deterministic). A void region larger than `max_cells`, or a grid that is all
 /// void, is refused.
-pub(crate) fn fill_voids(z: &mut [f64], void: &[bool], rows: usize, cols: usize, max_cells: usize) -> Result<(), LargeVoid> {
+pub(crate) fn fill_voids(
+    z: &mut [f64],
+    void: &[bool],
+    rows: usize,
+    cols: usize,
+    max_cells: usize,
+) -> Result<(), LargeVoid> {
     let mut seen = vec![false; z.len()];
     let mut stack = Vec::new();
     for start in 0..z.len() {
@@ -45,7 +51,11 @@ pub(crate) fn fill_voids(z: &mut [f64], void: &[bool], rows: usize, cols: usize,
             }
         }
         if size > max_cells || size == z.len() {
-            return Err(LargeVoid { cells: size, row: start / cols, col: start % cols });
+            return Err(LargeVoid {
+                cells: size,
+                row: start / cols,
+                col: start % cols,
+            });
         }
     }
     let mut missing: Vec<usize> = (0..z.len()).filter(|&i| void[i]).collect();
@@ -58,7 +68,12 @@ pub(crate) fn fill_voids(z: &mut [f64], void: &[bool], rows: usize, cols: usize,
             for dr in -1..=1 {
                 for dc in -1..=1 {
                     let (rr, cc) = (r + dr, c + dc);
-                    if (dr, dc) == (0, 0) || rr < 0 || cc < 0 || rr >= rows as isize || cc >= cols as isize {
+                    if (dr, dc) == (0, 0)
+                        || rr < 0
+                        || cc < 0
+                        || rr >= rows as isize
+                        || cc >= cols as isize
+                    {
                         continue;
                     }
                     let j = rr as usize * cols + cc as usize;

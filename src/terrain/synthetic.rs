@@ -90,16 +90,27 @@ impl Lattice {
         let n_r = (h / spacing).ceil() as usize + 2;
         let n_c = (w / spacing).ceil() as usize + 2;
         let v = (0..n_r * n_c).map(|_| rng.random::<f64>()).collect();
-        Lattice { n_r, n_c, v, spacing }
+        Lattice {
+            n_r,
+            n_c,
+            v,
+            spacing,
+        }
     }
     fn sample(&self, y: f64, x: f64) -> f64 {
         let fy = y / self.spacing;
         let fx = x / self.spacing;
-        let (i, j) = ((fy.floor() as usize).min(self.n_r - 2), (fx.floor() as usize).min(self.n_c - 2));
+        let (i, j) = (
+            (fy.floor() as usize).min(self.n_r - 2),
+            (fx.floor() as usize).min(self.n_c - 2),
+        );
         let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
         let (a, b) = (fade(fy - i as f64), fade(fx - j as f64));
         let at = |r: usize, c: usize| self.v[r * self.n_c + c];
-        (1.0 - a) * (1.0 - b) * at(i, j) + a * (1.0 - b) * at(i + 1, j) + (1.0 - a) * b * at(i, j + 1) + a * b * at(i + 1, j + 1)
+        (1.0 - a) * (1.0 - b) * at(i, j)
+            + a * (1.0 - b) * at(i + 1, j)
+            + (1.0 - a) * b * at(i, j + 1)
+            + a * b * at(i + 1, j + 1)
     }
 }
 
@@ -141,9 +152,16 @@ impl SyntheticTerrain {
             return bad("plain_elevation_m", self.plain_elevation_m.to_string());
         }
         if !(self.belt_half_width_frac > 0.0 && self.belt_half_width_frac <= 0.5) {
-            return bad("belt_half_width_frac", self.belt_half_width_frac.to_string());
+            return bad(
+                "belt_half_width_frac",
+                self.belt_half_width_frac.to_string(),
+            );
         }
-        if let Some(v) = self.valley_y_frac.iter().find(|v| !(0.0..=1.0).contains(*v)) {
+        if let Some(v) = self
+            .valley_y_frac
+            .iter()
+            .find(|v| !(0.0..=1.0).contains(*v))
+        {
             return bad("valley_y_frac", v.to_string());
         }
         if self.valley_floor_m.iter().any(|v| !v.is_finite()) {
@@ -169,8 +187,9 @@ impl SyntheticTerrain {
         let h = (self.rows - 1) as f64 * s;
         let w = (self.cols - 1) as f64 * s;
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let octaves: Vec<Lattice> =
-            (0..6).map(|o| Lattice::new(&mut rng, h, w, self.noise_wavelength_m / 2f64.powi(o))).collect();
+        let octaves: Vec<Lattice> = (0..6)
+            .map(|o| Lattice::new(&mut rng, h, w, self.noise_wavelength_m / 2f64.powi(o)))
+            .collect();
         let mut z = Vec::with_capacity(self.rows * self.cols);
         for r in 0..self.rows {
             let y = (self.rows - 1 - r) as f64 * s;
@@ -184,17 +203,24 @@ impl SyntheticTerrain {
                 for (o, lat) in octaves.iter().enumerate() {
                     let v = lat.sample(y, x);
                     // Ridged octaves at the large scales give sharp crests.
-                    let v = if o < 3 { 1.0 - (2.0 * v - 1.0).abs() } else { v };
+                    let v = if o < 3 {
+                        1.0 - (2.0 * v - 1.0).abs()
+                    } else {
+                        v
+                    };
                     n += amp * v;
                     norm += amp;
                     amp *= 0.5;
                 }
                 let n = n / norm;
-                let mut elev = self.plain_elevation_m + belt * self.relief_m * (0.45 + 0.55 * n) + 40.0 * n;
-                let floor = self.valley_floor_m[0] + (self.valley_floor_m[1] - self.valley_floor_m[0]) * (x / w);
+                let mut elev =
+                    self.plain_elevation_m + belt * self.relief_m * (0.45 + 0.55 * n) + 40.0 * n;
+                let floor = self.valley_floor_m[0]
+                    + (self.valley_floor_m[1] - self.valley_floor_m[0]) * (x / w);
                 for k in 0..self.valley_y_frac.len() {
                     let d = (y - self.valley_center_y_m(k, x)).abs();
-                    let t = smoothstep((d - self.valley_floor_half_width_m) / self.valley_wall_width_m);
+                    let t =
+                        smoothstep((d - self.valley_floor_half_width_m) / self.valley_wall_width_m);
                     let carved = floor + 8.0 * n + (elev - floor) * t;
                     if carved < elev {
                         elev = carved;
@@ -203,7 +229,10 @@ impl SyntheticTerrain {
                 z.push(elev as f32);
             }
         }
-        Ok(Terrain::new(self.rows, self.cols, s, z, Georef::synthetic()).expect("generator output is a valid grid"))
+        Ok(
+            Terrain::new(self.rows, self.cols, s, z, Georef::synthetic())
+                .expect("generator output is a valid grid"),
+        )
     }
 }
 
@@ -213,7 +242,11 @@ mod tests {
 
     #[test]
     fn deterministic_and_seed_dependent() {
-        let p = SyntheticTerrain { rows: 60, cols: 80, ..Default::default() };
+        let p = SyntheticTerrain {
+            rows: 60,
+            cols: 80,
+            ..Default::default()
+        };
         let a = p.generate().unwrap();
         let b = p.generate().unwrap();
         assert_eq!(a.samples(), b.samples());
@@ -244,7 +277,12 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        let e = SyntheticTerrain { cell_size_m: -1.0, ..Default::default() }.generate().unwrap_err();
+        let e = SyntheticTerrain {
+            cell_size_m: -1.0,
+            ..Default::default()
+        }
+        .generate()
+        .unwrap_err();
         assert_eq!(e.field, "cell_size_m");
     }
 }

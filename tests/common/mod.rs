@@ -13,8 +13,14 @@ pub fn dem_dir() -> Option<PathBuf> {
         return Some(dir);
     }
     if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!("CI=true but the DEM fixtures are missing from {}", dir.display());
+        panic!(
+            "CI=true but the DEM fixtures are missing from {}",
+            dir.display()
+        );
     }
-    eprintln!("SKIP: DEM fixtures not found in {} (set RISK_GUIDANCE_DATA_DIR)", dir.display());
+    eprintln!(
+        "SKIP: DEM fixtures not found in {} (set RISK_GUIDANCE_DATA_DIR)",
+        dir.display()
+    );
     None
 }

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Runs every check and test of the project. Needs only the Rust toolchain (cargo with rustfmt
+# and clippy); installs those components if rustup is present and they are missing.
+# The real-DEM tests read ../shared/data/dem (or $RISK_GUIDANCE_DATA_DIR); with CI=true their
+# absence is a failure, otherwise they are skipped with a printed reason.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! command -v cargo >/dev/null 2>&1; then
+  echo "cargo not found: installing the Rust toolchain with rustup" >&2
+  curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh -s -- -y --profile minimal
+  # shellcheck disable=SC1091
+  . "$HOME/.cargo/env"
+fi
+if command -v rustup >/dev/null 2>&1; then
+  rustup component list --installed 2>/dev/null | grep -q '^rustfmt' || rustup component add rustfmt
+  rustup component list --installed 2>/dev/null | grep -q '^clippy' || rustup component add clippy
+fi
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --release --all-targets --locked -- -D warnings
+echo "== cargo test"
+cargo test --release --locked --all-targets
+echo "== doc tests"
+cargo test --release --locked --doc
+echo "== benches compile"
+cargo bench --locked --no-run
+echo "all tests passed"
