@@ -32,7 +32,13 @@ pub struct Terrain {
     georef: Georef,
     min_m: f64,
     max_m: f64,
+    /// Maximum elevation per block of `BLOCK` x `BLOCK` cells (corners included), row-major.
+    block_max: Vec<f32>,
+    block_cols: usize,
 }
+
+/// Block size of the max pyramid used to skip LOS samples that cannot be blocked.
+const BLOCK: usize = 8;
 
 impl Terrain {
     /// Builds a terrain from row-major elevations [m]. `z.len()` must be `rows * cols`, with at
@@ -67,6 +73,17 @@ impl Terrain {
             min_m = min_m.min(v as f64);
             max_m = max_m.max(v as f64);
         }
+        let (block_rows, block_cols) = ((rows - 1).div_ceil(BLOCK), (cols - 1).div_ceil(BLOCK));
+        let mut block_max = vec![f32::NEG_INFINITY; block_rows * block_cols];
+        for (bi, row) in block_max.chunks_mut(block_cols).enumerate() {
+            for (bj, m) in row.iter_mut().enumerate() {
+                for r in bi * BLOCK..=((bi + 1) * BLOCK).min(rows - 1) {
+                    for c in bj * BLOCK..=((bj + 1) * BLOCK).min(cols - 1) {
+                        *m = m.max(z[r * cols + c]);
+                    }
+                }
+            }
+        }
         Ok(Terrain {
             geometry: GridGeometry {
                 rows,
@@ -77,7 +94,19 @@ impl Terrain {
             georef,
             min_m,
             max_m,
+            block_max,
+            block_cols,
         })
+    }
+
+    /// Upper bound of `Ẑ` over the block containing `(r, c)` (clamped into the grid).
+    #[inline]
+    fn block_bound(&self, r: f64, c: f64) -> f64 {
+        let rows = self.geometry.rows;
+        let cols = self.geometry.cols;
+        let i = ((r.clamp(0.0, (rows - 1) as f64) as usize).min(rows - 2)) / BLOCK;
+        let j = ((c.clamp(0.0, (cols - 1) as f64) as usize).min(cols - 2)) / BLOCK;
+        self.block_max[i * self.block_cols + j] as f64
     }
 
     /// Grid geometry (size, cell size, conversions).
@@ -129,8 +158,9 @@ impl Terrain {
         let cols = self.geometry.cols;
         let r = r.clamp(0.0, (rows - 1) as f64);
         let c = c.clamp(0.0, (cols - 1) as f64);
-        let r0 = (r.floor() as usize).min(rows - 2);
-        let c0 = (c.floor() as usize).min(cols - 2);
+        // r, c >= 0 here, so truncation is floor (and avoids a libm call).
+        let r0 = (r as usize).min(rows - 2);
+        let c0 = (c as usize).min(cols - 2);
         let a = r - r0 as f64;
         let b = c - c0 as f64;
         let i = r0 * cols + c0;
@@ -162,11 +192,13 @@ impl Terrain {
         for i in (1..=n).rev() {
             let l = i as f64 * inv;
             let ray = radar.h_asl_m + l * dh;
-            // Cheap reject: the ray above the highest terrain cannot be blocked there.
-            if ray > self.max_m + clearance_m {
+            // Skip samples that cannot block: the ray above the highest terrain of the block
+            // (an exact bound on the bilinear surface there). The set of samples is unchanged.
+            let (r, c) = (radar.r + l * dr, radar.c + l * dc);
+            if ray > self.block_bound(r, c) + clearance_m {
                 continue;
             }
-            if self.elevation(radar.r + l * dr, radar.c + l * dc) + clearance_m >= ray {
+            if self.elevation(r, c) + clearance_m >= ray {
                 return false;
             }
         }
@@ -275,6 +307,22 @@ mod tests {
         };
         assert!(flat.line_of_sight(a, b, 0.0));
         assert!(!flat.line_of_sight(a, b, 2.0));
+    }
+
+    #[test]
+    fn block_bound_covers_the_bilinear_surface() {
+        // GIVEN a rough 37 x 29 grid WHEN sampling Ẑ densely THEN it never exceeds the block bound.
+        let z: Vec<f32> = (0..37 * 29).map(|i| ((i * 7919) % 1013) as f32).collect();
+        let t = Terrain::new(37, 29, 30.0, z, Georef::synthetic()).unwrap();
+        for k in 0..20_000 {
+            let r = (k as f64 * 0.618_033_988_7).fract() * 36.0;
+            let c = (k as f64 * 0.414_213_562_3).fract() * 28.0;
+            assert!(
+                t.elevation(r, c) <= t.block_bound(r, c) + 1e-9,
+                "at ({r}, {c})"
+            );
+        }
+        assert!(t.elevation(36.0, 28.0) <= t.block_bound(36.0, 28.0));
     }
 
     #[test]
