@@ -218,3 +218,69 @@ fn unsupported_sample_format_is_refused() {
     let e = read_geotiff(&p, &NodataPolicy::default()).unwrap_err();
     assert!(matches!(e, DemError::UnsupportedSampleFormat { .. }), "{e}");
 }
+
+fn write_with_nodata(path: &std::path::Path, z: &[f32], rows: u32, cols: u32, nodata: &str) {
+    use tiff::encoder::{TiffEncoder, colortype};
+    use tiff::tags::Tag;
+    let f = std::fs::File::create(path).unwrap();
+    let mut enc = TiffEncoder::new(f).unwrap();
+    let mut img = enc.new_image::<colortype::Gray32Float>(cols, rows).unwrap();
+    img.encoder()
+        .write_tag(Tag::ModelPixelScaleTag, &[30.0f64, 30.0, 0.0][..])
+        .unwrap();
+    img.encoder()
+        .write_tag(
+            Tag::ModelTiepointTag,
+            &[0.0f64, 0.0, 0.0, 500_000.0, 4_000_000.0, 0.0][..],
+        )
+        .unwrap();
+    img.encoder()
+        .write_tag(
+            Tag::GeoKeyDirectoryTag,
+            &[1u16, 1, 0, 2, 1024, 0, 1, 1, 3072, 0, 1, 32613][..],
+        )
+        .unwrap();
+    img.encoder().write_tag(Tag::GdalNodata, nodata).unwrap();
+    img.write_data(z).unwrap();
+}
+
+#[test]
+fn nodata_small_voids_filled_large_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // GIVEN a 20 x 20 plane z = 10 c with a 2 x 2 void WHEN read THEN the void is filled near the plane.
+    let mut z: Vec<f32> = (0..400).map(|i| (10 * (i % 20)) as f32).collect();
+    for (r, c) in [(5, 5), (5, 6), (6, 5), (6, 6)] {
+        z[r * 20 + c] = -9999.0;
+    }
+    let p = dir.path().join("small.tif");
+    write_with_nodata(&p, &z, 20, 20, "-9999");
+    let t = read_geotiff(&p, &NodataPolicy::default()).unwrap();
+    for (r, c) in [(5usize, 5usize), (6, 6)] {
+        assert!(
+            (t.at(r, c) - 10.0 * c as f64).abs() <= 10.0 + 1e-3,
+            "filled {} at ({r},{c})",
+            t.at(r, c)
+        );
+    }
+    assert_eq!(t.georef().crs, CrsKind::Projected { epsg: Some(32613) });
+    // A 10 x 10 void with a 50-cell limit is refused, naming its size.
+    let mut z2 = z.clone();
+    for r in 8..18 {
+        for c in 8..18 {
+            z2[r * 20 + c] = -9999.0;
+        }
+    }
+    let p2 = dir.path().join("large.tif");
+    write_with_nodata(&p2, &z2, 20, 20, "-9999");
+    let e = read_geotiff(&p2, &NodataPolicy { max_fill_cells: 50 }).unwrap_err();
+    assert!(
+        matches!(e, DemError::VoidTooLarge { cells: 100, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("100 cells"));
+    // A garbled GDAL_NODATA value is refused by name.
+    let p3 = dir.path().join("badnd.tif");
+    write_with_nodata(&p3, &z, 20, 20, "minus-lots");
+    let e = read_geotiff(&p3, &NodataPolicy::default()).unwrap_err();
+    assert!(e.to_string().contains("GDAL_NODATA = minus-lots"), "{e}");
+}
