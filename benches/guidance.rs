@@ -7,9 +7,8 @@ use std::path::PathBuf;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
-use risk_guidance::planner::{PlanRequest, plan_risk_astar};
 use risk_guidance::radar::TrackForecast;
-use risk_guidance::sim::{Scenario, radar_truth, tracks_at};
+use risk_guidance::sim::{Scenario, plan_from, radar_truth, tracks_at};
 
 fn data_dir() -> Option<PathBuf> {
     let d = std::env::var_os("RISK_GUIDANCE_DATA_DIR")
@@ -32,19 +31,7 @@ fn real_scenario() -> Option<Scenario> {
 fn plan(sc: &Scenario) -> risk_guidance::planner::PlanOutcome {
     let truth = radar_truth(sc, 1);
     let tracks = tracks_at(sc, &truth, 0.0);
-    let fc = TrackForecast::new(&sc.terrain, &tracks);
-    let req = PlanRequest {
-        terrain: &sc.terrain,
-        detection: &sc.detection,
-        limits: sc.limits,
-        start: sc.start,
-        start_time_s: 0.0,
-        goal: sc.goal,
-        goal_agl_m: sc.goal_agl_m,
-        forecast: &fc,
-        cancel: &|| false,
-    };
-    plan_risk_astar(&req, &sc.planner).expect("plan")
+    plan_from(sc, &tracks, sc.start, 0.0).expect("plan")
 }
 
 fn mpc_update(c: &mut Criterion) {

@@ -2,9 +2,7 @@
 //! whose straight line from the start is detected while Risk-A* finds a masked route.
 //! `cargo run --release --example design -- SCENARIO.yaml [step_m]`
 use risk_guidance::geo::MapPoint;
-use risk_guidance::planner::{PlanRequest, plan_risk_astar};
-use risk_guidance::radar::TrackForecast;
-use risk_guidance::sim::{Scenario, radar_truth, straight_line_metrics, tracks_at};
+use risk_guidance::sim::{Scenario, plan_from, radar_truth, straight_line_metrics, tracks_at};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
@@ -15,7 +13,6 @@ fn main() {
     let (w, h) = g.extent_m();
     let truth = radar_truth(&base, 1);
     let tracks = tracks_at(&base, &truth, 0.0);
-    let fc = TrackForecast::new(&base.terrain, &tracks);
     let mut y = step / 2.0;
     while y < h {
         let mut x = step / 2.0;
@@ -34,20 +31,8 @@ fn main() {
             if d > 0.4 * w.max(h) {
                 let m = straight_line_metrics(&sc, 1, 80.0);
                 if m.exposure_time_s > 0.0 {
-                    let req = PlanRequest {
-                        terrain: &sc.terrain,
-                        detection: &sc.detection,
-                        limits: sc.limits,
-                        start: sc.start,
-                        start_time_s: 0.0,
-                        goal: sc.goal,
-                        goal_agl_m: 80.0,
-                        forecast: &fc,
-                        cancel: &|| false,
-                    };
-                    let mut pp = sc.planner;
-                    pp.max_time_s = 20.0;
-                    match plan_risk_astar(&req, &pp) {
+                    sc.planner.max_time_s = 20.0;
+                    match plan_from(&sc, &tracks, sc.start, 0.0) {
                         Ok(o) => println!(
                             "point {x:.0},{y:.0}: dist {d:.0} straight exposure {:.1}s | plan {:.0} m min margin {:.0} ({:.1}s)",
                             m.exposure_time_s,

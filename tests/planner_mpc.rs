@@ -122,7 +122,8 @@ fn planner_typed_errors() {
     // Straight 43 cells, plus at most the snap to the down-sampled cells at both ends.
     let l = o.path.length_m();
     assert!(
-        (43.0 * 30.0 - 1e-6..=43.0 * 30.0 + 2.0 * 7.0 * 30.0 * std::f64::consts::SQRT_2).contains(&l),
+        (43.0 * 30.0 - 1e-6..=43.0 * 30.0 + 2.0 * 7.0 * 30.0 * std::f64::consts::SQRT_2)
+            .contains(&l),
         "{l}"
     );
 }

@@ -9,12 +9,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use risk_guidance::geo::GridPoint;
-use risk_guidance::kinematics::{UavState, wrap_angle};
+use risk_guidance::kinematics::{AltitudeModel, UavState, wrap_angle};
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
-use risk_guidance::planner::{PlanRequest, plan_risk_astar};
 use risk_guidance::radar::TrackForecast;
 use risk_guidance::report::{self, SummaryJson};
-use risk_guidance::sim::{Scenario, TrialResult, radar_truth, run_trial, tracks_at};
+use risk_guidance::sim::{Scenario, TrialResult, plan_from, radar_truth, run_trial, tracks_at};
 
 #[derive(Parser)]
 #[command(
@@ -52,6 +51,9 @@ enum Cmd {
         /// Skip the PNG figures.
         #[arg(long)]
         no_figures: bool,
+        /// Override the scenario's altitude model (clip = the paper, strict = AGL bounds are violations).
+        #[arg(long, value_parser = parse_altitude_model)]
+        altitude_model: Option<AltitudeModel>,
     },
     /// Risk-A* alone: reference path (JSON, CSV) and a figure.
     Plan {
@@ -109,6 +111,13 @@ fn parse_floats<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String>
     }
     Ok(out)
 }
+fn parse_altitude_model(s: &str) -> Result<AltitudeModel, String> {
+    match s {
+        "clip" => Ok(AltitudeModel::Clip),
+        "strict" => Ok(AltitudeModel::Strict),
+        other => Err(format!("--altitude-model: {other:?} is not clip or strict")),
+    }
+}
 fn parse_state(s: &str) -> Result<[f64; 4], String> {
     parse_floats::<4>(s, "--state R,C,PSI,H_ASL")
 }
@@ -149,11 +158,15 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             out,
             no_figures,
+            altitude_model,
         } => {
             if trials == 0 {
                 bail!("--trials must be >= 1");
             }
-            let sc = load(scenario.as_deref(), data_dir, dem.as_deref())?;
+            let mut sc = load(scenario.as_deref(), data_dir, dem.as_deref())?;
+            if let Some(m) = altitude_model {
+                sc.sim.altitude_model = m;
+            }
             simulate(&sc, trials, seed, &out, !no_figures)
         }
         Cmd::Plan {
@@ -269,13 +282,13 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
         println!(
             "{:>5} {:>8} {:>8} {:>8.1} {:>10.0} {:>8.1} {:>8.1} {:>10.1} {:>7} {:>6}",
             t.trial,
-            t.success,
-            t.reached_goal,
-            t.total_time_s,
-            t.path_length_m,
-            t.los_visible_s,
-            t.exposure_time_s,
-            t.min_margin,
+            t.metrics.success,
+            t.metrics.reached_goal,
+            t.metrics.total_time_s,
+            t.metrics.path_length_m,
+            t.metrics.los_visible_s,
+            t.metrics.exposure_time_s,
+            t.metrics.min_margin,
             t.replans,
             t.infeasible_updates
         );
@@ -377,19 +390,7 @@ fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let truth = radar_truth(sc, seed);
     let tracks = tracks_at(sc, &truth, 0.0);
-    let fc = TrackForecast::new(&sc.terrain, &tracks);
-    let req = PlanRequest {
-        terrain: &sc.terrain,
-        detection: &sc.detection,
-        limits: sc.limits,
-        start: sc.start,
-        start_time_s: 0.0,
-        goal: sc.goal,
-        goal_agl_m: sc.goal_agl_m,
-        forecast: &fc,
-        cancel: &|| false,
-    };
-    let o = plan_risk_astar(&req, &sc.planner)?;
+    let o = plan_from(sc, &tracks, sc.start, 0.0)?;
     println!(
         "Risk-A*: {} expansions, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
         o.expansions,
@@ -468,19 +469,8 @@ fn mpc_step(
     };
     let fc = TrackForecast::new(&sc.terrain, &tracks);
     // Reference: Risk-A* from this state at this time.
-    let req = PlanRequest {
-        terrain: &sc.terrain,
-        detection: &sc.detection,
-        limits: sc.limits,
-        start: state,
-        start_time_s: time,
-        goal: sc.goal,
-        goal_agl_m: sc.goal_agl_m,
-        forecast: &fc,
-        cancel: &|| false,
-    };
     let plan =
-        plan_risk_astar(&req, &sc.planner).context("planning the reference for the MPC step")?;
+        plan_from(sc, &tracks, state, time).context("planning the reference for the MPC step")?;
     let mut mpc = Mpc::new(sc.mpc);
     let prev_control = prev
         .map(|p| Control {

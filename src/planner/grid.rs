@@ -82,6 +82,11 @@ impl<'a> LayeredGrid<'a> {
         }
     }
 
+    /// Planning cell size [m].
+    pub fn horizontal_scale_m(&self) -> f64 {
+        self.terrain.cell_size_m() * self.factor as f64
+    }
+
     /// Number of node slots (`cells × slots`).
     pub fn node_count(&self) -> usize {
         self.rows * self.cols * self.slots
@@ -169,6 +174,45 @@ impl<'a> LayeredGrid<'a> {
                 .terrain
                 .elevation(r0 + t * (r1 - r0), c0 + t * (c1 - c0));
             h + t * (nh - h) - z >= self.limits.h_min_agl_m - 1e-9
+        })
+    }
+}
+
+impl LayeredGrid<'_> {
+    /// 3-D distance between two nodes [m].
+    pub fn distance_m(&self, a: NodeId, b: NodeId) -> f64 {
+        let (ra, ca, ha) = self.position(a);
+        let (rb, cb, hb) = self.position(b);
+        let s = self.terrain.cell_size_m();
+        (((ra - rb).powi(2) + (ca - cb).powi(2)) * s * s + (ha - hb).powi(2)).sqrt()
+    }
+
+    /// Horizontal distance between two nodes [m].
+    pub fn horizontal_m(&self, a: NodeId, b: NodeId) -> f64 {
+        let (ra, ca, _) = self.position(a);
+        let (rb, cb, _) = self.position(b);
+        ((ra - rb).powi(2) + (ca - cb).powi(2)).sqrt() * self.terrain.cell_size_m()
+    }
+
+    /// True when the straight segment between two nodes is flyable: climb gradient within
+    /// `v_z,max / v_xy` and `h_min ≤ AGL ≤ h_max` sampled once per DEM cell along it
+    /// (the any-angle line-of-sight test of Theta*).
+    pub fn segment_feasible(&self, a: NodeId, b: NodeId) -> bool {
+        let (ra, ca, ha) = self.position(a);
+        let (rb, cb, hb) = self.position(b);
+        let d_cells = ((ra - rb).powi(2) + (ca - cb).powi(2)).sqrt();
+        let d_m = d_cells * self.terrain.cell_size_m();
+        if (hb - ha).abs() > self.limits.vz_max_mps * d_m / self.limits.speed_mps + 1e-9 {
+            return false;
+        }
+        let n = (d_cells.ceil() as usize).max(1);
+        (1..n).all(|k| {
+            let t = k as f64 / n as f64;
+            let agl = ha + t * (hb - ha)
+                - self
+                    .terrain
+                    .elevation(ra + t * (rb - ra), ca + t * (cb - ca));
+            agl >= self.limits.h_min_agl_m - 1e-9 && agl <= self.limits.h_max_agl_m + 1e-9
         })
     }
 }

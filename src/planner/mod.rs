@@ -1,5 +1,6 @@
 //! Global planning: Risk-A* on a layered 3-D grid (MODEL §6) and the reference path it emits.
 
+pub mod baselines;
 mod grid;
 mod reference;
 mod risk_astar;

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use crate::planner::ReferencePath;
-use crate::sim::{Scenario, TrialResult};
+use crate::sim::{Scenario, TrialMetrics, TrialResult};
 
 /// MPC solve-time statistics [ms].
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -54,26 +54,9 @@ pub struct TrialSummary {
     pub trial: usize,
     /// Seed of the radar realization.
     pub seed: u64,
-    /// Success.
-    pub success: bool,
-    /// Goal reached.
-    pub reached_goal: bool,
-    /// Exposure time [s].
-    pub exposure_time_s: f64,
-    /// Total time [s].
-    pub total_time_s: f64,
-    /// Path length [m].
-    pub path_length_m: f64,
-    /// LOS-visible duration [s].
-    pub los_visible_s: f64,
-    /// Minimum detection margin `η − M`.
-    pub min_margin: f64,
-    /// Peak `M/η`.
-    pub peak_metric_ratio: f64,
-    /// AGL-violating samples.
-    pub agl_violations: usize,
-    /// Minimum AGL [m].
-    pub min_agl_m: f64,
+    /// Evaluator metrics.
+    #[serde(flatten)]
+    pub metrics: TrialMetrics,
     /// Initial plan time [s].
     pub plan_time_s: f64,
     /// Initial plan expansions.
@@ -129,16 +112,7 @@ impl SummaryJson {
             .map(|(i, r)| TrialSummary {
                 trial: i,
                 seed: r.seed,
-                success: r.metrics.success,
-                reached_goal: r.metrics.reached_goal,
-                exposure_time_s: r.metrics.exposure_time_s,
-                total_time_s: r.metrics.total_time_s,
-                path_length_m: r.metrics.path_length_m,
-                los_visible_s: r.metrics.los_visible_s,
-                min_margin: r.metrics.min_margin,
-                peak_metric_ratio: r.metrics.peak_metric_ratio,
-                agl_violations: r.metrics.agl_violations,
-                min_agl_m: r.metrics.min_agl_m,
+                metrics: r.metrics.clone(),
                 plan_time_s: r.plan_time_s,
                 plan_expansions: r.plan_expansions,
                 replans: r.replans,

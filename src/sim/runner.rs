@@ -90,7 +90,8 @@ pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<Rada
         .collect()
 }
 
-fn plan(
+/// Risk-A* for scenario `sc` from `state` at time `t` [s], with radar knowledge `tracks`.
+pub fn plan_from(
     sc: &Scenario,
     tracks: &[RadarTrack],
     state: crate::kinematics::UavState,
@@ -119,7 +120,7 @@ pub fn run_trial(
 ) -> Result<TrialResult, SimError> {
     let truth = radar_truth(sc, seed);
     let tracks0 = tracks_at(sc, &truth, 0.0);
-    let first = plan(sc, &tracks0, sc.start, 0.0)?;
+    let first = plan_from(sc, &tracks0, sc.start, 0.0)?;
     let mut reference = first.path.clone();
     let mut plan_tracks = tracks0;
     let mut mpc = Mpc::new(sc.mpc);
@@ -147,7 +148,7 @@ pub fn run_trial(
                 ((p.x_m - now.position.x_m).powi(2) + (p.y_m - now.position.y_m).powi(2)).sqrt()
             });
             if dev.fold(0.0f64, f64::max) > sc.sim.replan_deviation_m {
-                match plan(sc, &tracks, plant.state, t) {
+                match plan_from(sc, &tracks, plant.state, t) {
                     Ok(o) => {
                         reference = o.path;
                         mpc.reset_tracking();
@@ -202,27 +203,10 @@ pub fn run_trial(
         }
         progress((plant.t_s / t_max).min(1.0));
     }
-    let ev = Evaluator::new(
-        sc.terrain.rows(),
-        sc.terrain.cols(),
-        s,
-        sc.terrain.samples(),
-        sc.detection.equation,
-        sc.detection.rcs,
-        sc.detection.los_clearance_m,
-        sc.limits,
-    );
-    let antennas: Vec<f64> = sc.radars.iter().map(|r| r.antenna_agl_m).collect();
-    let radars_at = |t: f64| -> Vec<(MapPoint, f64)> {
-        truth
-            .iter()
-            .zip(&antennas)
-            .map(|(tr, &a)| (tr.state_at(t).0, a))
-            .collect()
-    };
-    let (metrics, series) = ev.score(
+    let (metrics, series) = evaluate(
+        sc,
+        &truth,
         &samples,
-        &radars_at,
         reached,
         sc.sim.altitude_model == AltitudeModel::Strict,
     );
@@ -271,23 +255,33 @@ pub fn straight_line_metrics(sc: &Scenario, seed: u64, agl_m: f64) -> TrialMetri
             }
         })
         .collect();
+    evaluate(sc, &truth, &samples, true, false).0
+}
+
+/// Scores `samples` against the radar truth with the independent evaluator.
+pub fn evaluate(
+    sc: &Scenario,
+    truth: &[RadarTrajectory],
+    samples: &[Sample],
+    reached_goal: bool,
+    strict: bool,
+) -> (TrialMetrics, EvalSeries) {
     let ev = Evaluator::new(
         sc.terrain.rows(),
         sc.terrain.cols(),
-        s,
+        sc.terrain.cell_size_m(),
         sc.terrain.samples(),
         sc.detection.equation,
         sc.detection.rcs,
         sc.detection.los_clearance_m,
         sc.limits,
     );
-    let antennas: Vec<f64> = sc.radars.iter().map(|r| r.antenna_agl_m).collect();
     let radars_at = |t: f64| -> Vec<(MapPoint, f64)> {
         truth
             .iter()
-            .zip(&antennas)
-            .map(|(tr, &a)| (tr.state_at(t).0, a))
+            .zip(&sc.radars)
+            .map(|(tr, spec)| (tr.state_at(t).0, spec.antenna_agl_m))
             .collect()
     };
-    ev.score(&samples, &radars_at, true, false).0
+    ev.score(samples, &radars_at, reached_goal, strict)
 }

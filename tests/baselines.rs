@@ -1,0 +1,198 @@
+//! Baseline reference generators: Theta* never costs more than 8-connected A* and its segments
+//! are collision-free; D* Lite repairs to A*'s cost after map changes; RRT* is feasible and its
+//! cost does not grow with more samples (fixed seed).
+
+use proptest::prelude::*;
+
+use risk_guidance::geo::Georef;
+use risk_guidance::kinematics::UavLimits;
+use risk_guidance::planner::baselines::{DStarLite, RrtStarParams, rrt_star, theta_star};
+use risk_guidance::planner::{LayeredGrid, NodeId};
+use risk_guidance::terrain::Terrain;
+
+fn hills(rows: usize, cols: usize, bumps: &[(f64, f64, f64, f64)]) -> Terrain {
+    let mut z = Vec::with_capacity(rows * cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            let mut h = 500.0;
+            for &(br, bc, amp, w) in bumps {
+                h += amp * (-((r as f64 - br).powi(2) + (c as f64 - bc).powi(2)) / (w * w)).exp();
+            }
+            z.push(h as f32);
+        }
+    }
+    Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap()
+}
+
+fn lim() -> UavLimits {
+    UavLimits {
+        speed_mps: 100.0,
+        omega_max_rad_s: 0.4,
+        vz_max_mps: 20.0,
+        h_min_agl_m: 35.0,
+        h_max_agl_m: 250.0,
+    }
+}
+
+/// Plain Dijkstra over the layered grid to any node of `goal_cell` (or to `goal_node`), with
+/// some cells blocked.
+fn dijkstra(
+    grid: &LayeredGrid,
+    start: NodeId,
+    goal_cell: (usize, usize),
+    goal_node: Option<NodeId>,
+    blocked: &[bool],
+) -> Option<f64> {
+    let mut dist = vec![f64::INFINITY; grid.node_count()];
+    let mut heap = std::collections::BinaryHeap::new();
+    dist[start as usize] = 0.0;
+    heap.push(std::cmp::Reverse((0u64, start)));
+    let cell = |n: NodeId| {
+        let (i, j, _) = grid.decode(n);
+        i * grid.cols + j
+    };
+    while let Some(std::cmp::Reverse((db, n))) = heap.pop() {
+        let d = f64::from_bits(db);
+        if d > dist[n as usize] {
+            continue;
+        }
+        let (i, j, _) = grid.decode(n);
+        if goal_node.map_or((i, j) == goal_cell, |g| g == n) {
+            return Some(d);
+        }
+        if blocked[cell(n)] {
+            continue;
+        }
+        grid.for_each_successor(n, |m, _, d3| {
+            if !blocked[cell(m)] && d + d3 < dist[m as usize] {
+                dist[m as usize] = d + d3;
+                heap.push(std::cmp::Reverse(((d + d3).to_bits(), m)));
+            }
+        });
+    }
+    None
+}
+
+fn bumps() -> impl Strategy<Value = Vec<(f64, f64, f64, f64)>> {
+    prop::collection::vec(
+        (0.0..40.0f64, 0.0..60.0f64, 50.0..300.0f64, 4.0..12.0f64),
+        1..5,
+    )
+}
+
+fn start_node(grid: &LayeredGrid, t: &Terrain, r: f64, c: f64) -> NodeId {
+    let (i, j) = grid.cell_of(r, c);
+    let (lo, hi) = grid.layer_range(i, j);
+    let l = (((t.elevation(r, c) + 80.0 - grid.h0_m) / grid.layer_spacing_m).round() as i32)
+        .clamp(lo, hi);
+    grid.node(i, j, l).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    #[test]
+    fn theta_star_no_costlier_than_astar_and_collision_free(b in bumps()) {
+        let t = hills(40, 60, &b);
+        let grid = LayeredGrid::new(&t, 2, 10.0, lim(), true);
+        let s = start_node(&grid, &t, 20.0, 2.0);
+        let goal = grid.cell_of(20.0, 56.0);
+        let blocked = vec![false; grid.rows * grid.cols];
+        let a = dijkstra(&grid, s, goal, None, &blocked);
+        let th = theta_star(&grid, s, goal);
+        match (a, th) {
+            (Some(a), Some(th)) => {
+                prop_assert!(th.cost_m <= a + 1e-6, "theta* {} > A* {}", th.cost_m, a);
+                for w in th.points.windows(2) {
+                    // Re-check every segment independently of the planner's test.
+                    let ((r0, c0, h0), (r1, c1, h1)) = (w[0], w[1]);
+                    let d = ((r1 - r0).powi(2) + (c1 - c0).powi(2)).sqrt();
+                    prop_assert!((h1 - h0).abs() <= lim().vz_max_mps * d * 30.0 / lim().speed_mps + 1e-6);
+                    for k in 0..=(4 * d.ceil() as usize) {
+                        let f = k as f64 / (4.0 * d.ceil()).max(1.0);
+                        let agl = h0 + f * (h1 - h0) - t.elevation(r0 + f * (r1 - r0), c0 + f * (c1 - c0));
+                        // Sampled 4x denser than the planner: allow the bilinear curvature between samples.
+                        prop_assert!(agl >= lim().h_min_agl_m - 15.0, "agl {agl}");
+                    }
+                }
+            }
+            (None, None) => {}
+            (a, th) => prop_assert!(false, "A* {:?} vs theta* {:?}", a, th.map(|p| p.cost_m)),
+        }
+    }
+
+    #[test]
+    fn dstar_lite_matches_astar_after_map_changes(b in bumps(), changes in prop::collection::vec((0usize..20, 1usize..29, any::<bool>()), 1..8)) {
+        let t = hills(40, 60, &b);
+        let grid = LayeredGrid::new(&t, 2, 10.0, lim(), true);
+        let s = start_node(&grid, &t, 20.0, 2.0);
+        let gc = grid.cell_of(20.0, 56.0);
+        let (lo, hi) = grid.layer_range(gc.0, gc.1);
+        let g = grid.node(gc.0, gc.1, (lo + hi) / 2).unwrap();
+        let mut d = DStarLite::new(&grid, s, g);
+        d.compute();
+        let mut blocked = vec![false; grid.rows * grid.cols];
+        let a0 = dijkstra(&grid, s, gc, Some(g), &blocked).unwrap_or(f64::INFINITY);
+        prop_assert!((d.cost() - a0).abs() <= 1e-6 * a0.max(1.0) || (a0.is_infinite() && d.cost().is_infinite()));
+        for (i, j, block) in changes {
+            if (i, j) == grid.cell_of(20.0, 2.0) || (i, j) == gc {
+                continue;
+            }
+            d.set_blocked(&[(i, j)], block);
+            blocked[i * grid.cols + j] = block;
+            let a = dijkstra(&grid, s, gc, Some(g), &blocked).unwrap_or(f64::INFINITY);
+            let c = d.cost();
+            prop_assert!((c - a).abs() <= 1e-6 * a.max(1.0) || (a.is_infinite() && c.is_infinite()), "D* Lite {c} vs A* {a}");
+            if let Some(p) = d.path() {
+                prop_assert!((p.cost_m - c).abs() <= 1e-6 * c.max(1.0));
+            }
+        }
+    }
+}
+
+#[test]
+fn rrt_star_is_feasible_and_improves_with_samples() {
+    let t = hills(
+        80,
+        120,
+        &[(40.0, 60.0, 250.0, 12.0), (20.0, 30.0, 150.0, 8.0)],
+    );
+    let l = lim();
+    let start = (40.0, 2.0, t.elevation(40.0, 2.0) + 80.0);
+    let goal = (40.0, 117.0, t.elevation(40.0, 117.0) + 80.0);
+    let p = RrtStarParams {
+        samples: 600,
+        step_m: 500.0,
+        rewire_radius_m: 900.0,
+        goal_radius_m: 300.0,
+        ..Default::default()
+    };
+    let a = rrt_star(&t, &l, start, goal, &p).expect("RRT* finds a path");
+    let b = rrt_star(&t, &l, start, goal, &RrtStarParams { samples: 1500, ..p })
+        .expect("RRT* finds a path");
+    assert!(
+        b.cost_m <= a.cost_m + 1e-9,
+        "cost grew: {} -> {}",
+        a.cost_m,
+        b.cost_m
+    );
+    assert_eq!(
+        rrt_star(&t, &l, start, goal, &p).unwrap(),
+        a,
+        "seeded: reproducible"
+    );
+    for path in [&a, &b] {
+        assert_eq!(path.points[0], start);
+        let last = *path.points.last().unwrap();
+        assert!(
+            ((last.0 - goal.0).powi(2) + (last.1 - goal.1).powi(2)).sqrt() * 30.0 <= 300.0 + 1e-6
+        );
+        for w in path.points.windows(2) {
+            let ((r0, c0, h0), (r1, c1, h1)) = (w[0], w[1]);
+            let d = ((r1 - r0).powi(2) + (c1 - c0).powi(2)).sqrt() * 30.0;
+            assert!((h1 - h0).abs() <= l.vz_max_mps * d / l.speed_mps + 1e-6);
+            let agl = h1 - t.elevation(r1, c1);
+            assert!(agl >= l.h_min_agl_m - 1e-6 && agl <= l.h_max_agl_m + 1e-6);
+        }
+    }
+}
