@@ -13,6 +13,7 @@ use risk_guidance::kinematics::{AltitudeModel, UavState, wrap_angle};
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
 use risk_guidance::radar::TrackForecast;
 use risk_guidance::report::{self, SummaryJson};
+use risk_guidance::sim::experiment::{Suite, rows_csv, run_experiment, tables_markdown};
 use risk_guidance::sim::{Scenario, TrialResult, plan_from, radar_truth, run_trial, tracks_at};
 
 #[derive(Parser)]
@@ -67,6 +68,30 @@ enum Cmd {
         #[arg(long, default_value = "out/plan")]
         out: PathBuf,
     },
+    /// Experiment suites: methods compared on identical radar realizations per trial.
+    Experiment {
+        /// compare | ablation | sensitivity.
+        #[arg(long, value_parser = parse_suite)]
+        suite: Suite,
+        /// Scenario YAML (default: the embedded synthetic scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Trials (radar realizations) per method.
+        #[arg(long, default_value_t = 50)]
+        trials: usize,
+        /// Base seed; trial k uses seed + k for every method.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Parallel trials (0 = one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// Override the altitude model (clip | strict).
+        #[arg(long, value_parser = parse_altitude_model)]
+        altitude_model: Option<AltitudeModel>,
+        /// Output directory.
+        #[arg(long, default_value = "out/experiment")]
+        out: PathBuf,
+    },
     /// One MPC update from a given state, with every rollout's verdict.
     MpcStep {
         /// Scenario YAML.
@@ -111,6 +136,17 @@ fn parse_floats<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String>
     }
     Ok(out)
 }
+fn parse_suite(s: &str) -> Result<Suite, String> {
+    match s {
+        "compare" => Ok(Suite::Compare),
+        "ablation" => Ok(Suite::Ablation),
+        "sensitivity" => Ok(Suite::Sensitivity),
+        other => Err(format!(
+            "--suite: {other:?} is not compare, ablation or sensitivity"
+        )),
+    }
+}
+
 fn parse_altitude_model(s: &str) -> Result<AltitudeModel, String> {
     match s {
         "clip" => Ok(AltitudeModel::Clip),
@@ -168,6 +204,24 @@ fn run(cli: Cli) -> Result<()> {
                 sc.sim.altitude_model = m;
             }
             simulate(&sc, trials, seed, &out, !no_figures)
+        }
+        Cmd::Experiment {
+            suite,
+            scenario,
+            trials,
+            seed,
+            jobs,
+            altitude_model,
+            out,
+        } => {
+            if trials == 0 {
+                bail!("--trials must be >= 1");
+            }
+            let mut sc = load(scenario.as_deref(), data_dir, None)?;
+            if let Some(m) = altitude_model {
+                sc.sim.altitude_model = m;
+            }
+            experiment(&sc, suite, trials, seed, jobs, &out)
         }
         Cmd::Plan {
             scenario,
@@ -349,7 +403,7 @@ fn write_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<()> {
         &routes(sc),
         agl,
         Some(&r.reference),
-        &[&r.samples],
+        &[("executed", &r.samples)],
     )?;
     report::plot_terrain_3d(
         &out.join("terrain_3d.png"),
@@ -383,6 +437,114 @@ fn write_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<()> {
         &[("sigma(alpha)", &r.series.sigma_m2)],
         None,
     )?;
+    Ok(())
+}
+
+fn experiment(
+    sc: &Scenario,
+    suite: Suite,
+    trials: usize,
+    seed: u64,
+    jobs: usize,
+    out: &Path,
+) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let n_runs = trials;
+    let bar = ProgressBar::new(n_runs as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} trials")
+            .unwrap()
+            .progress_chars("=> "),
+    );
+    let t0 = Instant::now();
+    let rows = run_experiment(sc, suite, trials, seed, jobs, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let title = format!(
+        "{} — {:?} suite, {} trials from seed {}, altitude model {:?}",
+        sc.name, suite, trials, seed, sc.sim.altitude_model
+    );
+    let md = tables_markdown(&rows, &title);
+    std::fs::write(out.join("tables.md"), &md)?;
+    std::fs::write(out.join("trials.csv"), rows_csv(&rows))?;
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&rows)?,
+    )?;
+    // Figures: box plots of T and LOS-visible time per (variant, method); paths of trial 0.
+    let mut groups_t = Vec::new();
+    let mut groups_los = Vec::new();
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for r in &rows {
+        let k = (r.variant.clone(), r.method.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    for (v, m) in &keys {
+        let label = if v == "nominal" {
+            m.clone()
+        } else {
+            format!("{m} ({v})")
+        };
+        let sel: Vec<&risk_guidance::sim::experiment::ExperimentRow> = rows
+            .iter()
+            .filter(|r| &r.variant == v && &r.method == m && r.error.is_none())
+            .collect();
+        groups_t.push((
+            label.clone(),
+            sel.iter().map(|r| r.total_time_s).collect::<Vec<f64>>(),
+        ));
+        groups_los.push((
+            label,
+            sel.iter().map(|r| r.los_visible_s).collect::<Vec<f64>>(),
+        ));
+    }
+    report::plot_boxplots(
+        &out.join("box_total_time.png"),
+        "Total time T per method",
+        "T [s]",
+        &groups_t,
+    )?;
+    report::plot_boxplots(
+        &out.join("box_los_visible.png"),
+        "LOS-visible duration per method",
+        "LOS-visible [s]",
+        &groups_los,
+    )?;
+    if suite != Suite::Sensitivity {
+        let mut flown = Vec::new();
+        for m in suite.methods() {
+            if let Ok(r) = risk_guidance::sim::run_method_trial(sc, seed, m, &|_| {}) {
+                flown.push((m.label(), r));
+            }
+        }
+        let truth = radar_truth(sc, seed);
+        let sites = radar_sites_at(sc, &tracks_at(sc, &truth, 0.0), 0.0);
+        let ex: Vec<(&str, &[risk_guidance::sim::Sample])> = flown
+            .iter()
+            .map(|(l, r)| (*l, r.samples.as_slice()))
+            .collect();
+        report::plot_heatmap(
+            &out.join("paths.png"),
+            &format!(
+                "{}: executed paths, trial 0 (seed {seed}), risk at {:.0} m AGL (t = 0)",
+                sc.name, sc.sim.heatmap_agl_m
+            ),
+            &sc.terrain,
+            &sc.detection,
+            &sites,
+            &routes(sc),
+            sc.sim.heatmap_agl_m,
+            None,
+            &ex,
+        )?;
+    }
+    println!("{md}");
+    println!(
+        "wall {:.1} s; wrote {}",
+        t0.elapsed().as_secs_f64(),
+        out.display()
+    );
     Ok(())
 }
 

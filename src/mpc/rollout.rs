@@ -51,6 +51,8 @@ pub struct RolloutEval {
     pub peak_ratio: f64,
     /// Number of violating checks (only in full evaluation).
     pub violations: usize,
+    /// Of those, terrain (map or AGL) violations.
+    pub terrain_violations: usize,
 }
 
 impl RolloutEval {
@@ -65,6 +67,7 @@ impl RolloutEval {
             min_margin: f64::INFINITY,
             peak_ratio: 0.0,
             violations: 0,
+            terrain_violations: 0,
         }
     }
 }
@@ -91,6 +94,8 @@ pub(crate) struct UpdateCtx<'a> {
     /// Hard threshold (`hard_fraction · η`).
     pub hard: f64,
     pub stall_radius_m: f64,
+    /// Margin inside `[h_min, h_max]` required at checks under `strict` [m].
+    pub agl_margin_m: f64,
 }
 
 /// Result of propagating one segment.
@@ -102,6 +107,7 @@ pub(crate) struct SegOut {
     pub min_margin: f64,
     pub peak_ratio: f64,
     pub violations: usize,
+    pub terrain_violations: usize,
 }
 
 impl UpdateCtx<'_> {
@@ -131,6 +137,7 @@ impl UpdateCtx<'_> {
             min_margin: f64::INFINITY,
             peak_ratio: 0.0,
             violations: 0,
+            terrain_violations: 0,
         };
         let mut st = *start;
         let (omega, vz) = u;
@@ -158,9 +165,12 @@ impl UpdateCtx<'_> {
                     }
                     AltitudeModel::Strict => {
                         let agl = raw - z;
-                        if violation.is_none() && agl < self.limits.h_min_agl_m {
+                        if violation.is_none() && agl < self.limits.h_min_agl_m + self.agl_margin_m
+                        {
                             violation = Some(RejectReason::AglBelowMin);
-                        } else if violation.is_none() && agl > self.limits.h_max_agl_m {
+                        } else if violation.is_none()
+                            && agl > self.limits.h_max_agl_m - self.agl_margin_m
+                        {
                             violation = Some(RejectReason::AglAboveMax);
                         }
                         (raw, agl)
@@ -184,6 +194,9 @@ impl UpdateCtx<'_> {
                 }
                 if let Some(reason) = violation {
                     out.violations += 1;
+                    if reason != RejectReason::Detected {
+                        out.terrain_violations += 1;
+                    }
                     if out.reject.is_none() {
                         out.reject = Some(Reject {
                             reason,

@@ -58,6 +58,9 @@ pub struct MpcParams {
     pub tracking: TrackingMode,
     /// Stall radius `θ` [m] of the terminal stall term.
     pub stall_radius_m: f64,
+    /// Under `strict`, checks must keep this far inside `[h_min, h_max]` [m]: the plant is
+    /// sampled more densely than the MPC checks, so terrain between checks needs room.
+    pub agl_margin_m: f64,
     /// Stall detection.
     pub stall: StallParams,
 }
@@ -86,6 +89,7 @@ impl Default for MpcParams {
             lookahead_m: 0.0,
             tracking: TrackingMode::PerStep,
             stall_radius_m: 1500.0,
+            agl_margin_m: 10.0,
             stall: StallParams::default(),
         }
     }
@@ -295,6 +299,7 @@ impl Mpc {
             eta,
             hard: p.hard_fraction * eta,
             stall_radius_m: p.stall_radius_m,
+            agl_margin_m: p.agl_margin_m,
         };
         let u_prev = (
             inp.prev_control.heading_rate_rad_s,
@@ -365,8 +370,9 @@ impl Mpc {
                 None,
             ),
             None => {
-                // Fallback: evaluate every rollout fully; least violations, then lowest peak
-                // M/η, then cost, then index.
+                // Fallback: evaluate every rollout fully; fewest terrain violations (never trade
+                // the ground for stealth), then fewest violating checks, then lowest peak M/η,
+                // then cost, then index.
                 self.evals[..n_evals]
                     .par_iter_mut()
                     .enumerate()
@@ -387,14 +393,16 @@ impl Mpc {
                         ev.cost = fa.cost.add(&sb.cost);
                         ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
                         ev.violations = fa.violations + sb.violations;
+                        ev.terrain_violations = fa.terrain_violations + sb.terrain_violations;
                         ev.min_margin = fa.min_margin.min(sb.min_margin);
                     });
                 let evals = &self.evals[..n_evals];
                 let i = (0..n_evals)
                     .min_by(|&i, &j| {
                         let (x, y) = (&evals[i], &evals[j]);
-                        x.violations
-                            .cmp(&y.violations)
+                        x.terrain_violations
+                            .cmp(&y.terrain_violations)
+                            .then(x.violations.cmp(&y.violations))
                             .then(x.peak_ratio.total_cmp(&y.peak_ratio))
                             .then(x.cost.total().total_cmp(&y.cost.total()))
                             .then(i.cmp(&j))

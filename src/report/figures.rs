@@ -70,7 +70,7 @@ pub fn plot_heatmap(
     routes: &[Vec<(f64, f64)>],
     agl_m: f64,
     reference: Option<&ReferencePath>,
-    executed: &[&[Sample]],
+    executed: &[(&str, &[Sample])],
 ) -> Result<(), FigureError> {
     register_font();
     let g = terrain.geometry();
@@ -154,17 +154,24 @@ pub fn plot_heatmap(
             .label("Risk-A* reference")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREEN.stroke_width(2)));
     }
-    for (k, ex) in executed.iter().enumerate() {
-        let s = chart
+    let palette = [
+        BLACK,
+        MAGENTA,
+        CYAN,
+        RGBColor(255, 140, 0),
+        RGBColor(120, 60, 200),
+        RGBColor(0, 110, 0),
+    ];
+    for (k, (name, ex)) in executed.iter().enumerate() {
+        let col = palette[k % palette.len()];
+        chart
             .draw_series(LineSeries::new(
                 ex.iter().map(|s| to_km(s.state.r, s.state.c)),
-                ShapeStyle::from(&BLACK).stroke_width(2),
+                ShapeStyle::from(&col).stroke_width(2),
             ))
-            .map_err(|e| fig_err(path, e))?;
-        if k == 0 {
-            s.label("executed")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        }
+            .map_err(|e| fig_err(path, e))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
     }
     chart
         .draw_series(sites.iter().map(|s| {
@@ -317,6 +324,59 @@ pub fn plot_series(
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
+        .map_err(|e| fig_err(path, e))?;
+    root.present().map_err(|e| fig_err(path, e))?;
+    Ok(())
+}
+
+/// Box plots of one quantity per group (e.g. T or LOS-visible time per method).
+pub fn plot_boxplots(
+    path: &Path,
+    title: &str,
+    y_desc: &str,
+    groups: &[(String, Vec<f64>)],
+) -> Result<(), FigureError> {
+    register_font();
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| fig_err(path, e))?;
+    let vals: Vec<f64> = groups
+        .iter()
+        .flat_map(|g| g.1.iter().copied())
+        .filter(|v| v.is_finite())
+        .collect();
+    let (lo, hi) = vals
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let (lo, hi) = if vals.is_empty() {
+        (0.0, 1.0)
+    } else {
+        (lo - 0.05 * (hi - lo + 1.0), hi + 0.05 * (hi - lo + 1.0))
+    };
+    let labels: Vec<String> = groups.iter().map(|g| g.0.clone()).collect();
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(labels.into_segmented(), (lo as f32)..(hi as f32))
+        .map_err(|e| fig_err(path, e))?;
+    chart
+        .configure_mesh()
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| fig_err(path, e))?;
+    chart
+        .draw_series(
+            groups
+                .iter()
+                .filter(|g| g.1.iter().any(|v| v.is_finite()))
+                .map(|(name, v)| {
+                    let finite: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+                    Boxplot::new_vertical(SegmentValue::CenterOf(name), &Quartiles::new(&finite))
+                }),
+        )
         .map_err(|e| fig_err(path, e))?;
     root.present().map_err(|e| fig_err(path, e))?;
     Ok(())

@@ -1,15 +1,19 @@
 //! Scenario loading, the closed-loop plant, the independent evaluator and trial runs.
 
 mod evaluator;
+pub mod experiment;
+mod methods;
 mod plant;
 mod runner;
 mod scenario;
+pub mod stats;
 
 pub use evaluator::{EvalSeries, Evaluator, TrialMetrics};
+pub use methods::{Method, ReferenceError, pure_pursuit, reference_for};
 pub use plant::{Plant, Sample};
 pub use runner::{
-    SimError, TrialResult, evaluate, plan_from, radar_truth, run_trial, straight_line_metrics,
-    tracks_at,
+    SimError, TrialResult, evaluate, plan_from, radar_truth, run_method_trial, run_trial,
+    straight_line_metrics, tracks_at, truth_fingerprint,
 };
 pub use scenario::{
     DEFAULT_SCENARIO_YAML, OnInfeasible, RadarSpec, Scenario, SimParams, resolve_data_file,

@@ -2,6 +2,7 @@
 
 use serde::Serialize;
 
+use super::methods::{Method, ReferenceError, pure_pursuit, reference_for};
 use super::{EvalSeries, Evaluator, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
 use crate::geo::MapPoint;
 use crate::kinematics::AltitudeModel;
@@ -12,9 +13,9 @@ use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
 /// Why a trial could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
-    /// The initial plan failed.
-    #[error("initial Risk-A* plan failed")]
-    Plan(#[from] PlanError),
+    /// The initial reference could not be generated.
+    #[error("initial reference failed")]
+    Plan(#[from] ReferenceError),
 }
 
 /// Everything a trial produced.
@@ -47,6 +48,22 @@ pub struct TrialResult {
     pub stall_updates: usize,
     /// Stopped because the MPC was infeasible (`on_infeasible: stop`).
     pub stopped_infeasible: bool,
+    /// Fingerprint of the radar truth this trial flew against (equal for every method of a trial).
+    pub truth_fingerprint: u64,
+}
+
+/// A fingerprint of a radar truth: its positions sampled every 10 s over an hour.
+pub fn truth_fingerprint(truth: &[RadarTrajectory]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for tr in truth {
+        for k in 0..360 {
+            let (p, _) = tr.state_at(k as f64 * 10.0);
+            p.x_m.to_bits().hash(&mut h);
+            p.y_m.to_bits().hash(&mut h);
+        }
+    }
+    h.finish()
 }
 
 /// The trial's radar truth: one seeded realization per radar (seed mixed with the index).
@@ -112,16 +129,30 @@ pub fn plan_from(
     plan_risk_astar(&req, &sc.planner)
 }
 
-/// Runs one trial with seed `seed`. `progress(fraction)` is called after every MPC update.
+/// Runs one trial of the paper's method (Risk-A* + MPC) with seed `seed`.
+/// `progress(fraction)` is called after every control update.
 pub fn run_trial(
     sc: &Scenario,
     seed: u64,
     progress: &dyn Fn(f64),
 ) -> Result<TrialResult, SimError> {
+    run_method_trial(sc, seed, Method::RiskAstarMpc, progress)
+}
+
+/// Runs one trial of `method` with seed `seed` (the radar realization is a function of the
+/// seed alone, so every method sees the same one).
+pub fn run_method_trial(
+    sc: &Scenario,
+    seed: u64,
+    method: Method,
+    progress: &dyn Fn(f64),
+) -> Result<TrialResult, SimError> {
     let truth = radar_truth(sc, seed);
     let tracks0 = tracks_at(sc, &truth, 0.0);
-    let first = plan_from(sc, &tracks0, sc.start, 0.0)?;
-    let mut reference = first.path.clone();
+    let (first_path, first_effort, first_time) =
+        reference_for(method, sc, &tracks0, sc.start, 0.0, seed)?;
+    let mut reference = first_path.clone();
+    let mut pp_s = 0.0;
     let mut plan_tracks = tracks0;
     let mut mpc = Mpc::new(sc.mpc);
     let mut plant = Plant::new(&sc.terrain, sc.limits, sc.sim.altitude_model, sc.start, 0.0);
@@ -142,7 +173,7 @@ pub fn run_trial(
         let t = plant.t_s;
         let tracks = tracks_at(sc, &truth, t);
         // Replan when a radar has drifted from what the current reference assumed.
-        if sc.sim.replan_deviation_m > 0.0 {
+        if sc.sim.replan_deviation_m > 0.0 && method.radar_aware_reference() {
             let dev = plan_tracks.iter().zip(&tracks).map(|(pt, now)| {
                 let p = pt.predict(t);
                 ((p.x_m - now.position.x_m).powi(2) + (p.y_m - now.position.y_m).powi(2)).sqrt()
@@ -151,6 +182,7 @@ pub fn run_trial(
                 match plan_from(sc, &tracks, plant.state, t) {
                     Ok(o) => {
                         reference = o.path;
+                        pp_s = 0.0;
                         mpc.reset_tracking();
                         replans += 1;
                     }
@@ -160,6 +192,27 @@ pub fn run_trial(
                 }
                 plan_tracks = tracks.clone();
             }
+        }
+        if !method.uses_mpc() {
+            let u = pure_pursuit(sc, &reference, &plant.state, &mut pp_s, 1500.0);
+            prev = u;
+            let n0 = samples.len();
+            plant.fly(u, sc.mpc.dt_s, dt_sample, &mut samples);
+            if let Some(k) = samples[n0..].iter().position(|x| {
+                ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s
+                    <= sc.goal_radius_m
+            }) {
+                samples.truncate(n0 + k + 1);
+                reached = true;
+            }
+            if samples
+                .last()
+                .is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c))
+            {
+                break;
+            }
+            progress((plant.t_s / t_max).min(1.0));
+            continue;
         }
         let fc = TrackForecast::new(&sc.terrain, &tracks);
         let out = mpc.update(&MpcInput {
@@ -215,14 +268,15 @@ pub fn run_trial(
         metrics,
         samples,
         series,
-        reference: first.path,
-        plan_time_s: first.planning_time_s,
-        plan_expansions: first.expansions,
+        reference: first_path,
+        plan_time_s: first_time,
+        plan_expansions: first_effort,
         replans,
         mpc_solve_ms: solve_ms,
         infeasible_updates: infeasible,
         stall_updates: stalls,
         stopped_infeasible: stopped,
+        truth_fingerprint: truth_fingerprint(&truth),
     })
 }
 

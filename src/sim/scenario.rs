@@ -556,6 +556,7 @@ fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
     positive("mpc.kappa_fraction", p.kappa_fraction)?;
     positive("mpc.hard_fraction", p.hard_fraction)?;
     non_negative("mpc.masking_margin_m", p.masking_margin_m)?;
+    non_negative("mpc.agl_margin_m", p.agl_margin_m)?;
     non_negative("mpc.lookahead_m", p.lookahead_m)?;
     non_negative("mpc.stall_radius_m", p.stall_radius_m)?;
     let w = &p.weights;

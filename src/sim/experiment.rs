@@ -1,0 +1,346 @@
+//! Experiment suites (MODEL §8): every method flies every trial against the same radar
+//! realization (one seed per trial, shared); trials run in parallel.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::stats::{describe, welch_p};
+use super::{Method, Scenario, run_method_trial};
+
+/// Which experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Suite {
+    /// Risk-A*-MPC vs Theta*-, D* Lite- and RRT*-MPC (Tables 1–3).
+    Compare,
+    /// Risk-A*-MPC vs MPC alone and Risk-A* alone (Tables 4–5).
+    Ablation,
+    /// Risk-A*-MPC at UAV 400/800 km/h and radar 6/10 m/s (Tables 6–9).
+    Sensitivity,
+}
+
+impl Suite {
+    /// The methods of the suite.
+    pub fn methods(&self) -> Vec<Method> {
+        match self {
+            Suite::Compare => vec![
+                Method::RiskAstarMpc,
+                Method::ThetaStarMpc,
+                Method::DStarLiteMpc,
+                Method::RrtStarMpc,
+            ],
+            Suite::Ablation => vec![
+                Method::RiskAstarMpc,
+                Method::MpcAlone,
+                Method::RiskAstarAlone,
+            ],
+            Suite::Sensitivity => vec![Method::RiskAstarMpc],
+        }
+    }
+    /// Scenario variants `(label, scenario)`.
+    pub fn variants(&self, sc: &Scenario) -> Vec<(String, Scenario)> {
+        match self {
+            Suite::Compare | Suite::Ablation => vec![("nominal".into(), sc.clone())],
+            Suite::Sensitivity => {
+                let mut v = Vec::new();
+                for kmh in [400.0, 800.0] {
+                    let mut s = sc.clone();
+                    s.limits.speed_mps = kmh / 3.6;
+                    v.push((format!("UAV {kmh:.0} km/h"), s));
+                }
+                for mps in [6.0, 10.0] {
+                    let mut s = sc.clone();
+                    s.radars.iter_mut().for_each(|r| r.speed_mps = mps);
+                    v.push((format!("radar {mps:.0} m/s"), s));
+                }
+                v
+            }
+        }
+    }
+}
+
+/// One (variant, method, trial) outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExperimentRow {
+    /// Scenario variant.
+    pub variant: String,
+    /// Method label.
+    pub method: String,
+    /// Trial index.
+    pub trial: usize,
+    /// Seed of the radar realization.
+    pub seed: u64,
+    /// Success.
+    pub success: bool,
+    /// Goal reached.
+    pub reached_goal: bool,
+    /// Total time [s].
+    pub total_time_s: f64,
+    /// Path length [m].
+    pub path_length_m: f64,
+    /// Exposure time [s].
+    pub exposure_time_s: f64,
+    /// LOS-visible duration [s].
+    pub los_visible_s: f64,
+    /// Minimum margin.
+    pub min_margin: f64,
+    /// MPC updates without a feasible rollout.
+    pub infeasible_updates: usize,
+    /// MPC solve times [ms].
+    #[serde(skip)]
+    pub solve_ms: Vec<f64>,
+    /// Radar truth fingerprint (the same for every method of a trial).
+    pub truth_fingerprint: u64,
+    /// Why the trial could not fly, if it could not.
+    pub error: Option<String>,
+}
+
+/// Runs `suite` on `sc`: `trials` trials with seeds `seed + k`, on `jobs` threads (0 = all).
+/// `progress()` is called after every finished trial.
+pub fn run_experiment(
+    sc: &Scenario,
+    suite: Suite,
+    trials: usize,
+    seed: u64,
+    jobs: usize,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<ExperimentRow> {
+    let variants = suite.variants(sc);
+    let methods = suite.methods();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .expect("thread pool");
+    let mut rows: Vec<ExperimentRow> = pool.install(|| {
+        (0..trials)
+            .into_par_iter()
+            .flat_map_iter(|k| {
+                let s = seed + k as u64;
+                let mut out = Vec::new();
+                for (label, vsc) in &variants {
+                    for &m in &methods {
+                        let row = match run_method_trial(vsc, s, m, &|_| {}) {
+                            Ok(r) => ExperimentRow {
+                                variant: label.clone(),
+                                method: m.label().into(),
+                                trial: k,
+                                seed: s,
+                                success: r.metrics.success,
+                                reached_goal: r.metrics.reached_goal,
+                                total_time_s: r.metrics.total_time_s,
+                                path_length_m: r.metrics.path_length_m,
+                                exposure_time_s: r.metrics.exposure_time_s,
+                                los_visible_s: r.metrics.los_visible_s,
+                                min_margin: r.metrics.min_margin,
+                                infeasible_updates: r.infeasible_updates,
+                                solve_ms: r.mpc_solve_ms,
+                                truth_fingerprint: r.truth_fingerprint,
+                                error: None,
+                            },
+                            Err(e) => ExperimentRow {
+                                variant: label.clone(),
+                                method: m.label().into(),
+                                trial: k,
+                                seed: s,
+                                success: false,
+                                reached_goal: false,
+                                total_time_s: f64::NAN,
+                                path_length_m: f64::NAN,
+                                exposure_time_s: f64::NAN,
+                                los_visible_s: f64::NAN,
+                                min_margin: f64::NAN,
+                                infeasible_updates: 0,
+                                solve_ms: Vec::new(),
+                                truth_fingerprint: super::runner::truth_fingerprint(
+                                    &super::radar_truth(vsc, s),
+                                ),
+                                error: Some(format!("{:#}", anyhow_like(&e))),
+                            },
+                        };
+                        out.push(row);
+                    }
+                }
+                progress();
+                out
+            })
+            .collect()
+    });
+    let order = |r: &ExperimentRow| {
+        (
+            variants.iter().position(|v| v.0 == r.variant),
+            methods.iter().position(|m| m.label() == r.method),
+            r.trial,
+        )
+    };
+    rows.sort_by_key(order);
+    rows
+}
+
+fn anyhow_like(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(x) = src {
+        s.push_str(": ");
+        s.push_str(&x.to_string());
+        src = x.source();
+    }
+    s
+}
+
+fn fmt_stat(x: &[f64], prec: usize) -> String {
+    let d = describe(x);
+    match d.n {
+        0 => "N/A".into(),
+        1 => format!("{:.*}", prec, d.mean),
+        _ => format!(
+            "{:.*} ± {:.*} [{:.*}, {:.*}]",
+            prec,
+            d.mean,
+            prec,
+            d.sd,
+            prec,
+            d.mean - d.ci95_half,
+            prec,
+            d.mean + d.ci95_half
+        ),
+    }
+}
+
+fn fmt_p(p: Option<f64>) -> String {
+    match p {
+        Some(p) if p < 1e-4 => "< 1e-4".into(),
+        Some(p) => format!("{p:.4}"),
+        None => "N/A".into(),
+    }
+}
+
+/// Markdown tables in the paper's format, one block per variant.
+pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
+    let mut md = format!("# {title}\n\n");
+    let mut variants: Vec<&str> = Vec::new();
+    for r in rows {
+        if !variants.contains(&r.variant.as_str()) {
+            variants.push(&r.variant);
+        }
+    }
+    for v in variants {
+        let vr: Vec<&ExperimentRow> = rows.iter().filter(|r| r.variant == v).collect();
+        let mut methods: Vec<&str> = Vec::new();
+        for r in &vr {
+            if !methods.contains(&r.method.as_str()) {
+                methods.push(&r.method);
+            }
+        }
+        let col = |m: &str, f: &dyn Fn(&ExperimentRow) -> f64| -> Vec<f64> {
+            vr.iter()
+                .filter(|r| r.method == m && r.error.is_none())
+                .map(|r| f(r))
+                .collect()
+        };
+        md.push_str(&format!("## {v}\n\n| Method | SR | T [s] mean ± SD [95% CI] | T_exp [s] (exposed trials) | n_exp | L [m] | LOS-visible [s] |\n|---|---|---|---|---|---|---|\n"));
+        for &m in &methods {
+            let n = vr.iter().filter(|r| r.method == m).count();
+            let k = vr.iter().filter(|r| r.method == m && r.success).count();
+            let exposed: Vec<f64> = vr
+                .iter()
+                .filter(|r| r.method == m && r.exposure_time_s > 0.0)
+                .map(|r| r.exposure_time_s)
+                .collect();
+            let texp = if exposed.is_empty() {
+                "N/A".to_string()
+            } else {
+                let d = describe(&exposed);
+                if d.n > 1 {
+                    format!("{:.1} ± {:.1}", d.mean, d.sd)
+                } else {
+                    format!("{:.1}", d.mean)
+                }
+            };
+            md.push_str(&format!(
+                "| {m} | {k}/{n} | {} | {texp} | {} | {} | {} |\n",
+                fmt_stat(&col(m, &|r| r.total_time_s), 1),
+                exposed.len(),
+                fmt_stat(&col(m, &|r| r.path_length_m), 0),
+                fmt_stat(&col(m, &|r| r.los_visible_s), 1)
+            ));
+        }
+        if methods.len() > 1 {
+            md.push_str(&format!("\nWelch's t-test (two-sided) vs {}:\n\n| Method | p(T) | p(L) | p(LOS-visible) |\n|---|---|---|---|\n", methods[0]));
+            for &m in &methods[1..] {
+                let p = |f: &dyn Fn(&ExperimentRow) -> f64| {
+                    fmt_p(welch_p(&col(methods[0], f), &col(m, f)))
+                };
+                md.push_str(&format!(
+                    "| {m} | {} | {} | {} |\n",
+                    p(&|r| r.total_time_s),
+                    p(&|r| r.path_length_m),
+                    p(&|r| r.los_visible_s)
+                ));
+            }
+        }
+        md.push_str("\nMPC solve time per update [ms]:\n\n| Method | mean ± SD | p95 | max | updates |\n|---|---|---|---|---|\n");
+        for &m in &methods {
+            let mut all: Vec<f64> = vr
+                .iter()
+                .filter(|r| r.method == m)
+                .flat_map(|r| r.solve_ms.iter().copied())
+                .collect();
+            if all.is_empty() {
+                md.push_str(&format!("| {m} | N/A | N/A | N/A | 0 |\n"));
+                continue;
+            }
+            all.sort_by(f64::total_cmp);
+            let d = describe(&all);
+            let p95 = all[((0.95 * all.len() as f64).ceil() as usize).clamp(1, all.len()) - 1];
+            md.push_str(&format!(
+                "| {m} | {:.1} ± {:.1} | {:.1} | {:.1} | {} |\n",
+                d.mean,
+                d.sd,
+                p95,
+                all[all.len() - 1],
+                all.len()
+            ));
+        }
+        let failed: Vec<&&ExperimentRow> = vr.iter().filter(|r| r.error.is_some()).collect();
+        if !failed.is_empty() {
+            md.push_str("\nTrials that could not fly (counted as failures):\n\n");
+            for r in failed {
+                md.push_str(&format!(
+                    "- {} trial {} (seed {}): {}\n",
+                    r.method,
+                    r.trial,
+                    r.seed,
+                    r.error.as_deref().unwrap_or("")
+                ));
+            }
+        }
+        md.push('\n');
+    }
+    md
+}
+
+/// Per-trial CSV.
+pub fn rows_csv(rows: &[ExperimentRow]) -> String {
+    let mut s = String::from(
+        "variant,method,trial,seed,success,reached_goal,total_time_s,path_length_m,exposure_time_s,los_visible_s,min_margin,infeasible_updates,truth_fingerprint,error\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{:.2},{:.1},{:.2},{:.2},{:.1},{},{:016x},{}\n",
+            r.variant,
+            r.method,
+            r.trial,
+            r.seed,
+            r.success,
+            r.reached_goal,
+            r.total_time_s,
+            r.path_length_m,
+            r.exposure_time_s,
+            r.los_visible_s,
+            r.min_margin,
+            r.infeasible_updates,
+            r.truth_fingerprint,
+            r.error.as_deref().unwrap_or("").replace(',', ";")
+        ));
+    }
+    s
+}

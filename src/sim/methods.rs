@@ -1,0 +1,216 @@
+//! The compared methods (MODEL §8): reference generators and executors.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Scenario, plan_from};
+use crate::kinematics::{UavState, wrap_angle};
+use crate::mpc::Control;
+use crate::planner::baselines::{DStarLite, RrtStarParams, rrt_star, theta_star};
+use crate::planner::{LayeredGrid, PlanError, ReferencePath};
+use crate::radar::{Forecast, RadarTrack, TrackForecast};
+use crate::terrain::GridPoint3;
+
+/// A reference generator + executor pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Risk-A* reference flown by the radar-aware MPC (the paper's method).
+    RiskAstarMpc,
+    /// Theta* (geometry only) flown by the MPC.
+    ThetaStarMpc,
+    /// D* Lite (geometry only) flown by the MPC.
+    DStarLiteMpc,
+    /// RRT* (geometry only, seeded by the trial) flown by the MPC.
+    RrtStarMpc,
+    /// The straight line start → goal at `h_ref` AGL flown by the MPC.
+    MpcAlone,
+    /// Risk-A* reference flown by a pure-pursuit follower (no radar-aware MPC).
+    RiskAstarAlone,
+}
+
+impl Method {
+    /// Display name in the paper's style.
+    pub fn label(&self) -> &'static str {
+        match self {
+            Method::RiskAstarMpc => "Risk-A*-MPC",
+            Method::ThetaStarMpc => "Theta*-MPC",
+            Method::DStarLiteMpc => "D* Lite-MPC",
+            Method::RrtStarMpc => "RRT*-MPC",
+            Method::MpcAlone => "MPC alone",
+            Method::RiskAstarAlone => "Risk-A* alone",
+        }
+    }
+    /// True when the executor is the MPC.
+    pub fn uses_mpc(&self) -> bool {
+        !matches!(self, Method::RiskAstarAlone)
+    }
+    /// True when the reference is radar-aware (and is replanned on intelligence changes).
+    pub fn radar_aware_reference(&self) -> bool {
+        matches!(self, Method::RiskAstarMpc | Method::RiskAstarAlone)
+    }
+}
+
+/// Why a reference could not be generated.
+#[derive(Debug, thiserror::Error)]
+pub enum ReferenceError {
+    /// Risk-A* failed.
+    #[error("Risk-A*: {0}")]
+    RiskAstar(#[from] PlanError),
+    /// A geometry-only generator found no path.
+    #[error("{0}: no path")]
+    NoPath(&'static str),
+}
+
+fn to_reference(
+    sc: &Scenario,
+    tracks: &[RadarTrack],
+    poly: Vec<(f64, f64, f64)>,
+    t0: f64,
+) -> ReferencePath {
+    let fc = TrackForecast::new(&sc.terrain, tracks);
+    let mut buf = Vec::new();
+    ReferencePath::from_polyline(
+        &poly,
+        sc.terrain.cell_size_m(),
+        100.0,
+        t0,
+        sc.limits.speed_mps,
+        |r, c, h, t| {
+            fc.sites_at(t, &mut buf);
+            sc.detection.eta()
+                - sc.detection
+                    .fused(&sc.terrain, GridPoint3 { r, c, h_asl_m: h }, None, &buf)
+                    .metric
+        },
+    )
+}
+
+/// The reference of `method` from `state` at `t0` [s]; `seed` seeds RRT*.
+pub fn reference_for(
+    method: Method,
+    sc: &Scenario,
+    tracks: &[RadarTrack],
+    state: UavState,
+    t0: f64,
+    seed: u64,
+) -> Result<(ReferencePath, usize, f64), ReferenceError> {
+    let started = std::time::Instant::now();
+    let goal_h = sc.terrain.elevation(sc.goal.0, sc.goal.1) + sc.goal_agl_m;
+    let wrap = |mut poly: Vec<(f64, f64, f64)>| {
+        poly.insert(0, (state.r, state.c, state.h_asl_m));
+        poly.push((sc.goal.0, sc.goal.1, goal_h));
+        poly.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
+        poly
+    };
+    let p = &sc.planner;
+    let factor = if p.downsample == 0 {
+        ((p.layer_spacing_m * sc.limits.speed_mps / sc.limits.vz_max_mps)
+            / sc.terrain.cell_size_m())
+        .ceil()
+        .max(1.0) as usize
+    } else {
+        p.downsample
+    };
+    let grid_start = |grid: &LayeredGrid| {
+        let (i, j) = grid.cell_of(state.r, state.c);
+        let (lo, hi) = grid.layer_range(i, j);
+        let l = (((state.h_asl_m - grid.h0_m) / grid.layer_spacing_m).round() as i32).clamp(lo, hi);
+        grid.node(i, j, l).expect("clamped layer is valid")
+    };
+    let (path, effort) = match method {
+        Method::RiskAstarMpc | Method::RiskAstarAlone => {
+            let o = plan_from(sc, tracks, state, t0)?;
+            (o.path, o.expansions)
+        }
+        Method::ThetaStarMpc => {
+            let grid = LayeredGrid::new(
+                &sc.terrain,
+                factor,
+                p.layer_spacing_m,
+                sc.limits,
+                p.check_edges,
+            );
+            let g = theta_star(&grid, grid_start(&grid), grid.cell_of(sc.goal.0, sc.goal.1))
+                .ok_or(ReferenceError::NoPath("Theta*"))?;
+            (to_reference(sc, tracks, wrap(g.points), t0), g.effort)
+        }
+        Method::DStarLiteMpc => {
+            let grid = LayeredGrid::new(
+                &sc.terrain,
+                factor,
+                p.layer_spacing_m,
+                sc.limits,
+                p.check_edges,
+            );
+            let (gi, gj) = grid.cell_of(sc.goal.0, sc.goal.1);
+            let (lo, hi) = grid.layer_range(gi, gj);
+            let gl = (((goal_h - grid.h0_m) / grid.layer_spacing_m).round() as i32).clamp(lo, hi);
+            let mut d = DStarLite::new(
+                &grid,
+                grid_start(&grid),
+                grid.node(gi, gj, gl).expect("valid layer"),
+            );
+            d.compute();
+            let g = d.path().ok_or(ReferenceError::NoPath("D* Lite"))?;
+            (to_reference(sc, tracks, wrap(g.points), t0), g.effort)
+        }
+        Method::RrtStarMpc => {
+            let rp = RrtStarParams {
+                seed,
+                goal_radius_m: sc.goal_radius_m,
+                ..RrtStarParams::default()
+            };
+            let g = rrt_star(
+                &sc.terrain,
+                &sc.limits,
+                (state.r, state.c, state.h_asl_m),
+                (sc.goal.0, sc.goal.1, goal_h),
+                &rp,
+            )
+            .ok_or(ReferenceError::NoPath("RRT*"))?;
+            (to_reference(sc, tracks, wrap(g.points), t0), g.effort)
+        }
+        Method::MpcAlone => {
+            let n = 200;
+            let poly = (0..=n)
+                .map(|k| {
+                    let f = k as f64 / n as f64;
+                    let (r, c) = (
+                        state.r + f * (sc.goal.0 - state.r),
+                        state.c + f * (sc.goal.1 - state.c),
+                    );
+                    (r, c, sc.terrain.elevation(r, c) + sc.mpc.h_ref_agl_m)
+                })
+                .collect();
+            (to_reference(sc, tracks, poly, t0), 0)
+        }
+    };
+    Ok((path, effort, started.elapsed().as_secs_f64()))
+}
+
+/// Pure pursuit within the turn and climb limits: the executor of "Risk-A* alone".
+/// Aims at the reference point `lookahead_m` ahead of the closest one; climbs towards the
+/// reference altitude there, reached in `lookahead / v` seconds.
+pub fn pure_pursuit(
+    sc: &Scenario,
+    reference: &ReferencePath,
+    state: &UavState,
+    last_s: &mut f64,
+    lookahead_m: f64,
+) -> Control {
+    let s0 = reference.closest_s(state.r, state.c, *last_s - 1000.0, *last_s + 2000.0);
+    *last_s = s0;
+    let (r, c, h) = reference.at(s0 + lookahead_m);
+    let bearing = (r - state.r).atan2(c - state.c);
+    let alpha = wrap_angle(bearing - state.psi_rad);
+    let v = sc.limits.speed_mps;
+    // Curvature 2 sin(α) / L; ω = v κ.
+    let omega = (v * 2.0 * alpha.sin() / lookahead_m)
+        .clamp(-sc.limits.omega_max_rad_s, sc.limits.omega_max_rad_s);
+    let vz =
+        ((h - state.h_asl_m) * v / lookahead_m).clamp(-sc.limits.vz_max_mps, sc.limits.vz_max_mps);
+    Control {
+        heading_rate_rad_s: omega,
+        climb_rate_m_s: vz,
+    }
+}
