@@ -264,7 +264,6 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
             .unwrap()
             .progress_chars("=> "),
     );
-    let done = std::sync::atomic::AtomicUsize::new(0);
     let t0 = Instant::now();
     // Trials run one after another; each MPC update is itself parallel over rollouts.
     let mut results: Vec<TrialResult> = Vec::with_capacity(trials);
@@ -287,7 +286,6 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
                 failures.push((k, s, msg));
             }
         }
-        done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
     bar.finish_and_clear();
     let mut summary = SummaryJson::new(sc, &results);

@@ -182,6 +182,8 @@ pub struct Mpc {
     last_s: Option<f64>,
     n_evals: usize,
     last_n_sub: usize,
+    refs: Vec<(f64, f64)>,
+    controls: Vec<(f64, f64)>,
 }
 
 impl Mpc {
@@ -198,6 +200,8 @@ impl Mpc {
             last_s: None,
             n_evals: 0,
             last_n_sub: 1,
+            refs: Vec::with_capacity(steps),
+            controls: Vec::with_capacity(max_pairs),
         }
     }
 
@@ -258,15 +262,14 @@ impl Mpc {
             steps as f64 * step_m
         };
         let (lr, lc, _) = path.at(s0 + la_m);
-        let refs: Vec<(f64, f64)> = (1..=steps)
-            .map(|j| match p.tracking {
-                TrackingMode::PerStep => {
-                    let (r, c, _) = path.at(s0 + j as f64 * step_m);
-                    (r, c)
-                }
-                TrackingMode::Lookahead => (lr, lc),
-            })
-            .collect();
+        self.refs.clear();
+        self.refs.extend((1..=steps).map(|j| match p.tracking {
+            TrackingMode::PerStep => {
+                let (r, c, _) = path.at(s0 + j as f64 * step_m);
+                (r, c)
+            }
+            TrackingMode::Lookahead => (lr, lc),
+        }));
 
         // Radar sites at every check time.
         for j in 0..steps {
@@ -277,7 +280,8 @@ impl Mpc {
         }
 
         let grid = if stalled { p.stall_grid } else { p.grid };
-        let controls = grid.controls(lim.omega_max_rad_s, lim.vz_max_mps);
+        self.controls = grid.controls(lim.omega_max_rad_s, lim.vz_max_mps);
+        let controls = &self.controls;
         let np = controls.len();
         let eta = inp.detection.eta();
         let det = inp.detection.with_masking_margin(p.masking_margin_m);
@@ -290,7 +294,7 @@ impl Mpc {
             dt: p.dt_s,
             n_sub,
             sites: &self.sites[..steps * n_sub],
-            refs: &refs,
+            refs: &self.refs,
             lookahead: (lr, lc),
             p0: (inp.state.r, inp.state.c),
             h_ref_agl_m: p.h_ref_agl_m,

@@ -167,7 +167,6 @@ pub fn run_method_trial(
     let mut reached = false;
     let mut stopped = false;
     let t_max = sc.max_time_s();
-    let s = sc.terrain.cell_size_m();
     let dt_sample = 1.0 / sc.sim.sample_hz;
     while plant.t_s < t_max && !reached {
         let t = plant.t_s;
@@ -196,19 +195,9 @@ pub fn run_method_trial(
         if !method.uses_mpc() {
             let u = pure_pursuit(sc, &reference, &plant.state, &mut pp_s, 1500.0);
             prev = u;
-            let n0 = samples.len();
-            plant.fly(u, sc.mpc.dt_s, dt_sample, &mut samples);
-            if let Some(k) = samples[n0..].iter().position(|x| {
-                ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s
-                    <= sc.goal_radius_m
-            }) {
-                samples.truncate(n0 + k + 1);
-                reached = true;
-            }
-            if samples
-                .last()
-                .is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c))
-            {
+            let (goal, off_map) = fly_and_check(sc, &mut plant, u, dt_sample, &mut samples);
+            reached = goal;
+            if off_map {
                 break;
             }
             progress((plant.t_s / t_max).min(1.0));
@@ -237,21 +226,9 @@ pub fn run_method_trial(
             break;
         }
         prev = out.control;
-        let n0 = samples.len();
-        plant.fly(out.control, sc.mpc.dt_s, dt_sample, &mut samples);
-        // Goal reached: stop at the first sample inside the goal radius.
-        if let Some(k) = samples[n0..].iter().position(|x| {
-            ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s
-                <= sc.goal_radius_m
-        }) {
-            samples.truncate(n0 + k + 1);
-            reached = true;
-        }
-        // Leaving the map ends the trial (unreached).
-        if samples
-            .last()
-            .is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c))
-        {
+        let (goal, off_map) = fly_and_check(sc, &mut plant, out.control, dt_sample, &mut samples);
+        reached = goal;
+        if off_map {
             break;
         }
         progress((plant.t_s / t_max).min(1.0));
@@ -338,4 +315,29 @@ pub fn evaluate(
             .collect()
     };
     ev.score(samples, &radars_at, reached_goal, strict)
+}
+
+/// Flies `u` for one control period; truncates at the first sample inside the goal radius.
+/// Returns (goal reached, left the map).
+fn fly_and_check(
+    sc: &Scenario,
+    plant: &mut Plant,
+    u: Control,
+    dt_sample: f64,
+    samples: &mut Vec<Sample>,
+) -> (bool, bool) {
+    let s = sc.terrain.cell_size_m();
+    let n0 = samples.len();
+    plant.fly(u, sc.mpc.dt_s, dt_sample, samples);
+    let reached = samples[n0..].iter().position(|x| {
+        ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s
+            <= sc.goal_radius_m
+    });
+    if let Some(k) = reached {
+        samples.truncate(n0 + k + 1);
+    }
+    let off_map = samples
+        .last()
+        .is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c));
+    (reached.is_some(), off_map)
 }
