@@ -2,27 +2,15 @@
 //! are collision-free; D* Lite repairs to A*'s cost after map changes; RRT* is feasible and its
 //! cost does not grow with more samples (fixed seed).
 
+mod common;
+
+use common::hills;
 use proptest::prelude::*;
 
-use risk_guidance::geo::Georef;
 use risk_guidance::kinematics::UavLimits;
 use risk_guidance::planner::baselines::{DStarLite, RrtStarParams, rrt_star, theta_star};
 use risk_guidance::planner::{LayeredGrid, NodeId};
 use risk_guidance::terrain::Terrain;
-
-fn hills(rows: usize, cols: usize, bumps: &[(f64, f64, f64, f64)]) -> Terrain {
-    let mut z = Vec::with_capacity(rows * cols);
-    for r in 0..rows {
-        for c in 0..cols {
-            let mut h = 500.0;
-            for &(br, bc, amp, w) in bumps {
-                h += amp * (-((r as f64 - br).powi(2) + (c as f64 - bc).powi(2)) / (w * w)).exp();
-            }
-            z.push(h as f32);
-        }
-    }
-    Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap()
-}
 
 fn lim() -> UavLimits {
     UavLimits {

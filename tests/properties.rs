@@ -1,6 +1,9 @@
 //! Property tests: Risk-A* constraints and optimality, MPC safety of the commanded rollout
 //! (checked by the independent evaluator), DEM round trips.
 
+mod common;
+
+use common::hills;
 use proptest::prelude::*;
 
 use risk_guidance::geo::{CrsKind, Georef};
@@ -15,21 +18,6 @@ use risk_guidance::sim::{Evaluator, Sample};
 use risk_guidance::terrain::{
     DemSampleFormat, NodataPolicy, Terrain, WriteCompression, read_geotiff, write_geotiff,
 };
-
-/// Smooth random hills: a sum of a few Gaussian bumps on a base.
-fn hills(rows: usize, cols: usize, bumps: &[(f64, f64, f64, f64)]) -> Terrain {
-    let mut z = Vec::with_capacity(rows * cols);
-    for r in 0..rows {
-        for c in 0..cols {
-            let mut h = 500.0;
-            for &(br, bc, amp, w) in bumps {
-                h += amp * (-((r as f64 - br).powi(2) + (c as f64 - bc).powi(2)) / (w * w)).exp();
-            }
-            z.push(h as f32);
-        }
-    }
-    Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap()
-}
 
 fn bumps() -> impl Strategy<Value = Vec<(f64, f64, f64, f64)>> {
     prop::collection::vec(

@@ -24,3 +24,29 @@ pub fn dem_dir() -> Option<PathBuf> {
     );
     None
 }
+
+/// Smooth random hills on a 30 m grid: a base of 500 m plus Gaussian bumps `(row, col, amplitude, width)`.
+pub fn hills(
+    rows: usize,
+    cols: usize,
+    bumps: &[(f64, f64, f64, f64)],
+) -> risk_guidance::terrain::Terrain {
+    let mut z = Vec::with_capacity(rows * cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            let mut h = 500.0;
+            for &(br, bc, amp, w) in bumps {
+                h += amp * (-((r as f64 - br).powi(2) + (c as f64 - bc).powi(2)) / (w * w)).exp();
+            }
+            z.push(h as f32);
+        }
+    }
+    risk_guidance::terrain::Terrain::new(
+        rows,
+        cols,
+        30.0,
+        z,
+        risk_guidance::geo::Georef::synthetic(),
+    )
+    .unwrap()
+}
