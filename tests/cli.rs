@@ -135,6 +135,42 @@ fn bad_dems_fail_cleanly() {
     // Missing file.
     let out = run(&["simulate", "--dem", "/nonexistent/dem.tif"]);
     assert_clean_failure(&out, &["dem.tif"]);
+    // Zero and negative pixel size: patch the ModelPixelScale doubles (30.0) of a good file.
+    let needle = 30.0f64.to_le_bytes();
+    let pos = bytes
+        .windows(8)
+        .position(|w| w == needle)
+        .expect("pixel scale in file");
+    for (v, text) in [
+        (0.0f64, "ModelPixelScale.x = 0"),
+        (-30.0, "ModelPixelScale.x = -30"),
+    ] {
+        let mut b = bytes.clone();
+        b[pos..pos + 8].copy_from_slice(&v.to_le_bytes());
+        let p = d.path().join("px.tif");
+        std::fs::write(&p, &b).unwrap();
+        let out = run(&[
+            "simulate",
+            "--dem",
+            p.to_str().unwrap(),
+            "--out",
+            d.path().join("o").to_str().unwrap(),
+        ]);
+        assert_clean_failure(&out, &[text]);
+    }
+    // Unsupported sample format: an RGB image.
+    let rgb = d.path().join("rgb.tif");
+    let mut enc = tiff::encoder::TiffEncoder::new(std::fs::File::create(&rgb).unwrap()).unwrap();
+    enc.write_image::<tiff::encoder::colortype::RGB8>(4, 4, &[0u8; 48])
+        .unwrap();
+    let out = run(&[
+        "simulate",
+        "--dem",
+        rgb.to_str().unwrap(),
+        "--out",
+        d.path().join("o").to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, &["unsupported sample format", "RGB"]);
 }
 
 #[test]
