@@ -24,5 +24,6 @@ pub mod planner;
 pub mod radar;
 pub mod rcs;
 pub mod report;
+pub mod ros;
 pub mod sim;
 pub mod terrain;

@@ -1,0 +1,22 @@
+cmake_minimum_required(VERSION 3.16)
+project(risk_guidance_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/RadarTrack.msg"
+  "msg/RadarTrackArray.msg"
+  "msg/GuidanceCommand.msg"
+  "msg/ReferenceWaypoint.msg"
+  "msg/ReferencePath.msg"
+  "msg/PlanStatus.msg"
+  "msg/MpcStatus.msg"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,13 @@
+# Outcome of one MPC update.
+uint8 MODE_NORMAL=0
+uint8 MODE_STALL=1
+uint8 MODE_FALLBACK=2
+
+std_msgs/Header header
+uint32 candidates
+uint32 feasible_count
+float64 best_cost
+float64 min_margin
+uint8 mode                             # MODE_*
+float64 solve_time_s
+string reason                          # why the update is degraded (empty when normal)

@@ -1,0 +1,275 @@
+//! Mirrors of `risk_guidance_msgs` and the standard types they use.
+
+use serde::{Deserialize, Serialize};
+
+/// A message mirror: its ROS type name and its `.msg` fields `(type, name)` in order.
+pub trait RosMessage {
+    /// `package/Type`.
+    const TYPE: &'static str;
+    /// Fields as written in the `.msg` file (constants excluded).
+    const FIELDS: &'static [(&'static str, &'static str)];
+}
+
+/// `builtin_interfaces/Time`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Time {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds.
+    pub nanosec: u32,
+}
+
+/// `std_msgs/Header`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Stamp.
+    pub stamp: Time,
+    /// Frame id.
+    pub frame_id: String,
+}
+
+/// `geometry_msgs/Point`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// x [m].
+    pub x: f64,
+    /// y [m].
+    pub y: f64,
+    /// z [m].
+    pub z: f64,
+}
+
+/// `geometry_msgs/Vector3`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Vector3 {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+}
+
+/// `risk_guidance_msgs/RadarTrack`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RadarTrack {
+    /// Radar id.
+    pub id: String,
+    /// Observation time.
+    pub stamp: Time,
+    /// Ground position [m] (map frame).
+    pub position: Point,
+    /// Ground velocity [m/s].
+    pub velocity: Vector3,
+    /// Antenna height above ground [m].
+    pub antenna_height_agl_m: f64,
+    /// Range gate [m] (0 = configured).
+    pub max_range_m: f64,
+    /// Calibration RCS [m²] (0 = configured).
+    pub sigma_ref_m2: f64,
+}
+
+impl RosMessage for RadarTrack {
+    const TYPE: &'static str = "risk_guidance_msgs/RadarTrack";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("string", "id"),
+        ("builtin_interfaces/Time", "stamp"),
+        ("geometry_msgs/Point", "position"),
+        ("geometry_msgs/Vector3", "velocity"),
+        ("float64", "antenna_height_agl_m"),
+        ("float64", "max_range_m"),
+        ("float64", "sigma_ref_m2"),
+    ];
+}
+
+/// `risk_guidance_msgs/RadarTrackArray`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RadarTrackArray {
+    /// Header.
+    pub header: Header,
+    /// Tracks.
+    pub tracks: Vec<RadarTrack>,
+}
+
+impl RosMessage for RadarTrackArray {
+    const TYPE: &'static str = "risk_guidance_msgs/RadarTrackArray";
+    const FIELDS: &'static [(&'static str, &'static str)] =
+        &[("std_msgs/Header", "header"), ("RadarTrack[]", "tracks")];
+}
+
+/// `risk_guidance_msgs/GuidanceCommand`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GuidanceCommand {
+    /// Stamp.
+    pub stamp: Time,
+    /// Yaw rate [rad/s], ENU sign.
+    pub heading_rate_rad_s: f64,
+    /// Climb rate [m/s].
+    pub climb_rate_m_s: f64,
+    /// Ground speed [m/s].
+    pub ground_speed_m_s: f64,
+    /// From a feasible rollout.
+    pub feasible: bool,
+    /// Minimum margin over the horizon.
+    pub min_margin: f64,
+    /// `MODE_*`.
+    pub mode: u8,
+}
+
+impl GuidanceCommand {
+    /// Normal mode.
+    pub const MODE_NORMAL: u8 = 0;
+    /// Stall mode.
+    pub const MODE_STALL: u8 = 1;
+    /// Fallback (no feasible rollout).
+    pub const MODE_FALLBACK: u8 = 2;
+}
+
+impl RosMessage for GuidanceCommand {
+    const TYPE: &'static str = "risk_guidance_msgs/GuidanceCommand";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("builtin_interfaces/Time", "stamp"),
+        ("float64", "heading_rate_rad_s"),
+        ("float64", "climb_rate_m_s"),
+        ("float64", "ground_speed_m_s"),
+        ("bool", "feasible"),
+        ("float64", "min_margin"),
+        ("uint8", "mode"),
+    ];
+}
+
+/// `risk_guidance_msgs/ReferenceWaypoint`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReferenceWaypoint {
+    /// Position (z = ASL) [m].
+    pub position: Point,
+    /// Altitude ASL [m].
+    pub altitude_asl_m: f64,
+    /// ETA [s].
+    pub eta_s: f64,
+    /// Detection margin.
+    pub detection_margin: f64,
+}
+
+impl RosMessage for ReferenceWaypoint {
+    const TYPE: &'static str = "risk_guidance_msgs/ReferenceWaypoint";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("geometry_msgs/Point", "position"),
+        ("float64", "altitude_asl_m"),
+        ("float64", "eta_s"),
+        ("float64", "detection_margin"),
+    ];
+}
+
+/// `risk_guidance_msgs/ReferencePath`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReferencePath {
+    /// Header.
+    pub header: Header,
+    /// Waypoints.
+    pub waypoints: Vec<ReferenceWaypoint>,
+}
+
+impl RosMessage for ReferencePath {
+    const TYPE: &'static str = "risk_guidance_msgs/ReferencePath";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("ReferenceWaypoint[]", "waypoints"),
+    ];
+}
+
+/// `risk_guidance_msgs/PlanStatus`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanStatus {
+    /// Header.
+    pub header: Header,
+    /// Error code (`NONE` on success).
+    pub error_code: u16,
+    /// Error message.
+    pub error_msg: String,
+    /// Planning time [s].
+    pub planning_time_s: f64,
+    /// Expansions.
+    pub expansions: u64,
+}
+
+impl PlanStatus {
+    /// Success.
+    pub const NONE: u16 = 0;
+    /// Unknown error.
+    pub const UNKNOWN: u16 = 200;
+    /// Start outside the map.
+    pub const START_OUTSIDE_MAP: u16 = 202;
+    /// Goal outside the map.
+    pub const GOAL_OUTSIDE_MAP: u16 = 203;
+    /// Start in terrain.
+    pub const START_OCCUPIED: u16 = 204;
+    /// Goal in terrain.
+    pub const GOAL_OCCUPIED: u16 = 205;
+    /// Budget exhausted.
+    pub const TIMEOUT: u16 = 206;
+    /// No valid path.
+    pub const NO_VALID_PATH: u16 = 207;
+    /// Superseded by a newer request.
+    pub const CANCELED: u16 = 208;
+
+    /// The wire code of a planner error.
+    pub fn code_of(e: &crate::planner::PlanError) -> u16 {
+        use crate::planner::PlanError as E;
+        match e {
+            E::StartOutsideMap { .. } => Self::START_OUTSIDE_MAP,
+            E::GoalOutsideMap { .. } => Self::GOAL_OUTSIDE_MAP,
+            E::StartInTerrain { .. } => Self::START_OCCUPIED,
+            E::GoalInTerrain { .. } => Self::GOAL_OCCUPIED,
+            E::NoValidPath { .. } => Self::NO_VALID_PATH,
+            E::BudgetExhausted { .. } => Self::TIMEOUT,
+            E::Cancelled => Self::CANCELED,
+        }
+    }
+}
+
+impl RosMessage for PlanStatus {
+    const TYPE: &'static str = "risk_guidance_msgs/PlanStatus";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("uint16", "error_code"),
+        ("string", "error_msg"),
+        ("float64", "planning_time_s"),
+        ("uint64", "expansions"),
+    ];
+}
+
+/// `risk_guidance_msgs/MpcStatus`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MpcStatus {
+    /// Header.
+    pub header: Header,
+    /// Rollouts evaluated.
+    pub candidates: u32,
+    /// Feasible rollouts.
+    pub feasible_count: u32,
+    /// Best cost.
+    pub best_cost: f64,
+    /// Minimum margin.
+    pub min_margin: f64,
+    /// `MODE_*` (as in [`GuidanceCommand`]).
+    pub mode: u8,
+    /// Solve time [s].
+    pub solve_time_s: f64,
+    /// Why degraded.
+    pub reason: String,
+}
+
+impl RosMessage for MpcStatus {
+    const TYPE: &'static str = "risk_guidance_msgs/MpcStatus";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("uint32", "candidates"),
+        ("uint32", "feasible_count"),
+        ("float64", "best_cost"),
+        ("float64", "min_margin"),
+        ("uint8", "mode"),
+        ("float64", "solve_time_s"),
+        ("string", "reason"),
+    ];
+}
