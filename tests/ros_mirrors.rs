@@ -3,8 +3,11 @@
 use risk_guidance::ros::*;
 use serde::Serialize;
 
+/// `(type, name)` fields and `(type, name, value)` constants of a `.msg` file.
+type Parsed = (Vec<(String, String)>, Vec<(String, String, String)>);
+
 /// Parses a `.msg` file into (fields, constants), skipping comments.
-fn parse(name: &str) -> (Vec<(String, String)>, Vec<(String, String, String)>) {
+fn parse(name: &str) -> Parsed {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("msg/msg")
         .join(format!("{name}.msg"));
