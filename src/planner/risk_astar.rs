@@ -75,6 +75,20 @@ impl Default for RiskAstarParams {
     }
 }
 
+impl RiskAstarParams {
+    /// Down-sampling factor for DEM cells of `cell_size_m`: `downsample`, or when 0 the
+    /// smallest factor whose straight edge allows a one-layer climb (`f·s ≥ Δh·v_xy / v_z,max`).
+    pub fn factor_for(&self, cell_size_m: f64, lim: &UavLimits) -> usize {
+        if self.downsample == 0 {
+            ((self.layer_spacing_m * lim.speed_mps / lim.vz_max_mps) / cell_size_m)
+                .ceil()
+                .max(1.0) as usize
+        } else {
+            self.downsample
+        }
+    }
+}
+
 /// A planning request: plain data and a forecast, no messages.
 pub struct PlanRequest<'a> {
     /// Terrain.
@@ -213,13 +227,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         });
     }
     let s = terrain.cell_size_m();
-    let factor = if p.downsample == 0 {
-        ((p.layer_spacing_m * lim.speed_mps / lim.vz_max_mps) / s)
-            .ceil()
-            .max(1.0) as usize
-    } else {
-        p.downsample
-    };
+    let factor = p.factor_for(s, &lim);
     let grid = LayeredGrid::new(terrain, factor, p.layer_spacing_m, lim, p.check_edges);
     let det = req.detection.with_masking_margin(p.masking_margin_m);
     let eta = det.eta();

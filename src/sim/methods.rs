@@ -103,14 +103,7 @@ pub fn reference_for(
         poly
     };
     let p = &sc.planner;
-    let factor = if p.downsample == 0 {
-        ((p.layer_spacing_m * sc.limits.speed_mps / sc.limits.vz_max_mps)
-            / sc.terrain.cell_size_m())
-        .ceil()
-        .max(1.0) as usize
-    } else {
-        p.downsample
-    };
+    let factor = p.factor_for(sc.terrain.cell_size_m(), &sc.limits);
     let grid_start = |grid: &LayeredGrid| {
         let (i, j) = grid.cell_of(state.r, state.c);
         let (lo, hi) = grid.layer_range(i, j);
