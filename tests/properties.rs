@@ -45,33 +45,6 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
     #[test]
-    fn risk_astar_paths_satisfy_constraints(b in bumps(), radar_c in 0.0..90.0f64, radar_r in 0.0..60.0f64) {
-        let t = hills(60, 90, &b);
-        let det = detection();
-        let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
-        let fc = StaticForecast(vec![site]);
-        let lim = slow_limits();
-        let start = UavState { r: 30.0, c: 2.0, psi_rad: 0.0, h_asl_m: t.elevation(30.0, 2.0) + 80.0 };
-        let req = PlanRequest { terrain: &t, detection: &det, limits: lim, start, start_time_s: 0.0, goal: (30.0, 86.0), goal_agl_m: 80.0, forecast: &fc, cancel: &|| false };
-        let params = RiskAstarParams { downsample: 2, start_escape_m: 0.0, masking_margin_m: 0.0, ..Default::default() };
-        if let Ok(o) = plan_risk_astar(&req, &params) {
-            for w in o.nodes.windows(2) {
-                let (a, b) = (w[0], w[1]);
-                // Terrain band at the node (the DEM sample under it).
-                let agl = b.2 - t.at(b.0 as usize, b.1 as usize);
-                prop_assert!(agl >= lim.h_min_agl_m - 1e-6 && agl <= lim.h_max_agl_m + 1e-6, "agl {agl}");
-                // Climb rate between nodes at their ETAs.
-                let dt = b.3 - a.3;
-                prop_assert!(dt > 0.0);
-                prop_assert!((b.2 - a.2).abs() / dt <= lim.vz_max_mps + 1e-6);
-                // Radar: below threshold with σ_max at the node's ETA.
-                let m = det.fused(&t, risk_guidance::terrain::GridPoint3 { r: b.0, c: b.1, h_asl_m: b.2 }, None, &[site]).metric;
-                prop_assert!(m < det.eta(), "M/eta = {}", m / det.eta());
-            }
-        }
-    }
-
-    #[test]
     fn zero_risk_weight_matches_dijkstra(b in bumps()) {
         let t = hills(40, 50, &b);
         let det = detection();
@@ -184,4 +157,107 @@ fn forecast_trait_is_object_safe() {
     }];
     f.sites_at(0.0, &mut v);
     assert!(v.is_empty());
+}
+
+/// Risk-A* paths satisfy the terrain band, climb and radar constraints at their ETAs. The only
+/// accepted failure is "no valid path", and enough random cases must have a path that the
+/// property is really exercised.
+#[test]
+fn risk_astar_paths_satisfy_constraints() {
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    let planned = std::cell::Cell::new(0usize);
+    let mut runner = TestRunner::new_with_rng(
+        Config {
+            cases: 48,
+            ..Config::default()
+        },
+        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+    );
+    runner
+        .run(
+            &(bumps(), 0.0..90.0f64, 0.0..8.0f64),
+            |(b, radar_c, radar_r)| {
+                // Random hills plus a 600 m ridge along row 12 that masks the ground south of it
+                // from the radar north of it, so that plans exist but must respect the radar.
+                let h = hills(60, 90, &b);
+                let z: Vec<f32> = (0..60 * 90)
+                    .map(|i| {
+                        h.samples()[i] + 600.0 * (-(((i / 90) as f32 - 12.0) / 3.0).powi(2)).exp()
+                    })
+                    .collect();
+                let t = risk_guidance::terrain::Terrain::new(60, 90, 30.0, z, Georef::synthetic())
+                    .unwrap();
+                let det = detection();
+                let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
+                let fc = StaticForecast(vec![site]);
+                let lim = slow_limits();
+                let start = UavState {
+                    r: 30.0,
+                    c: 2.0,
+                    psi_rad: 0.0,
+                    h_asl_m: t.elevation(30.0, 2.0) + 80.0,
+                };
+                let req = PlanRequest {
+                    terrain: &t,
+                    detection: &det,
+                    limits: lim,
+                    start,
+                    start_time_s: 0.0,
+                    goal: (30.0, 86.0),
+                    goal_agl_m: 80.0,
+                    forecast: &fc,
+                    cancel: &|| false,
+                };
+                let params = RiskAstarParams {
+                    downsample: 2,
+                    start_escape_m: 0.0,
+                    masking_margin_m: 0.0,
+                    ..Default::default()
+                };
+                match plan_risk_astar(&req, &params) {
+                    Ok(o) => {
+                        planned.set(planned.get() + 1);
+                        for w in o.nodes.windows(2) {
+                            let (a, b) = (w[0], w[1]);
+                            // Terrain band at the node (the DEM sample under it).
+                            let agl = b.2 - t.at(b.0 as usize, b.1 as usize);
+                            prop_assert!(
+                                agl >= lim.h_min_agl_m - 1e-6 && agl <= lim.h_max_agl_m + 1e-6,
+                                "agl {agl}"
+                            );
+                            // Climb rate between nodes at their ETAs.
+                            let dt = b.3 - a.3;
+                            prop_assert!(dt > 0.0);
+                            prop_assert!((b.2 - a.2).abs() / dt <= lim.vz_max_mps + 1e-6);
+                            // Radar: below threshold with σ_max at the node's ETA.
+                            let m = det
+                                .fused(
+                                    &t,
+                                    risk_guidance::terrain::GridPoint3 {
+                                        r: b.0,
+                                        c: b.1,
+                                        h_asl_m: b.2,
+                                    },
+                                    None,
+                                    &[site],
+                                )
+                                .metric;
+                            prop_assert!(m < det.eta(), "M/eta = {}", m / det.eta());
+                        }
+                    }
+                    Err(e) => prop_assert!(
+                        matches!(e, risk_guidance::planner::PlanError::NoValidPath { .. }),
+                        "unexpected error {e}"
+                    ),
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+    eprintln!("{} of 48 cases had a path", planned.get());
+    assert!(
+        planned.get() >= 24,
+        "only {} of 48 random cases had a path: the property is barely exercised",
+        planned.get()
+    );
 }
