@@ -154,6 +154,8 @@ fn forecast_trait_is_object_safe() {
         r: 0.0,
         c: 0.0,
         antenna_asl_m: 0.0,
+        r_max_m: None,
+        sigma_ref_m2: None,
     }];
     f.sites_at(0.0, &mut v);
     assert!(v.is_empty());

@@ -14,6 +14,12 @@ pub struct RadarSite {
     pub c: f64,
     /// Antenna altitude above sea level `H_R = Ẑ(p_R) + h_R` [m].
     pub antenna_asl_m: f64,
+    /// This radar's range gate `R_max,m` [m]; `None` = the model's `R_max`.
+    pub r_max_m: Option<f64>,
+    /// This radar's calibration RCS `σ_ref,m` [m²]; `None` = the model's `σ_ref`. With either
+    /// override the radar keeps the common threshold `η` and is calibrated so that
+    /// `Metric_m(R_max,m, σ_ref,m) = η`, i.e. its constant is `K_m = η R_max,m⁴ / σ_ref,m`.
+    pub sigma_ref_m2: Option<f64>,
 }
 
 impl RadarSite {
@@ -23,6 +29,17 @@ impl RadarSite {
             r,
             c,
             antenna_asl_m: terrain.elevation(r, c) + antenna_agl_m,
+            r_max_m: None,
+            sigma_ref_m2: None,
+        }
+    }
+
+    /// The same site with per-radar range gate and calibration RCS (`None` keeps the model's).
+    pub fn with_overrides(self, r_max_m: Option<f64>, sigma_ref_m2: Option<f64>) -> Self {
+        RadarSite {
+            r_max_m,
+            sigma_ref_m2,
+            ..self
         }
     }
     fn point(&self) -> GridPoint3 {
@@ -88,6 +105,17 @@ impl DetectionModel {
     }
 
     /// Horizontal range [m] between a UAV grid position and a radar.
+    /// The range gate [m] and radar constant `K` of `site` (its overrides, else the model's).
+    #[inline]
+    pub fn gate_and_constant(&self, site: &RadarSite) -> (f64, f64) {
+        if site.r_max_m.is_none() && site.sigma_ref_m2.is_none() {
+            return (self.equation.r_max_m, self.k);
+        }
+        let gate = site.r_max_m.unwrap_or(self.equation.r_max_m);
+        let sref = site.sigma_ref_m2.unwrap_or(self.equation.sigma_ref_m2);
+        (gate, self.eta * gate.powi(4) / sref)
+    }
+
     #[inline]
     fn range_m(&self, terrain: &Terrain, r: f64, c: f64, site: &RadarSite) -> f64 {
         let (dr, dc) = (r - site.r, c - site.c);
@@ -105,14 +133,15 @@ impl DetectionModel {
         sigma_m2: f64,
     ) -> (f64, bool) {
         let range = self.range_m(terrain, uav.r, uav.c, site);
-        if range > self.equation.r_max_m {
+        let (gate, k) = self.gate_and_constant(site);
+        if range > gate {
             return (0.0, false);
         }
         if !terrain.line_of_sight(site.point(), uav, self.los_clearance_m) {
             return (0.0, false);
         }
         let range = range.max(1.0);
-        (self.k * sigma_m2 / range.powi(4), true)
+        (k * sigma_m2 / range.powi(4), true)
     }
 
     /// RCS towards `site` for a UAV heading `psi_rad` (None: the global layer's `σ_max`).
@@ -168,16 +197,16 @@ impl DetectionModel {
         sites: &[RadarSite],
     ) -> bool {
         let s2 = terrain.cell_size_m() * terrain.cell_size_m();
-        let rmax2 = self.equation.r_max_m * self.equation.r_max_m;
         sites.iter().any(|site| {
             let (dr, dc) = (uav.r - site.r, uav.c - site.c);
             let range2 = (dr * dr + dc * dc) * s2;
-            if range2 > rmax2 {
+            let (gate, k) = self.gate_and_constant(site);
+            if range2 > gate * gate {
                 return false;
             }
             let sigma = self.sigma_towards(uav, psi_rad, site);
             // Metric ≥ η  <=>  r⁴ ≤ K σ / η.
-            if range2.max(1.0) * range2.max(1.0) > self.k * sigma / self.eta {
+            if range2.max(1.0) * range2.max(1.0) > k * sigma / self.eta {
                 return false;
             }
             terrain.line_of_sight(site.point(), uav, self.los_clearance_m)
@@ -226,5 +255,38 @@ mod tests {
         let other = RadarSite::on_terrain(&t, 1999.0, 1.0, 15.0);
         let f = dm.fused(&t, uav, None, &[near, other]);
         assert_eq!(f.radar, Some(1));
+    }
+
+    #[test]
+    fn per_radar_overrides_keep_eta_at_their_own_gate() {
+        let t = flat();
+        let dm = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0);
+        // A 20 km radar: exactly η at 20 km broadside, gated out beyond.
+        let site = RadarSite::on_terrain(&t, 0.0, 1.0, 15.0).with_overrides(Some(20_000.0), None);
+        let at = |r: f64| GridPoint3 {
+            r,
+            c: 1.0,
+            h_asl_m: 100.0,
+        };
+        let (m, los) = dm.radar_metric(&t, at(20_000.0 / 30.0), &site, 1.0);
+        assert!(
+            los && (m / dm.eta() - 1.0).abs() < 1e-9,
+            "M/eta = {}",
+            m / dm.eta()
+        );
+        let (m, _) = dm.radar_metric(&t, at(25_000.0 / 30.0), &site, 1.0);
+        assert_eq!(m, 0.0);
+        assert!(!dm.exceeds(&t, at(700.0), Some(0.0), &[site]));
+        assert!(dm.exceeds(&t, at(600.0), Some(0.0), &[site]));
+        // A calibration RCS of 0.5 m² doubles the metric of a 1 m² target.
+        let s2 = RadarSite::on_terrain(&t, 0.0, 1.0, 15.0).with_overrides(None, Some(0.5));
+        let (m2, _) = dm.radar_metric(&t, at(1000.0), &s2, 1.0);
+        let (m1, _) = dm.radar_metric(
+            &t,
+            at(1000.0),
+            &RadarSite::on_terrain(&t, 0.0, 1.0, 15.0),
+            1.0,
+        );
+        assert!((m2 / m1 - 2.0).abs() < 1e-9);
     }
 }

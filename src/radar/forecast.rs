@@ -31,7 +31,10 @@ impl Forecast for TrackForecast<'_> {
             let p = g.to_grid(tr.predict(t_s));
             let r = p.r.clamp(0.0, (g.rows - 1) as f64);
             let c = p.c.clamp(0.0, (g.cols - 1) as f64);
-            out.push(RadarSite::on_terrain(self.terrain, r, c, tr.antenna_agl_m));
+            out.push(
+                RadarSite::on_terrain(self.terrain, r, c, tr.antenna_agl_m)
+                    .with_overrides(tr.r_max_m, tr.sigma_ref_m2),
+            );
         }
     }
 }

@@ -260,6 +260,10 @@ pub struct RadarTrack {
     pub antenna_agl_m: f64,
     /// Nominal route and speed [m/s], when the patrol is known (prior intelligence).
     pub route: Option<(PatrolPath, f64)>,
+    /// Per-radar range gate [m] (`None` = the model's).
+    pub r_max_m: Option<f64>,
+    /// Per-radar calibration RCS [m²] (`None` = the model's).
+    pub sigma_ref_m2: Option<f64>,
 }
 
 impl RadarTrack {
@@ -366,6 +370,8 @@ mod tests {
             velocity_mps: (0.0, -10.0),
             antenna_agl_m: 15.0,
             route: Some((path, 10.0)),
+            r_max_m: None,
+            sigma_ref_m2: None,
         };
         let p = track.predict(70.0);
         assert!(

@@ -1,8 +1,18 @@
-//! ROS 2 message mirrors (serde structs, field order = `.msg` order) for the node pair.
+//! ROS 2 interface of the node pair, without a ROS client library: message mirrors (serde
+//! structs, field order = `.msg` order), conversions with input validation, the ROS params
+//! file and command line, and the two nodes' logic as plain state machines. The binaries
+//! `global_planner_node` and `mpc_node` add only transport (ros2-client, tokio).
 //!
-//! Plain data: nothing here depends on a ROS client library. `msg/` is the source of truth;
-//! `tests/ros_mirrors.rs` parses `msg/msg/*.msg` and checks every mirror against it.
+//! `msg/` is the source of truth for the custom types; `tests/ros_mirrors.rs` parses
+//! `msg/msg/*.msg` and checks every mirror against it.
 
+pub mod args;
+pub mod convert;
+pub mod mpc_core;
 mod msgs;
+pub mod params;
+pub mod planner_core;
+mod std_types;
 
 pub use msgs::*;
+pub use std_types::*;

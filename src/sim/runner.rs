@@ -102,6 +102,8 @@ pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<Rada
                 velocity_mps: v,
                 antenna_agl_m: spec.antenna_agl_m,
                 route: Some((spec.path.clone(), spec.speed_mps)),
+                r_max_m: None,
+                sigma_ref_m2: None,
             }
         })
         .collect()

@@ -1,0 +1,496 @@
+//! Messages <-> library types, with the validation every input gets: finite fields, the
+//! expected frame, positions on the map. Errors name the field and the value.
+
+use crate::geo::{MapPoint, enu_yaw_to_grid_heading, grid_heading_to_enu_yaw};
+use crate::kinematics::UavState;
+use crate::planner::{RefPoint, ReferencePath as RefPath};
+use crate::radar::RadarTrack as LibTrack;
+use crate::terrain::Terrain;
+
+use super::{
+    Header, Odometry, Path, Point, Pose, PoseStamped, Quaternion, RadarTrackArray, ReferencePath,
+    ReferenceWaypoint, Time,
+};
+
+/// A rejected input message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{topic}: {field} = {value}: {reason}")]
+pub struct InputError {
+    /// Topic (or message kind).
+    pub topic: String,
+    /// Field, dotted.
+    pub field: String,
+    /// Offending value.
+    pub value: String,
+    /// What is required.
+    pub reason: String,
+}
+
+fn err(topic: &str, field: &str, value: impl std::fmt::Display, reason: &str) -> InputError {
+    InputError {
+        topic: topic.into(),
+        field: field.into(),
+        value: value.to_string(),
+        reason: reason.into(),
+    }
+}
+
+/// Seconds of a ROS time.
+pub fn time_s(t: &Time) -> f64 {
+    t.sec as f64 + t.nanosec as f64 * 1e-9
+}
+
+/// The ROS time of `t_s` seconds (non-negative; saturating).
+pub fn to_time(t_s: f64) -> Time {
+    let t = t_s.max(0.0);
+    let sec = t.floor().min(i32::MAX as f64);
+    let nanosec = (((t - sec) * 1e9).round() as u32).min(999_999_999);
+    Time {
+        sec: sec as i32,
+        nanosec,
+    }
+}
+
+/// A header.
+pub fn header(t_s: f64, frame_id: &str) -> Header {
+    Header {
+        stamp: to_time(t_s),
+        frame_id: frame_id.to_string(),
+    }
+}
+
+fn check_frame(topic: &str, field: &str, got: &str, frame: &str) -> Result<(), InputError> {
+    if got.is_empty() || got == frame || got.trim_start_matches('/') == frame {
+        Ok(())
+    } else {
+        Err(err(
+            topic,
+            field,
+            format!("\"{got}\""),
+            &format!("expected frame \"{frame}\" (or empty)"),
+        ))
+    }
+}
+
+fn finite(topic: &str, field: &str, v: f64) -> Result<f64, InputError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(err(topic, field, v, "must be finite"))
+    }
+}
+
+fn on_map(
+    topic: &str,
+    field: &str,
+    terrain: &Terrain,
+    x: f64,
+    y: f64,
+) -> Result<(f64, f64), InputError> {
+    finite(topic, &format!("{field}.x"), x)?;
+    finite(topic, &format!("{field}.y"), y)?;
+    let g = terrain.geometry();
+    let (xm, ym) = g.extent_m();
+    if !(0.0..=xm).contains(&x) || !(0.0..=ym).contains(&y) {
+        return Err(err(
+            topic,
+            field,
+            format!("({x:.1}, {y:.1})"),
+            &format!("outside the map [0, {xm:.0}] x [0, {ym:.0}] m"),
+        ));
+    }
+    let p = g.to_grid(MapPoint { x_m: x, y_m: y });
+    Ok((p.r, p.c))
+}
+
+/// The UAV state of an odometry message (pose in `frame`, z = altitude ASL) and its stamp [s].
+pub fn state_from_odometry(
+    m: &Odometry,
+    terrain: &Terrain,
+    frame: &str,
+) -> Result<(UavState, f64), InputError> {
+    const T: &str = "odom";
+    check_frame(T, "header.frame_id", &m.header.frame_id, frame)?;
+    let p = &m.pose.pose.position;
+    let (r, c) = on_map(T, "pose.pose.position", terrain, p.x, p.y)?;
+    let h = finite(T, "pose.pose.position.z", p.z)?;
+    let yaw = m.pose.pose.orientation.yaw().ok_or_else(|| {
+        let q = m.pose.pose.orientation;
+        err(
+            T,
+            "pose.pose.orientation",
+            format!("({}, {}, {}, {})", q.x, q.y, q.z, q.w),
+            "must be a finite, non-zero quaternion",
+        )
+    })?;
+    Ok((
+        UavState {
+            r,
+            c,
+            psi_rad: enu_yaw_to_grid_heading(yaw),
+            h_asl_m: h,
+        },
+        time_s(&m.header.stamp),
+    ))
+}
+
+/// An odometry message of a state (twist: forward speed and climb rate in the body frame).
+pub fn odometry_of(
+    s: &UavState,
+    t_s: f64,
+    terrain: &Terrain,
+    frame: &str,
+    speed_mps: f64,
+    climb_mps: f64,
+    yaw_rate: f64,
+) -> Odometry {
+    let g = terrain.geometry();
+    let p = g.to_map(crate::geo::GridPoint { r: s.r, c: s.c });
+    let mut o = Odometry {
+        header: header(t_s, frame),
+        child_frame_id: "base_link".into(),
+        ..Default::default()
+    };
+    o.pose.pose = Pose {
+        position: Point {
+            x: p.x_m,
+            y: p.y_m,
+            z: s.h_asl_m,
+        },
+        orientation: Quaternion::from_yaw(grid_heading_to_enu_yaw(s.psi_rad)),
+    };
+    o.twist.twist.linear.x = speed_mps;
+    o.twist.twist.linear.z = climb_mps;
+    o.twist.twist.angular.z = yaw_rate;
+    o
+}
+
+/// A goal `(r, c)` from a pose (x, y on the map; z and orientation ignored).
+pub fn goal_from_pose(
+    m: &PoseStamped,
+    terrain: &Terrain,
+    frame: &str,
+) -> Result<(f64, f64), InputError> {
+    const T: &str = "goal_pose";
+    check_frame(T, "header.frame_id", &m.header.frame_id, frame)?;
+    on_map(
+        T,
+        "pose.position",
+        terrain,
+        m.pose.position.x,
+        m.pose.position.y,
+    )
+}
+
+/// A validated track with its id.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IdTrack {
+    /// Radar id.
+    pub id: String,
+    /// The track (constant-velocity prediction, no route).
+    pub track: LibTrack,
+}
+
+/// Validates a track array: ids non-empty and unique, finite fields, positions on the map,
+/// antenna height ≥ 0, overrides ≥ 0 (0 = the configured value). Velocities are per axis.
+pub fn tracks_from_msg(
+    m: &RadarTrackArray,
+    terrain: &Terrain,
+    frame: &str,
+) -> Result<Vec<IdTrack>, InputError> {
+    const T: &str = "radar_tracks";
+    check_frame(T, "header.frame_id", &m.header.frame_id, frame)?;
+    let mut out: Vec<IdTrack> = Vec::with_capacity(m.tracks.len());
+    for (i, t) in m.tracks.iter().enumerate() {
+        let f = |k: &str| format!("tracks[{i}].{k}");
+        if t.id.trim().is_empty() {
+            return Err(err(T, &f("id"), "\"\"", "must be a non-empty identifier"));
+        }
+        if out.iter().any(|o| o.id == t.id) {
+            return Err(err(
+                T,
+                &f("id"),
+                format!("\"{}\"", t.id),
+                "duplicate id in one array",
+            ));
+        }
+        on_map(T, &f("position"), terrain, t.position.x, t.position.y)?;
+        let vx = finite(T, &f("velocity.x"), t.velocity.x)?;
+        let vy = finite(T, &f("velocity.y"), t.velocity.y)?;
+        if vx.hypot(vy) > 150.0 {
+            return Err(err(
+                T,
+                &f("velocity"),
+                format!("{:.1} m/s", vx.hypot(vy)),
+                "ground radar faster than 150 m/s",
+            ));
+        }
+        let h = finite(T, &f("antenna_height_agl_m"), t.antenna_height_agl_m)?;
+        if h < 0.0 {
+            return Err(err(T, &f("antenna_height_agl_m"), h, "must be >= 0"));
+        }
+        let opt = |k: &str, v: f64| -> Result<Option<f64>, InputError> {
+            let v = finite(T, &f(k), v)?;
+            if v < 0.0 {
+                Err(err(T, &f(k), v, "must be >= 0 (0 = configured value)"))
+            } else {
+                Ok((v > 0.0).then_some(v))
+            }
+        };
+        out.push(IdTrack {
+            id: t.id.clone(),
+            track: LibTrack {
+                t_obs_s: time_s(&t.stamp),
+                position: MapPoint {
+                    x_m: t.position.x,
+                    y_m: t.position.y,
+                },
+                velocity_mps: (vx, vy),
+                antenna_agl_m: h,
+                route: None,
+                r_max_m: opt("max_range_m", t.max_range_m)?,
+                sigma_ref_m2: opt("sigma_ref_m2", t.sigma_ref_m2)?,
+            },
+        });
+    }
+    Ok(out)
+}
+
+/// The wire form of a reference path.
+pub fn reference_to_msg(
+    p: &RefPath,
+    terrain: &Terrain,
+    stamp_s: f64,
+    frame: &str,
+) -> ReferencePath {
+    let g = terrain.geometry();
+    ReferencePath {
+        header: header(stamp_s, frame),
+        waypoints: p
+            .points
+            .iter()
+            .map(|q| {
+                let m = g.to_map(crate::geo::GridPoint { r: q.r, c: q.c });
+                ReferenceWaypoint {
+                    position: Point {
+                        x: m.x_m,
+                        y: m.y_m,
+                        z: q.h_asl_m,
+                    },
+                    altitude_asl_m: q.h_asl_m,
+                    eta_s: q.eta_s,
+                    detection_margin: q.margin,
+                }
+            })
+            .collect(),
+    }
+}
+
+/// A reference path from the wire (≥ 2 waypoints, finite, on the map); arc length recomputed.
+pub fn reference_from_msg(
+    m: &ReferencePath,
+    terrain: &Terrain,
+    frame: &str,
+) -> Result<RefPath, InputError> {
+    const T: &str = "reference_path";
+    check_frame(T, "header.frame_id", &m.header.frame_id, frame)?;
+    if m.waypoints.len() < 2 {
+        return Err(err(
+            T,
+            "waypoints",
+            format!("{} waypoints", m.waypoints.len()),
+            "need at least 2",
+        ));
+    }
+    let s = terrain.cell_size_m();
+    let mut points: Vec<RefPoint> = Vec::with_capacity(m.waypoints.len());
+    for (i, w) in m.waypoints.iter().enumerate() {
+        let f = |k: &str| format!("waypoints[{i}].{k}");
+        let (r, c) = on_map(T, &f("position"), terrain, w.position.x, w.position.y)?;
+        let h = finite(T, &f("altitude_asl_m"), w.altitude_asl_m)?;
+        let eta = finite(T, &f("eta_s"), w.eta_s)?;
+        let margin = finite(T, &f("detection_margin"), w.detection_margin)?;
+        let s_m = match points.last() {
+            None => 0.0,
+            Some(p) => p.s_m + ((r - p.r).powi(2) + (c - p.c).powi(2)).sqrt() * s,
+        };
+        points.push(RefPoint {
+            r,
+            c,
+            h_asl_m: h,
+            s_m,
+            eta_s: eta,
+            margin,
+        });
+    }
+    Ok(RefPath {
+        points,
+        cell_size_m: s,
+    })
+}
+
+/// A `nav_msgs/Path` through `(r, c, h_asl, yaw)` points (z = ASL; orientation along the path).
+pub fn nav_path(points: &[(f64, f64, f64)], terrain: &Terrain, stamp_s: f64, frame: &str) -> Path {
+    let g = terrain.geometry();
+    let xy: Vec<MapPoint> = points
+        .iter()
+        .map(|p| g.to_map(crate::geo::GridPoint { r: p.0, c: p.1 }))
+        .collect();
+    let poses = (0..points.len())
+        .map(|i| {
+            let (a, b) = if i + 1 < xy.len() {
+                (i, i + 1)
+            } else {
+                (i.saturating_sub(1), i)
+            };
+            let yaw = (xy[b].y_m - xy[a].y_m).atan2(xy[b].x_m - xy[a].x_m);
+            PoseStamped {
+                header: header(stamp_s, frame),
+                pose: Pose {
+                    position: Point {
+                        x: xy[i].x_m,
+                        y: xy[i].y_m,
+                        z: points[i].2,
+                    },
+                    orientation: Quaternion::from_yaw(if yaw.is_finite() { yaw } else { 0.0 }),
+                },
+            }
+        })
+        .collect();
+    Path {
+        header: header(stamp_s, frame),
+        poses,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geo::Georef;
+    use crate::ros::RadarTrack;
+
+    fn terrain() -> Terrain {
+        Terrain::new(100, 200, 30.0, vec![100.0; 20000], Georef::synthetic()).unwrap()
+    }
+
+    #[test]
+    fn time_round_trip() {
+        for t in [0.0, 1.5, 12345.000000001, 1.7e9 + 0.25] {
+            assert!((time_s(&to_time(t)) - t).abs() < 1e-6, "{t}");
+        }
+        assert_eq!(to_time(-3.0), Time { sec: 0, nanosec: 0 });
+    }
+
+    #[test]
+    fn odometry_round_trip_and_rejections() {
+        let t = terrain();
+        let s = UavState {
+            r: 40.0,
+            c: 60.0,
+            psi_rad: 0.3,
+            h_asl_m: 180.0,
+        };
+        let o = odometry_of(&s, 12.5, &t, "map", 166.7, 0.0, 0.0);
+        let (back, ts) = state_from_odometry(&o, &t, "map").unwrap();
+        assert!((back.r - s.r).abs() < 1e-9 && (back.c - s.c).abs() < 1e-9);
+        assert!((back.psi_rad - s.psi_rad).abs() < 1e-9 && ts == 12.5);
+        let mut bad = o.clone();
+        bad.pose.pose.position.x = f64::NAN;
+        let e = state_from_odometry(&bad, &t, "map").unwrap_err();
+        assert_eq!(e.field, "pose.pose.position.x");
+        let mut bad = o.clone();
+        bad.pose.pose.position.y = 1e7;
+        let e = state_from_odometry(&bad, &t, "map").unwrap_err();
+        assert!(e.reason.contains("outside the map"), "{e}");
+        let mut bad = o.clone();
+        bad.header.frame_id = "odom".into();
+        assert_eq!(
+            state_from_odometry(&bad, &t, "map").unwrap_err().field,
+            "header.frame_id"
+        );
+        let mut bad = o;
+        bad.pose.pose.orientation = Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 0.0,
+        };
+        assert_eq!(
+            state_from_odometry(&bad, &t, "map").unwrap_err().field,
+            "pose.pose.orientation"
+        );
+    }
+
+    #[test]
+    fn track_validation_names_the_track() {
+        let t = terrain();
+        let good = RadarTrack {
+            id: "a".into(),
+            antenna_height_agl_m: 15.0,
+            position: Point {
+                x: 100.0,
+                y: 100.0,
+                z: 0.0,
+            },
+            ..Default::default()
+        };
+        let mut m = RadarTrackArray {
+            tracks: vec![good.clone()],
+            ..Default::default()
+        };
+        assert_eq!(tracks_from_msg(&m, &t, "map").unwrap().len(), 1);
+        m.tracks.push(good.clone());
+        assert_eq!(
+            tracks_from_msg(&m, &t, "map").unwrap_err().field,
+            "tracks[1].id"
+        );
+        m.tracks[1].id = "b".into();
+        m.tracks[1].velocity.y = f64::INFINITY;
+        assert_eq!(
+            tracks_from_msg(&m, &t, "map").unwrap_err().field,
+            "tracks[1].velocity.y"
+        );
+        m.tracks[1].velocity.y = 0.0;
+        m.tracks[1].max_range_m = -1.0;
+        assert_eq!(
+            tracks_from_msg(&m, &t, "map").unwrap_err().field,
+            "tracks[1].max_range_m"
+        );
+        m.tracks[1].max_range_m = 20_000.0;
+        let v = tracks_from_msg(&m, &t, "map").unwrap();
+        assert_eq!(v[1].track.r_max_m, Some(20_000.0));
+        assert_eq!(v[0].track.r_max_m, None);
+        // An empty array is valid: no radar known.
+        assert!(
+            tracks_from_msg(&RadarTrackArray::default(), &t, "map")
+                .unwrap()
+                .is_empty()
+        );
+    }
+
+    #[test]
+    fn reference_round_trip() {
+        let t = terrain();
+        let poly = [
+            (50.0, 10.0, 200.0),
+            (50.0, 100.0, 210.0),
+            (20.0, 150.0, 220.0),
+        ];
+        let p = RefPath::from_polyline(&poly, 30.0, 100.0, 5.0, 100.0, |_, _, _, _| 7.0);
+        let m = reference_to_msg(&p, &t, 5.0, "map");
+        let back = reference_from_msg(&m, &t, "map").unwrap();
+        assert_eq!(back.points.len(), p.points.len());
+        for (a, b) in back.points.iter().zip(&p.points) {
+            assert!((a.r - b.r).abs() < 1e-9 && (a.c - b.c).abs() < 1e-9 && a.eta_s == b.eta_s);
+            // Arc length is re-measured along the chords between waypoints: never longer.
+            assert!(a.s_m <= b.s_m + 1e-6);
+        }
+        assert!(back.length_m() > 0.99 * p.length_m());
+        let mut short = m.clone();
+        short.waypoints.truncate(1);
+        assert_eq!(
+            reference_from_msg(&short, &t, "map").unwrap_err().field,
+            "waypoints"
+        );
+    }
+}

@@ -1,0 +1,443 @@
+//! The MPC node's logic without transport: input bookkeeping, staleness, the safe behaviour,
+//! and one control update.
+//!
+//! Every control period the node calls [`MpcCore::step`]. With a fresh state and a reference
+//! path it runs the MPC from the state propagated to *now* with the last command (the state's
+//! age is accounted for) and radar positions predicted from each track's stamp at constant
+//! velocity (the tracks' age is accounted for). Without them it commands the **safe
+//! behaviour**: a level turn at `loiter_turn_fraction · ω_max` (a holding pattern over the
+//! current position), `feasible = false`, mode `FALLBACK`, and the status says why.
+
+use crate::geo::grid_heading_to_enu_yaw;
+use crate::kinematics::{AltitudeModel, Integration, UavState, step};
+use crate::mpc::{Control, Mpc, MpcInput, MpcMode};
+use crate::planner::ReferencePath as RefPath;
+use crate::radar::{RadarTrack, TrackForecast};
+use crate::sim::Scenario;
+
+use super::convert::{IdTrack, header, to_time};
+use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
+use super::{GuidanceCommand, MpcStatus, Twist, TwistStamped, Vector3};
+
+/// Parameters of `mpc_node`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MpcNodeParams {
+    /// Common parameters.
+    pub common: CommonParams,
+    /// Control period [s] (also the MPC step `Δt`).
+    pub control_period_s: f64,
+    /// A state older than this triggers the safe behaviour [s].
+    pub state_timeout_s: f64,
+    /// Tracks older than this are still used but reported as stale [s].
+    pub track_timeout_s: f64,
+    /// Also publish `geometry_msgs/TwistStamped`.
+    pub publish_twist: bool,
+    /// Topic of the twist.
+    pub twist_topic: String,
+    /// Heading rate of the safe holding turn, as a fraction of `ω_max`.
+    pub loiter_turn_fraction: f64,
+    /// Distance to the path's last point at which the goal counts as reached [m].
+    pub goal_radius_m: f64,
+}
+
+impl MpcNodeParams {
+    /// Reads the node's keys and the model (consumes the set; unknown keys are errors).
+    pub fn read(mut p: ParamSet) -> Result<(MpcNodeParams, Scenario), ParamError> {
+        let common = CommonParams::read(&mut p)?;
+        let control_period_s = p.positive("control_period_s", 3.0)?;
+        let out = MpcNodeParams {
+            control_period_s,
+            state_timeout_s: p.positive("state_timeout_s", 1.0)?,
+            track_timeout_s: p.positive("track_timeout_s", 30.0)?,
+            publish_twist: p.bool("publish_twist", false)?,
+            twist_topic: p.string("twist_topic", "cmd_vel")?,
+            loiter_turn_fraction: p.f64("loiter_turn_fraction", 0.5)?,
+            goal_radius_m: p.f64("goal_radius_m", -1.0)?,
+            common,
+        };
+        if !(0.0..=1.0).contains(&out.loiter_turn_fraction) {
+            return Err(ParamError::Value {
+                key: "loiter_turn_fraction".into(),
+                value: out.loiter_turn_fraction.to_string(),
+                message: "must lie in [0, 1]".into(),
+            });
+        }
+        let mut model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
+        p.finish()?;
+        model.mpc.dt_s = control_period_s;
+        let goal_radius_m = if out.goal_radius_m < 0.0 {
+            model.goal_radius_m
+        } else {
+            out.goal_radius_m
+        };
+        Ok((
+            MpcNodeParams {
+                goal_radius_m,
+                ..out
+            },
+            model,
+        ))
+    }
+}
+
+/// What one control period publishes.
+#[derive(Debug, Clone)]
+pub struct StepOutput {
+    /// The command.
+    pub command: GuidanceCommand,
+    /// The status.
+    pub status: MpcStatus,
+    /// Predicted trajectory `(r, c, h_asl)` from the (propagated) current state; empty when
+    /// the safe behaviour is commanded without a state.
+    pub predicted: Vec<(f64, f64, f64)>,
+    /// The command as a twist (linear.x ground speed, linear.z climb rate, angular.z yaw rate).
+    pub twist: TwistStamped,
+}
+
+/// The MPC node's state.
+pub struct MpcCore {
+    params: MpcNodeParams,
+    model: Scenario,
+    mpc: Mpc,
+    state: Option<(UavState, f64)>,
+    tracks: Option<Vec<IdTrack>>,
+    reference: Option<RefPath>,
+    prev: Control,
+    rejections: Vec<String>,
+}
+
+fn mode_code(m: MpcMode) -> u8 {
+    match m {
+        MpcMode::Normal => GuidanceCommand::MODE_NORMAL,
+        MpcMode::Stall => GuidanceCommand::MODE_STALL,
+        MpcMode::Fallback => GuidanceCommand::MODE_FALLBACK,
+    }
+}
+
+impl MpcCore {
+    /// A core for `model` with `params`.
+    pub fn new(params: MpcNodeParams, model: Scenario) -> Self {
+        MpcCore {
+            mpc: Mpc::new(model.mpc),
+            params,
+            model,
+            state: None,
+            tracks: None,
+            reference: None,
+            prev: Control::default(),
+            rejections: Vec::new(),
+        }
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &MpcNodeParams {
+        &self.params
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Scenario {
+        &self.model
+    }
+
+    /// A new state with its stamp [s].
+    pub fn on_state(&mut self, s: UavState, stamp_s: f64) {
+        self.state = Some((s, stamp_s));
+    }
+
+    /// A new (validated) track array.
+    pub fn on_tracks(&mut self, tracks: Vec<IdTrack>) {
+        self.tracks = Some(tracks);
+    }
+
+    /// A new reference path (tracking restarts on it).
+    pub fn on_reference(&mut self, p: RefPath) {
+        self.reference = Some(p);
+        self.mpc.reset_tracking();
+    }
+
+    /// Whether a reference path is held.
+    pub fn has_reference(&self) -> bool {
+        self.reference.is_some()
+    }
+
+    /// Records a rejected input; reported in the next status.
+    pub fn note_rejection(&mut self, what: String) {
+        if self.rejections.len() < 8 {
+            self.rejections.push(what);
+        }
+    }
+
+    fn safe(&self, now_s: f64, state: Option<UavState>, reason: String) -> StepOutput {
+        let lim = &self.model.limits;
+        let u = Control {
+            heading_rate_rad_s: self.params.loiter_turn_fraction * lim.omega_max_rad_s,
+            climb_rate_m_s: 0.0,
+        };
+        let mut predicted = Vec::new();
+        if let Some(mut s) = state {
+            let p = self.model.mpc;
+            for _ in 0..p.n1 + p.n2 {
+                s = step(
+                    &s,
+                    u.heading_rate_rad_s,
+                    0.0,
+                    p.dt_s,
+                    &self.model.terrain,
+                    lim,
+                    AltitudeModel::Clip,
+                    Integration::Arc,
+                )
+                .0;
+                predicted.push((s.r, s.c, s.h_asl_m));
+            }
+        }
+        let command = self.command(now_s, u, false, f64::NAN, MpcMode::Fallback);
+        let status = MpcStatus {
+            header: header(now_s, &self.params.common.frame_id),
+            candidates: 0,
+            feasible_count: 0,
+            best_cost: f64::NAN,
+            min_margin: f64::NAN,
+            mode: GuidanceCommand::MODE_FALLBACK,
+            solve_time_s: 0.0,
+            reason,
+        };
+        let twist = self.twist(now_s, &command);
+        StepOutput {
+            command,
+            status,
+            predicted,
+            twist,
+        }
+    }
+
+    fn command(
+        &self,
+        now_s: f64,
+        u: Control,
+        feasible: bool,
+        margin: f64,
+        mode: MpcMode,
+    ) -> GuidanceCommand {
+        GuidanceCommand {
+            stamp: to_time(now_s),
+            // Grid heading runs clockwise (ψ = −yaw): the ENU yaw rate is −ω.
+            heading_rate_rad_s: -u.heading_rate_rad_s,
+            climb_rate_m_s: u.climb_rate_m_s,
+            ground_speed_m_s: self.model.limits.speed_mps,
+            feasible,
+            min_margin: margin,
+            mode: mode_code(mode),
+        }
+    }
+
+    fn twist(&self, now_s: f64, c: &GuidanceCommand) -> TwistStamped {
+        TwistStamped {
+            header: header(now_s, "base_link"),
+            twist: Twist {
+                linear: Vector3 {
+                    x: c.ground_speed_m_s,
+                    y: 0.0,
+                    z: c.climb_rate_m_s,
+                },
+                angular: Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: c.heading_rate_rad_s,
+                },
+            },
+        }
+    }
+
+    /// One control update at node time `now_s`.
+    pub fn step(&mut self, now_s: f64) -> StepOutput {
+        let mut notes: Vec<String> = std::mem::take(&mut self.rejections)
+            .into_iter()
+            .map(|r| format!("rejected input: {r}"))
+            .collect();
+        let join = |mut notes: Vec<String>, head: String| {
+            notes.insert(0, head);
+            notes.join("; ")
+        };
+        let Some((s, t)) = self.state else {
+            return self.safe(
+                now_s,
+                None,
+                join(notes, "no UAV state yet: holding turn".into()),
+            );
+        };
+        let age = now_s - t;
+        if age > self.params.state_timeout_s {
+            return self.safe(
+                now_s,
+                None,
+                join(
+                    notes,
+                    format!(
+                        "UAV state is {age:.2} s old (state_timeout_s = {}): holding turn",
+                        self.params.state_timeout_s
+                    ),
+                ),
+            );
+        }
+        // The state now: flown on with the command in force for the state's age.
+        let lim = self.model.limits;
+        let model_alt = self.model.sim.altitude_model;
+        let state = if age > 1e-3 {
+            step(
+                &s,
+                self.prev.heading_rate_rad_s,
+                self.prev.climb_rate_m_s,
+                age,
+                &self.model.terrain,
+                &lim,
+                model_alt,
+                Integration::Arc,
+            )
+            .0
+        } else {
+            s
+        };
+        let Some(reference) = &self.reference else {
+            return self.safe(
+                now_s,
+                Some(state),
+                join(notes, "no reference path yet: holding turn".into()),
+            );
+        };
+        let last = reference.points.last().unwrap();
+        let to_goal = ((state.r - last.r).powi(2) + (state.c - last.c).powi(2)).sqrt()
+            * self.model.terrain.cell_size_m();
+        if to_goal <= self.params.goal_radius_m {
+            return self.safe(
+                now_s,
+                Some(state),
+                join(
+                    notes,
+                    format!("goal reached ({to_goal:.0} m from the path's end): holding turn"),
+                ),
+            );
+        }
+        let tracks: Vec<RadarTrack> = match &self.tracks {
+            None => {
+                notes.push("no radar tracks received: no radar assumed".into());
+                Vec::new()
+            }
+            Some(v) => {
+                let oldest = v
+                    .iter()
+                    .map(|t| now_s - t.track.t_obs_s)
+                    .fold(0.0, f64::max);
+                if oldest > self.params.track_timeout_s {
+                    notes.push(format!(
+                        "radar tracks up to {oldest:.1} s old (track_timeout_s = {}): predicted on",
+                        self.params.track_timeout_s
+                    ));
+                }
+                v.iter().map(|t| t.track.clone()).collect()
+            }
+        };
+        let fc = TrackForecast::new(&self.model.terrain, &tracks);
+        let out = self.mpc.update(&MpcInput {
+            terrain: &self.model.terrain,
+            detection: &self.model.detection,
+            limits: lim,
+            altitude_model: model_alt,
+            state,
+            time_s: now_s,
+            prev_control: self.prev,
+            reference,
+            forecast: &fc,
+        });
+        self.prev = out.control;
+        if let Some(r) = &out.status.reason {
+            notes.insert(0, r.clone());
+        }
+        let command = self.command(
+            now_s,
+            out.control,
+            out.feasible,
+            out.status.min_margin,
+            out.status.mode,
+        );
+        let status = MpcStatus {
+            header: header(now_s, &self.params.common.frame_id),
+            candidates: out.status.candidates as u32,
+            feasible_count: out.status.feasible_count as u32,
+            best_cost: out.status.best_cost,
+            min_margin: out.status.min_margin,
+            mode: mode_code(out.status.mode),
+            solve_time_s: out.status.solve_time_s,
+            reason: notes.join("; "),
+        };
+        let mut predicted = vec![(state.r, state.c, state.h_asl_m)];
+        predicted.extend(out.predicted.iter().map(|p| (p.r, p.c, p.h_asl_m)));
+        let twist = self.twist(now_s, &command);
+        StepOutput {
+            command,
+            status,
+            predicted,
+            twist,
+        }
+    }
+
+    /// ENU yaw of a state [rad] (for logs).
+    pub fn yaw_of(s: &UavState) -> f64 {
+        grid_heading_to_enu_yaw(s.psi_rad)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::planner_core::{PlannerCore, PlannerNodeParams};
+
+    fn cores() -> (MpcCore, PlannerCore, Scenario) {
+        let p = ParamSet::from_texts("mpc_node", "/", &[], &[]).unwrap();
+        let (params, model) = MpcNodeParams::read(p).unwrap();
+        let p = ParamSet::from_texts("global_planner_node", "/", &[], &[]).unwrap();
+        let (pp, pm) = PlannerNodeParams::read(p).unwrap();
+        (MpcCore::new(params, model), PlannerCore::new(pp), pm)
+    }
+
+    #[test]
+    fn safe_behaviour_until_inputs_arrive_then_feasible_commands() {
+        let (mut mpc, mut planner, model) = cores();
+        let o = mpc.step(0.0);
+        assert_eq!(o.command.mode, GuidanceCommand::MODE_FALLBACK);
+        assert!(!o.command.feasible && o.status.reason.contains("no UAV state"));
+        mpc.on_state(model.start, 0.0);
+        let o = mpc.step(0.5);
+        assert!(
+            o.status.reason.contains("no reference path"),
+            "{}",
+            o.status.reason
+        );
+        assert_eq!(o.predicted.len(), 12);
+        // Stale state.
+        let o = mpc.step(5.0);
+        assert!(o.status.reason.contains("old"), "{}", o.status.reason);
+        // Plan with no radar known, then a normal update.
+        planner.on_goal(model.goal);
+        planner.on_state(model.start, 0.0);
+        let job = planner.poll(0.0, &model).unwrap();
+        let plan = job.run(&model, &|| false).unwrap();
+        mpc.on_reference(plan.path);
+        mpc.on_tracks(Vec::new());
+        mpc.on_state(model.start, 0.0);
+        mpc.note_rejection("radar_tracks: tracks[0].position.x = NaN: must be finite".into());
+        let o = mpc.step(0.0);
+        assert!(o.command.feasible, "{:?}", o.status);
+        assert_eq!(o.command.mode, GuidanceCommand::MODE_NORMAL);
+        assert!(
+            o.status.reason.contains("rejected input"),
+            "{}",
+            o.status.reason
+        );
+        assert_eq!(o.predicted.len(), 13);
+        assert_eq!(o.twist.twist.angular.z, o.command.heading_rate_rad_s);
+        // The note is reported once.
+        mpc.on_state(model.start, 3.0);
+        assert!(!mpc.step(3.0).status.reason.contains("rejected"));
+    }
+}

@@ -1,0 +1,387 @@
+//! The global planner node's logic without transport: when to (re)plan and what to plan from.
+//!
+//! A plan is requested as soon as a UAV state and a goal are known, and again when the radar
+//! intelligence changes (a track id appears or disappears, or a track's observed position is
+//! more than `replan_deviation_m` from where the current plan predicted it) or a new goal
+//! arrives. Requests are coalesced: the newest supersedes a pending or running one, and no two
+//! start closer than `replan_min_interval_s` (node clock) apart, so id churn cannot starve it.
+
+use crate::kinematics::{AltitudeModel, Integration, UavState, step};
+use crate::planner::{PlanError, PlanOutcome, PlanRequest, plan_risk_astar};
+use crate::radar::{RadarTrack, TrackForecast};
+use crate::sim::Scenario;
+
+use super::convert::IdTrack;
+use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
+
+/// Parameters of `global_planner_node`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerNodeParams {
+    /// Common parameters.
+    pub common: CommonParams,
+    /// Replan when a track is this far from its plan-time prediction [m]; 0 = never.
+    pub replan_deviation_m: f64,
+    /// Minimum node-clock time between two plan starts [s].
+    pub replan_min_interval_s: f64,
+    /// Goal height above ground [m] (the goal pose's z is ignored).
+    pub goal_agl_m: f64,
+    /// A UAV state older than this is not planned from [s].
+    pub state_timeout_s: f64,
+}
+
+impl PlannerNodeParams {
+    /// Reads the node's keys and the model (consumes the set; unknown keys are errors).
+    pub fn read(mut p: ParamSet) -> Result<(PlannerNodeParams, Scenario), ParamError> {
+        let common = CommonParams::read(&mut p)?;
+        let out = PlannerNodeParams {
+            replan_deviation_m: p.non_negative("replan_deviation_m", 1000.0)?,
+            replan_min_interval_s: p.non_negative("replan_min_interval_s", 1.0)?,
+            goal_agl_m: p.positive("goal_agl_m", 80.0)?,
+            state_timeout_s: p.positive("state_timeout_s", 5.0)?,
+            common,
+        };
+        let model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
+        p.finish()?;
+        let lim = model.limits;
+        if out.goal_agl_m < lim.h_min_agl_m || out.goal_agl_m > lim.h_max_agl_m {
+            return Err(ParamError::Value {
+                key: "goal_agl_m".into(),
+                value: out.goal_agl_m.to_string(),
+                message: format!("must lie in [{}, {}] m", lim.h_min_agl_m, lim.h_max_agl_m),
+            });
+        }
+        Ok((out, model))
+    }
+}
+
+/// Why a plan is requested.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReplanReason {
+    /// First plan (state and goal now known).
+    Initial,
+    /// A new goal.
+    NewGoal,
+    /// The set of radar ids changed.
+    TracksChanged {
+        /// Ids that appeared.
+        appeared: Vec<String>,
+        /// Ids that disappeared.
+        disappeared: Vec<String>,
+    },
+    /// A track left its predicted position.
+    TrackDeviated {
+        /// Radar id.
+        id: String,
+        /// Distance from the prediction [m].
+        deviation_m: f64,
+    },
+}
+
+impl std::fmt::Display for ReplanReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            ReplanReason::Initial => write!(f, "initial plan"),
+            ReplanReason::NewGoal => write!(f, "new goal"),
+            ReplanReason::TracksChanged {
+                appeared,
+                disappeared,
+            } => {
+                write!(f, "radar set changed (+{appeared:?} -{disappeared:?})")
+            }
+            ReplanReason::TrackDeviated { id, deviation_m } => {
+                write!(f, "radar {id} is {deviation_m:.0} m from its prediction")
+            }
+        }
+    }
+}
+
+/// Everything one planning run needs (owned: it runs on a worker thread).
+#[derive(Debug, Clone)]
+pub struct PlanJob {
+    /// Sequence number (later jobs supersede earlier ones).
+    pub seq: u64,
+    /// Start state (the latest state propagated to `start_time_s`).
+    pub start: UavState,
+    /// Node-clock start time [s].
+    pub start_time_s: f64,
+    /// Goal `(r, c)`.
+    pub goal: (f64, f64),
+    /// Goal AGL [m].
+    pub goal_agl_m: f64,
+    /// Radar knowledge.
+    pub tracks: Vec<IdTrack>,
+    /// Why.
+    pub reason: ReplanReason,
+}
+
+impl PlanJob {
+    /// Runs Risk-A* for this job on `model`; `cancel` is polled during the search.
+    pub fn run(
+        &self,
+        model: &Scenario,
+        cancel: &(dyn Fn() -> bool + Sync),
+    ) -> Result<PlanOutcome, PlanError> {
+        let tracks: Vec<RadarTrack> = self.tracks.iter().map(|t| t.track.clone()).collect();
+        let fc = TrackForecast::new(&model.terrain, &tracks);
+        let req = PlanRequest {
+            terrain: &model.terrain,
+            detection: &model.detection,
+            limits: model.limits,
+            start: self.start,
+            start_time_s: self.start_time_s,
+            goal: self.goal,
+            goal_agl_m: self.goal_agl_m,
+            forecast: &fc,
+            cancel,
+        };
+        plan_risk_astar(&req, &model.planner)
+    }
+}
+
+/// The planner's state machine.
+#[derive(Debug, Clone)]
+pub struct PlannerCore {
+    params: PlannerNodeParams,
+    state: Option<(UavState, f64)>,
+    goal: Option<(f64, f64)>,
+    tracks: Vec<IdTrack>,
+    planned_with: Option<Vec<IdTrack>>,
+    pending: Option<ReplanReason>,
+    last_start_s: Option<f64>,
+    seq: u64,
+}
+
+impl PlannerCore {
+    /// A planner with no knowledge yet.
+    pub fn new(params: PlannerNodeParams) -> Self {
+        PlannerCore {
+            params,
+            state: None,
+            goal: None,
+            tracks: Vec::new(),
+            planned_with: None,
+            pending: None,
+            last_start_s: None,
+            seq: 0,
+        }
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &PlannerNodeParams {
+        &self.params
+    }
+
+    /// A new UAV state with its stamp [s]. The first state with a goal requests the first plan.
+    pub fn on_state(&mut self, s: UavState, stamp_s: f64) {
+        if self.state.is_none() && self.goal.is_some() && self.pending.is_none() {
+            self.pending = Some(ReplanReason::Initial);
+        }
+        self.state = Some((s, stamp_s));
+    }
+
+    /// A new goal `(r, c)`.
+    pub fn on_goal(&mut self, goal: (f64, f64)) {
+        self.pending = Some(if self.goal.is_none() {
+            ReplanReason::Initial
+        } else {
+            ReplanReason::NewGoal
+        });
+        self.goal = Some(goal);
+    }
+
+    /// A new (validated) track array: replaces the radar knowledge.
+    pub fn on_tracks(&mut self, tracks: Vec<IdTrack>) {
+        if let Some(planned) = &self.planned_with {
+            let appeared: Vec<String> = tracks
+                .iter()
+                .filter(|t| !planned.iter().any(|p| p.id == t.id))
+                .map(|t| t.id.clone())
+                .collect();
+            let disappeared: Vec<String> = planned
+                .iter()
+                .filter(|p| !tracks.iter().any(|t| t.id == p.id))
+                .map(|p| p.id.clone())
+                .collect();
+            if !appeared.is_empty() || !disappeared.is_empty() {
+                self.pending = Some(ReplanReason::TracksChanged {
+                    appeared,
+                    disappeared,
+                });
+            } else if self.params.replan_deviation_m > 0.0 && self.pending.is_none() {
+                for t in &tracks {
+                    let p = planned.iter().find(|p| p.id == t.id).unwrap();
+                    let pred = p.track.predict(t.track.t_obs_s);
+                    let dev =
+                        (pred.x_m - t.track.position.x_m).hypot(pred.y_m - t.track.position.y_m);
+                    if dev > self.params.replan_deviation_m {
+                        self.pending = Some(ReplanReason::TrackDeviated {
+                            id: t.id.clone(),
+                            deviation_m: dev,
+                        });
+                        break;
+                    }
+                }
+            }
+        }
+        self.tracks = tracks;
+    }
+
+    /// Why a plan cannot start now (for the status), if there is a pending request.
+    pub fn blocked(&self, now_s: f64) -> Option<String> {
+        self.pending.as_ref()?;
+        match self.state {
+            None => Some("no UAV state yet".into()),
+            Some((_, t)) if now_s - t > self.params.state_timeout_s => Some(format!(
+                "UAV state is {:.1} s old (state_timeout_s = {})",
+                now_s - t,
+                self.params.state_timeout_s
+            )),
+            _ => None,
+        }
+    }
+
+    /// The job to start now, if one is pending and allowed (state fresh, goal known, minimum
+    /// interval since the last start elapsed). Marks it started.
+    pub fn poll(&mut self, now_s: f64, model: &Scenario) -> Option<PlanJob> {
+        self.pending.as_ref()?;
+        let goal = self.goal?;
+        let (s, t) = self.state?;
+        if now_s - t > self.params.state_timeout_s {
+            return None;
+        }
+        if let Some(last) = self.last_start_s
+            && now_s - last < self.params.replan_min_interval_s
+            && now_s >= last
+        {
+            return None;
+        }
+        // Where the aircraft is now: its last state flown straight on for the state's age.
+        let age = (now_s - t).max(0.0);
+        let start = if age > 1e-3 {
+            step(
+                &s,
+                0.0,
+                0.0,
+                age,
+                &model.terrain,
+                &model.limits,
+                AltitudeModel::Clip,
+                Integration::Arc,
+            )
+            .0
+        } else {
+            s
+        };
+        let reason = self.pending.take().unwrap();
+        self.seq += 1;
+        self.last_start_s = Some(now_s);
+        self.planned_with = Some(self.tracks.clone());
+        Some(PlanJob {
+            seq: self.seq,
+            start,
+            start_time_s: now_s,
+            goal,
+            goal_agl_m: self.params.goal_agl_m,
+            tracks: self.tracks.clone(),
+            reason,
+        })
+    }
+
+    /// The latest sequence number handed out.
+    pub fn latest_seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geo::MapPoint;
+
+    fn core() -> (PlannerCore, Scenario) {
+        let p = ParamSet::from_texts("global_planner_node", "/", &[], &[]).unwrap();
+        let (params, model) = PlannerNodeParams::read(p).unwrap();
+        (PlannerCore::new(params), model)
+    }
+
+    fn track(id: &str, x: f64, t: f64) -> IdTrack {
+        IdTrack {
+            id: id.into(),
+            track: RadarTrack {
+                t_obs_s: t,
+                position: MapPoint {
+                    x_m: x,
+                    y_m: 30_000.0,
+                },
+                velocity_mps: (8.0, 0.0),
+                antenna_agl_m: 15.0,
+                route: None,
+                r_max_m: None,
+                sigma_ref_m2: None,
+            },
+        }
+    }
+
+    #[test]
+    fn plans_once_state_and_goal_are_known_and_on_intelligence_changes() {
+        let (mut c, m) = core();
+        assert!(c.poll(0.0, &m).is_none());
+        c.on_tracks(vec![track("a", 10_000.0, 0.0)]);
+        c.on_goal((600.0, 1500.0));
+        assert_eq!(c.blocked(0.0).as_deref(), Some("no UAV state yet"));
+        c.on_state(m.start, 0.0);
+        let j = c.poll(0.5, &m).unwrap();
+        assert_eq!(j.reason, ReplanReason::Initial);
+        assert_eq!(j.tracks.len(), 1);
+        // Propagated by the state's age: 0.5 s at 166.7 m/s.
+        let moved =
+            ((j.start.r - m.start.r).powi(2) + (j.start.c - m.start.c).powi(2)).sqrt() * 30.0;
+        assert!((moved - 0.5 * m.limits.speed_mps).abs() < 1.0, "{moved}");
+        assert!(c.poll(0.6, &m).is_none());
+        // Same ids, on their predicted positions: no replan.
+        c.on_state(m.start, 10.0);
+        c.on_tracks(vec![track("a", 10_080.0, 10.0)]);
+        assert!(c.poll(10.0, &m).is_none());
+        // A new radar appears.
+        c.on_tracks(vec![track("a", 10_160.0, 20.0), track("b", 5_000.0, 20.0)]);
+        c.on_state(m.start, 20.0);
+        let j = c.poll(20.0, &m).unwrap();
+        assert_eq!(
+            j.reason,
+            ReplanReason::TracksChanged {
+                appeared: vec!["b".into()],
+                disappeared: vec![]
+            }
+        );
+        // Deviation beyond 1000 m.
+        c.on_tracks(vec![track("a", 12_000.0, 30.0), track("b", 5_000.0, 30.0)]);
+        c.on_state(m.start, 30.0);
+        match c.poll(30.0, &m).unwrap().reason {
+            ReplanReason::TrackDeviated { id, deviation_m } => {
+                assert_eq!(id, "a");
+                assert!((deviation_m - (12_000.0 - 10_240.0)).abs() < 1e-6);
+            }
+            r => panic!("{r:?}"),
+        }
+    }
+
+    #[test]
+    fn churn_is_rate_limited_and_stale_state_blocks() {
+        let (mut c, m) = core();
+        c.on_goal((600.0, 1500.0));
+        c.on_state(m.start, 0.0);
+        assert!(c.poll(0.0, &m).is_some());
+        for k in 1..10 {
+            let t = k as f64 * 0.1;
+            c.on_tracks(vec![track(&format!("x{k}"), 1000.0, t)]);
+            c.on_state(m.start, t);
+            assert!(c.poll(t, &m).is_none(), "started again at {t}");
+        }
+        c.on_state(m.start, 2.0);
+        let j = c.poll(2.0, &m).unwrap();
+        assert_eq!(j.tracks[0].id, "x9");
+        c.on_goal((500.0, 1400.0));
+        assert!(c.poll(10.0, &m).is_none());
+        assert!(c.blocked(10.0).unwrap().contains("old"));
+    }
+}

@@ -1,0 +1,277 @@
+//! Mirrors of the standard ROS 2 messages the nodes exchange (`geometry_msgs`, `nav_msgs`,
+//! `rosgraph_msgs`), field order = the upstream `.msg` order (CDR needs it).
+
+use serde::de::{self, SeqAccess, Visitor};
+use serde::ser::SerializeTuple;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use super::{Header, Point, RosMessage, Time, Vector3};
+
+/// `geometry_msgs/Quaternion`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+    /// w.
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Quaternion::from_yaw(0.0)
+    }
+}
+
+impl Quaternion {
+    /// A rotation about +z (ENU yaw, counter-clockwise from east) [rad].
+    pub fn from_yaw(yaw_rad: f64) -> Self {
+        Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: (yaw_rad / 2.0).sin(),
+            w: (yaw_rad / 2.0).cos(),
+        }
+    }
+
+    /// The yaw (rotation about +z) of this orientation [rad], in `(-π, π]`. Roll and pitch are
+    /// ignored. `None` for a zero-length or non-finite quaternion.
+    pub fn yaw(&self) -> Option<f64> {
+        let n2 = self.x * self.x + self.y * self.y + self.z * self.z + self.w * self.w;
+        if !n2.is_finite() || n2 < 1e-12 {
+            return None;
+        }
+        let n = n2.sqrt();
+        let (x, y, z, w) = (self.x / n, self.y / n, self.z / n, self.w / n);
+        let siny = 2.0 * (w * z + x * y);
+        let cosy = 1.0 - 2.0 * (y * y + z * z);
+        Some(siny.atan2(cosy))
+    }
+}
+
+/// `geometry_msgs/Pose`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    /// Position.
+    pub position: Point,
+    /// Orientation.
+    pub orientation: Quaternion,
+}
+
+/// `geometry_msgs/PoseStamped`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseStamped {
+    /// Header.
+    pub header: Header,
+    /// Pose.
+    pub pose: Pose,
+}
+
+/// A 6×6 row-major covariance (`float64[36]`, a fixed-size array: no length on the wire).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Covariance(pub [f64; 36]);
+
+impl Default for Covariance {
+    fn default() -> Self {
+        Covariance([0.0; 36])
+    }
+}
+
+impl Serialize for Covariance {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(36)?;
+        for v in &self.0 {
+            t.serialize_element(v)?;
+        }
+        t.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Covariance {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Covariance;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("36 float64")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Covariance, A::Error> {
+                let mut out = [0.0; 36];
+                for (i, slot) in out.iter_mut().enumerate() {
+                    *slot = seq
+                        .next_element()?
+                        .ok_or_else(|| de::Error::invalid_length(i, &self))?;
+                }
+                Ok(Covariance(out))
+            }
+        }
+        d.deserialize_tuple(36, V)
+    }
+}
+
+/// `geometry_msgs/PoseWithCovariance`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    /// Pose.
+    pub pose: Pose,
+    /// Covariance.
+    pub covariance: Covariance,
+}
+
+/// `geometry_msgs/Twist`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    /// Linear velocity [m/s].
+    pub linear: Vector3,
+    /// Angular velocity [rad/s].
+    pub angular: Vector3,
+}
+
+/// `geometry_msgs/TwistWithCovariance`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    /// Twist.
+    pub twist: Twist,
+    /// Covariance.
+    pub covariance: Covariance,
+}
+
+/// `geometry_msgs/TwistStamped`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistStamped {
+    /// Header.
+    pub header: Header,
+    /// Twist.
+    pub twist: Twist,
+}
+
+/// `nav_msgs/Odometry`: pose in `header.frame_id`, twist in `child_frame_id`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    /// Header.
+    pub header: Header,
+    /// Child frame.
+    pub child_frame_id: String,
+    /// Pose.
+    pub pose: PoseWithCovariance,
+    /// Twist.
+    pub twist: TwistWithCovariance,
+}
+
+/// `nav_msgs/Path`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    /// Header.
+    pub header: Header,
+    /// Poses.
+    pub poses: Vec<PoseStamped>,
+}
+
+/// `rosgraph_msgs/Clock`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// Time.
+    pub clock: Time,
+}
+
+macro_rules! ros_type {
+    ($t:ty, $name:literal, [$(($ft:literal, $fnm:literal)),* $(,)?]) => {
+        impl RosMessage for $t {
+            const TYPE: &'static str = $name;
+            const FIELDS: &'static [(&'static str, &'static str)] = &[$(($ft, $fnm)),*];
+        }
+    };
+}
+
+ros_type!(
+    Quaternion,
+    "geometry_msgs/Quaternion",
+    [
+        ("float64", "x"),
+        ("float64", "y"),
+        ("float64", "z"),
+        ("float64", "w")
+    ]
+);
+ros_type!(
+    Pose,
+    "geometry_msgs/Pose",
+    [("Point", "position"), ("Quaternion", "orientation")]
+);
+ros_type!(
+    PoseStamped,
+    "geometry_msgs/PoseStamped",
+    [("std_msgs/Header", "header"), ("Pose", "pose")]
+);
+ros_type!(
+    Twist,
+    "geometry_msgs/Twist",
+    [("Vector3", "linear"), ("Vector3", "angular")]
+);
+ros_type!(
+    TwistStamped,
+    "geometry_msgs/TwistStamped",
+    [("std_msgs/Header", "header"), ("Twist", "twist")]
+);
+ros_type!(
+    Odometry,
+    "nav_msgs/Odometry",
+    [
+        ("std_msgs/Header", "header"),
+        ("string", "child_frame_id"),
+        ("geometry_msgs/PoseWithCovariance", "pose"),
+        ("geometry_msgs/TwistWithCovariance", "twist"),
+    ]
+);
+ros_type!(
+    Path,
+    "nav_msgs/Path",
+    [
+        ("std_msgs/Header", "header"),
+        ("geometry_msgs/PoseStamped[]", "poses")
+    ]
+);
+ros_type!(
+    Clock,
+    "rosgraph_msgs/Clock",
+    [("builtin_interfaces/Time", "clock")]
+);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn yaw_round_trip_and_degenerate() {
+        for yaw in [-3.0, -1.0, 0.0, 0.5, 1.5, 3.1] {
+            let q = Quaternion::from_yaw(yaw);
+            assert!((q.yaw().unwrap() - yaw).abs() < 1e-12, "{yaw}");
+        }
+        let q = Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 0.0,
+        };
+        assert_eq!(q.yaw(), None);
+        let q = Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: f64::NAN,
+            w: 1.0,
+        };
+        assert_eq!(q.yaw(), None);
+        // A non-normalized quaternion gives the same yaw.
+        let q = Quaternion::from_yaw(1.0);
+        let q2 = Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 3.0 * q.z,
+            w: 3.0 * q.w,
+        };
+        assert!((q2.yaw().unwrap() - 1.0).abs() < 1e-12);
+    }
+}
