@@ -126,6 +126,7 @@ fn every_msg_file_has_a_mirror_and_constants_match() {
     let want = [
         ("NONE", PlanStatus::NONE),
         ("UNKNOWN", PlanStatus::UNKNOWN),
+        ("INVALID_INPUT", PlanStatus::INVALID_INPUT),
         ("START_OUTSIDE_MAP", PlanStatus::START_OUTSIDE_MAP),
         ("GOAL_OUTSIDE_MAP", PlanStatus::GOAL_OUTSIDE_MAP),
         ("START_OCCUPIED", PlanStatus::START_OCCUPIED),

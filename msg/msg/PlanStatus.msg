@@ -1,6 +1,7 @@
 # Outcome of a global planning request (error codes in the manner of Nav2's ComputePathToPose).
 uint16 NONE=0
 uint16 UNKNOWN=200
+uint16 INVALID_INPUT=201               # an input message was rejected (error_msg names the field)
 uint16 START_OUTSIDE_MAP=202
 uint16 GOAL_OUTSIDE_MAP=203
 uint16 START_OCCUPIED=204

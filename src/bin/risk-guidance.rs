@@ -92,6 +92,19 @@ enum Cmd {
         #[arg(long, default_value = "out/experiment")]
         out: PathBuf,
     },
+    /// Writes the scenario's terrain as a GeoTIFF and the resolved scenario as JSON (the inputs
+    /// an external checker, such as the rclpy harness, needs without this code).
+    Export {
+        /// Scenario YAML (default: the embedded synthetic scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Replace the scenario's terrain with this GeoTIFF DEM.
+        #[arg(long)]
+        dem: Option<PathBuf>,
+        /// Output directory (terrain.tif, scenario.json).
+        #[arg(long, default_value = "out/export")]
+        out: PathBuf,
+    },
     /// One MPC update from a given state, with every rollout's verdict.
     MpcStep {
         /// Scenario YAML.
@@ -230,6 +243,10 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let sc = load(scenario.as_deref(), data_dir, None)?;
             plan(&sc, seed, &out)
+        }
+        Cmd::Export { scenario, dem, out } => {
+            let sc = load(scenario.as_deref(), data_dir, dem.as_deref())?;
+            export(&sc, &out)
         }
         Cmd::MpcStep {
             scenario,
@@ -723,5 +740,67 @@ fn mpc_step(
         out.status.solve_time_s * 1e3,
         out.status.mode
     );
+    Ok(())
+}
+
+fn export(sc: &Scenario, out: &Path) -> Result<()> {
+    use risk_guidance::geo::grid_heading_to_enu_yaw;
+    use risk_guidance::terrain::{DemSampleFormat, WriteCompression, write_geotiff};
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let tif = out.join("terrain.tif");
+    write_geotiff(
+        &tif,
+        &sc.terrain,
+        DemSampleFormat::F32,
+        WriteCompression::Deflate,
+        true,
+        None,
+    )?;
+    let g = sc.terrain.geometry();
+    let to_map = |r: f64, c: f64| {
+        let p = g.to_map(GridPoint { r, c });
+        [p.x_m, p.y_m]
+    };
+    let start = to_map(sc.start.r, sc.start.c);
+    let goal = to_map(sc.goal.0, sc.goal.1);
+    let lim = &sc.limits;
+    let doc = serde_json::json!({
+        "name": sc.name,
+        "frame": "map: ENU metres, origin at the centre of the south-west DEM cell; x = c * cell, y = (rows - 1 - r) * cell",
+        "terrain_file": "terrain.tif",
+        "rows": sc.terrain.rows(),
+        "cols": sc.terrain.cols(),
+        "cell_size_m": sc.terrain.cell_size_m(),
+        "uav": {
+            "speed_mps": lim.speed_mps,
+            "omega_max_rad_s": lim.omega_max_rad_s,
+            "vz_max_mps": lim.vz_max_mps,
+            "h_min_agl_m": lim.h_min_agl_m,
+            "h_max_agl_m": lim.h_max_agl_m,
+        },
+        "radar_equation": sc.detection.equation,
+        "eta": sc.detection.eta(),
+        "rcs": sc.detection.rcs,
+        "los_clearance_m": sc.detection.los_clearance_m,
+        "altitude_model": sc.sim.altitude_model,
+        "control_period_s": sc.mpc.dt_s,
+        "start": {
+            "x_m": start[0], "y_m": start[1],
+            "h_asl_m": sc.start.h_asl_m,
+            "yaw_rad": grid_heading_to_enu_yaw(sc.start.psi_rad),
+        },
+        "goal": { "x_m": goal[0], "y_m": goal[1], "agl_m": sc.goal_agl_m },
+        "goal_radius_m": sc.goal_radius_m,
+        "radars": sc.radars.iter().map(|r| serde_json::json!({
+            "id": r.id,
+            "antenna_agl_m": r.antenna_agl_m,
+            "speed_m_s": r.speed_mps,
+            "mode": r.mode,
+            "start_offset_m": r.start_offset_m,
+            "route": r.route.iter().map(|p| [p.x_m, p.y_m]).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+    });
+    std::fs::write(out.join("scenario.json"), serde_json::to_string_pretty(&doc)?)?;
+    println!("wrote {} and {}", tif.display(), out.join("scenario.json").display());
     Ok(())
 }

@@ -198,6 +198,8 @@ impl PlanStatus {
     pub const NONE: u16 = 0;
     /// Unknown error.
     pub const UNKNOWN: u16 = 200;
+    /// An input message was rejected (the message names the field and value).
+    pub const INVALID_INPUT: u16 = 201;
     /// Start outside the map.
     pub const START_OUTSIDE_MAP: u16 = 202;
     /// Goal outside the map.

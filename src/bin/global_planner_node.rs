@@ -1,0 +1,204 @@
+//! `global_planner_node`: Risk-A* reference routes over ROS 2 (ros2-client, tokio).
+//!
+//! Subscribes `radar_tracks` (RadarTrackArray), `odom` (nav_msgs/Odometry) and `goal_pose`
+//! (geometry_msgs/PoseStamped); publishes `reference_path` (ReferencePath) and `plan`
+//! (nav_msgs/Path), both reliable + transient-local + keep-last 1, and `plan_status`
+//! (PlanStatus). Planning runs on a blocking worker thread; a newer request cancels a running
+//! one. The decisions are `risk_guidance::ros::planner_core`; this file is transport only.
+
+mod node_common;
+
+use std::pin::pin;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use futures::StreamExt;
+use tokio::signal::unix::{SignalKind, signal};
+
+use node_common::*;
+use risk_guidance::planner::{PlanError, PlanOutcome};
+use risk_guidance::ros::convert::{
+    goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry, tracks_from_msg,
+};
+use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
+use risk_guidance::ros::{Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray, ReferencePath};
+use risk_guidance::sim::Scenario;
+
+type Finished = (PlanJob, Result<PlanOutcome, PlanError>, f64);
+
+fn main() {
+    let (setup, params) = setup("global_planner_node").or_exit();
+    let (p, model) = PlannerNodeParams::read(params).map_err(params_error).or_exit();
+    log::info!(
+        "model: terrain {} ({} x {} cells at {} m), frame {}, use_sim_time {}",
+        model.terrain_source,
+        model.terrain.rows(),
+        model.terrain.cols(),
+        model.terrain.cell_size_m(),
+        p.common.frame_id,
+        p.common.use_sim_time
+    );
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    rt.block_on(run(setup, p, Arc::new(model))).or_exit();
+}
+
+fn status(now: f64, frame: &str, code: u16, msg: String, t: f64, expansions: u64) -> PlanStatus {
+    PlanStatus {
+        header: header(now, frame),
+        error_code: code,
+        error_msg: msg,
+        planning_time_s: t,
+        expansions,
+    }
+}
+
+async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Result<()> {
+    let (_ctx, mut node) = make_node(&setup)?;
+    let frame = p.common.frame_id.clone();
+    let (clock, clock_sub) = NodeClock::new(&mut node, &setup, p.common.use_sim_time)?;
+    let ref_pub = publisher::<ReferencePath>(&mut node, &setup, "reference_path", latched())?;
+    let path_pub = publisher::<Path>(&mut node, &setup, "plan", latched())?;
+    let status_pub = publisher::<PlanStatus>(&mut node, &setup, "plan_status", reliable(10))?;
+    let tracks_sub = subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
+    let odom_sub = subscription::<Odometry>(&mut node, &setup, "odom", best_effort(5))?;
+    // Two readers on the goal: volatile (RViz, `ros2 topic pub`) and transient-local (a
+    // latched goal is recovered after a restart). Duplicates are ignored.
+    let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", reliable(10))?;
+    let goal_latched_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", latched())?;
+    let spinner = node.spinner().map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
+    tokio::spawn(async move {
+        if let Err(e) = spinner.spin().await {
+            log::error!("spinner stopped: {e:?}");
+        }
+    });
+
+    let mut core = PlannerCore::new(p.clone());
+    let (done_tx, mut done_rx) = tokio::sync::mpsc::unbounded_channel::<Finished>();
+    let mut running: Option<(u64, Arc<AtomicBool>)> = None;
+    let mut goal: Option<(f64, f64)> = None;
+    let mut last_blocked: Option<String> = None;
+    let mut last_odom_warn = Instant::now() - Duration::from_secs(10);
+    let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
+    let mut tracks = pin!(tracks_sub.async_stream());
+    let mut odom = pin!(odom_sub.async_stream());
+    let mut goals = pin!(futures::stream::select(goal_sub.async_stream(), goal_latched_sub.async_stream()));
+    let mut sigterm = signal(SignalKind::terminate())?;
+    let mut tick = tokio::time::interval(Duration::from_millis(20));
+    let stamp = |clock: &NodeClock| clock.now().unwrap_or(0.0);
+    log::info!("global_planner_node ready");
+    loop {
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => break,
+            _ = sigterm.recv() => break,
+            Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
+            Some(m) = tracks.next() => match m {
+                Ok((msg, _)) => match tracks_from_msg(&msg, &model.terrain, &frame) {
+                    Ok(v) => core.on_tracks(v),
+                    Err(e) => {
+                        log::warn!("rejected {e}");
+                        send(&status_pub, "plan_status", status(stamp(&clock), &frame, PlanStatus::INVALID_INPUT, format!("rejected {e}"), 0.0, 0)).await;
+                    }
+                },
+                Err(e) => log::warn!("radar_tracks: undecodable message: {e:?}"),
+            },
+            Some(m) = odom.next() => match m {
+                Ok((msg, _)) => match state_from_odometry(&msg, &model.terrain, &frame) {
+                    Ok((s, t)) => core.on_state(s, t),
+                    Err(e) => {
+                        // At odometry rates: report at most once per second.
+                        if last_odom_warn.elapsed() > Duration::from_secs(1) {
+                            last_odom_warn = Instant::now();
+                            log::warn!("rejected {e}");
+                            send(&status_pub, "plan_status", status(stamp(&clock), &frame, PlanStatus::INVALID_INPUT, format!("rejected {e}"), 0.0, 0)).await;
+                        }
+                    }
+                },
+                Err(e) => log::warn!("odom: undecodable message: {e:?}"),
+            },
+            Some(m) = goals.next() => match m {
+                Ok((msg, _)) => match goal_from_pose(&msg, &model.terrain, &frame) {
+                    Ok(g) => {
+                        let same = goal.is_some_and(|o: (f64, f64)| (o.0 - g.0).hypot(o.1 - g.1) * model.terrain.cell_size_m() < 1.0);
+                        if !same {
+                            log::info!("new goal ({:.1}, {:.1}) m", msg.pose.position.x, msg.pose.position.y);
+                            goal = Some(g);
+                            core.on_goal(g);
+                        }
+                    }
+                    Err(e) => {
+                        log::warn!("rejected {e}");
+                        let code = if e.reason.contains("outside the map") { PlanStatus::GOAL_OUTSIDE_MAP } else { PlanStatus::INVALID_INPUT };
+                        send(&status_pub, "plan_status", status(stamp(&clock), &frame, code, format!("rejected {e}"), 0.0, 0)).await;
+                    }
+                },
+                Err(e) => log::warn!("goal_pose: undecodable message: {e:?}"),
+            },
+            Some((job, res, wall_s)) = done_rx.recv() => {
+                let now = stamp(&clock);
+                let superseded = job.seq != core.latest_seq();
+                if running.as_ref().is_some_and(|(s, _)| *s == job.seq) {
+                    running = None;
+                }
+                match res {
+                    Ok(o) if !superseded => {
+                        log::info!(
+                            "plan #{} ({}): {} waypoints, {:.0} m, {} expansions, {:.2} s wall, min margin {:.0}",
+                            job.seq, job.reason, o.path.points.len(), o.path.length_m(), o.expansions, wall_s, o.path.min_margin()
+                        );
+                        send(&ref_pub, "reference_path", reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame)).await;
+                        let pts: Vec<(f64, f64, f64)> = o.path.points.iter().map(|q| (q.r, q.c, q.h_asl_m)).collect();
+                        send(&path_pub, "plan", nav_path(&pts, &model.terrain, job.start_time_s, &frame)).await;
+                        send(&status_pub, "plan_status", status(now, &frame, PlanStatus::NONE, format!("plan #{}: {}", job.seq, job.reason), o.planning_time_s, o.expansions as u64)).await;
+                    }
+                    Ok(_) | Err(PlanError::Cancelled) => {
+                        send(&status_pub, "plan_status", status(now, &frame, PlanStatus::CANCELED, format!("plan #{} superseded by #{}", job.seq, core.latest_seq()), wall_s, 0)).await;
+                    }
+                    Err(e) => {
+                        log::warn!("plan #{} ({}) failed: {e}; the previous reference stays in force", job.seq, job.reason);
+                        let exp = match &e { PlanError::NoValidPath { expansions } | PlanError::BudgetExhausted { expansions, .. } => *expansions as u64, _ => 0 };
+                        send(&status_pub, "plan_status", status(now, &frame, PlanStatus::code_of(&e), format!("plan #{} ({}): {e}", job.seq, job.reason), wall_s, exp)).await;
+                    }
+                }
+            }
+            _ = tick.tick() => {}
+        }
+        let Some(now) = clock.now() else { continue };
+        match core.poll(now, &model) {
+            Some(job) => {
+                last_blocked = None;
+                if let Some((seq, flag)) = running.take() {
+                    log::info!("plan #{seq} superseded by #{}", job.seq);
+                    flag.store(true, Ordering::Relaxed);
+                }
+                let flag = Arc::new(AtomicBool::new(false));
+                running = Some((job.seq, flag.clone()));
+                log::info!("planning #{} ({})", job.seq, job.reason);
+                let (model, tx) = (model.clone(), done_tx.clone());
+                tokio::task::spawn_blocking(move || {
+                    let t0 = Instant::now();
+                    let res = job.run(&model, &|| flag.load(Ordering::Relaxed));
+                    let _ = tx.send((job, res, t0.elapsed().as_secs_f64()));
+                });
+            }
+            None => {
+                let b = core.blocked(now);
+                if b.is_some() && b != last_blocked {
+                    log::info!("plan pending: {}", b.as_deref().unwrap_or(""));
+                    send(&status_pub, "plan_status", status(now, &frame, PlanStatus::UNKNOWN, format!("plan pending: {}", b.as_deref().unwrap_or("")), 0.0, 0)).await;
+                }
+                last_blocked = b;
+            }
+        }
+    }
+    log::info!("global_planner_node shutting down");
+    if let Some((_, flag)) = running {
+        flag.store(true, Ordering::Relaxed);
+    }
+    Ok(())
+}

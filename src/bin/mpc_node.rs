@@ -1,0 +1,167 @@
+//! `mpc_node`: the radar-aware finite-control-set MPC over ROS 2 (ros2-client, tokio).
+//!
+//! Subscribes `odom` (nav_msgs/Odometry), `radar_tracks` (RadarTrackArray) and
+//! `reference_path` (ReferencePath, transient-local: a restarted node gets the latched path
+//! back). Every `control_period_s` on the node clock it publishes `guidance_command`
+//! (GuidanceCommand), `predicted_path` (nav_msgs/Path), `mpc_status` (MpcStatus) and, with
+//! `publish_twist`, a geometry_msgs/TwistStamped on `twist_topic`. The decisions are
+//! `risk_guidance::ros::mpc_core`; this file is transport only.
+
+mod node_common;
+
+use std::pin::pin;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use futures::StreamExt;
+use tokio::signal::unix::{SignalKind, signal};
+
+use node_common::*;
+use risk_guidance::ros::convert::{nav_path, reference_from_msg, state_from_odometry, tracks_from_msg};
+use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
+use risk_guidance::ros::{GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath, TwistStamped};
+
+fn main() {
+    let (setup, params) = setup("mpc_node").or_exit();
+    let (p, model) = MpcNodeParams::read(params).map_err(params_error).or_exit();
+    log::info!(
+        "model: terrain {} ({} x {} cells at {} m), control period {} s, {} + {} steps, frame {}, use_sim_time {}",
+        model.terrain_source,
+        model.terrain.rows(),
+        model.terrain.cols(),
+        model.terrain.cell_size_m(),
+        p.control_period_s,
+        model.mpc.n1,
+        model.mpc.n2,
+        p.common.frame_id,
+        p.common.use_sim_time
+    );
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    rt.block_on(run(setup, MpcCore::new(p, model))).or_exit();
+}
+
+async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
+    let p = core.params().clone();
+    let frame = p.common.frame_id.clone();
+    let (_ctx, mut node) = make_node(&setup)?;
+    let (clock, clock_sub) = NodeClock::new(&mut node, &setup, p.common.use_sim_time)?;
+    let cmd_pub = publisher::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
+    let pred_pub = publisher::<Path>(&mut node, &setup, "predicted_path", reliable(1))?;
+    let status_pub = publisher::<MpcStatus>(&mut node, &setup, "mpc_status", reliable(10))?;
+    let twist_pub = if p.publish_twist {
+        Some(publisher::<TwistStamped>(&mut node, &setup, &p.twist_topic, reliable(10))?)
+    } else {
+        None
+    };
+    let odom_sub = subscription::<Odometry>(&mut node, &setup, "odom", best_effort(5))?;
+    let tracks_sub = subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
+    let ref_sub = subscription::<ReferencePath>(&mut node, &setup, "reference_path", latched())?;
+    let spinner = node.spinner().map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
+    tokio::spawn(async move {
+        if let Err(e) = spinner.spin().await {
+            log::error!("spinner stopped: {e:?}");
+        }
+    });
+
+    let terrain = core.model().terrain.clone();
+    let period = p.control_period_s;
+    let mut next: Option<f64> = None;
+    let mut last_odom_warn = Instant::now() - Duration::from_secs(10);
+    let mut last_reason = String::new();
+    let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
+    let mut odom = pin!(odom_sub.async_stream());
+    let mut tracks = pin!(tracks_sub.async_stream());
+    let mut refs = pin!(ref_sub.async_stream());
+    let mut sigterm = signal(SignalKind::terminate())?;
+    let mut tick = tokio::time::interval(Duration::from_millis(5));
+    log::info!("mpc_node ready");
+    loop {
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => break,
+            _ = sigterm.recv() => break,
+            Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
+            Some(m) = odom.next() => match m {
+                Ok((msg, _)) => match state_from_odometry(&msg, &terrain, &frame) {
+                    Ok((s, t)) => core.on_state(s, t),
+                    Err(e) => {
+                        if last_odom_warn.elapsed() > Duration::from_secs(1) {
+                            last_odom_warn = Instant::now();
+                            log::warn!("rejected {e}");
+                        }
+                        core.note_rejection(e.to_string());
+                    }
+                },
+                Err(e) => log::warn!("odom: undecodable message: {e:?}"),
+            },
+            Some(m) = tracks.next() => match m {
+                Ok((msg, _)) => match tracks_from_msg(&msg, &terrain, &frame) {
+                    Ok(v) => core.on_tracks(v),
+                    Err(e) => {
+                        log::warn!("rejected {e}");
+                        core.note_rejection(e.to_string());
+                    }
+                },
+                Err(e) => log::warn!("radar_tracks: undecodable message: {e:?}"),
+            },
+            Some(m) = refs.next() => match m {
+                Ok((msg, _)) => match reference_from_msg(&msg, &terrain, &frame) {
+                    Ok(r) => {
+                        log::info!("reference path: {} waypoints, {:.0} m", r.points.len(), r.length_m());
+                        core.on_reference(r);
+                    }
+                    Err(e) => {
+                        log::warn!("rejected {e}; keeping the previous reference");
+                        core.note_rejection(e.to_string());
+                    }
+                },
+                Err(e) => log::warn!("reference_path: undecodable message: {e:?}"),
+            },
+            _ = tick.tick() => {}
+        }
+        let Some(now) = clock.now() else { continue };
+        let due = match next {
+            None => true,
+            // A clock that jumped back (a restarted simulation) re-anchors the schedule.
+            Some(t) => now >= t || now < t - 2.0 * period,
+        };
+        if !due {
+            continue;
+        }
+        next = Some(match next {
+            Some(t) if now >= t && now < t + period => t + period,
+            _ => now + period,
+        });
+        let out = tokio::task::block_in_place(|| core.step(now));
+        if out.status.reason != last_reason {
+            if out.status.reason.is_empty() {
+                log::info!("normal operation");
+            } else {
+                log::info!("update at {now:.2}: {}", out.status.reason);
+            }
+            last_reason = out.status.reason.clone();
+        }
+        log::debug!(
+            "t={now:.2} yaw rate {:.4} rad/s climb {:.2} m/s feasible {} ({}/{}) {:.1} ms",
+            out.command.heading_rate_rad_s,
+            out.command.climb_rate_m_s,
+            out.command.feasible,
+            out.status.feasible_count,
+            out.status.candidates,
+            out.status.solve_time_s * 1e3
+        );
+        send(&cmd_pub, "guidance_command", out.command).await;
+        if let Some(tp) = &twist_pub {
+            send(tp, "twist", out.twist).await;
+        }
+        send(&status_pub, "mpc_status", out.status).await;
+        if !out.predicted.is_empty() {
+            send(&pred_pub, "predicted_path", nav_path(&out.predicted, &terrain, now, &frame)).await;
+        }
+    }
+    log::info!("mpc_node shutting down");
+    Ok(())
+}
