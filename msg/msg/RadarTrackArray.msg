@@ -1,3 +1,4 @@
-# All radar tracks known at header.stamp (an empty array means: no radar known).
+# All radar tracks known at header.stamp. An empty array is rejected by the nodes unless their
+# parameter accept_empty_track_array is true (then it means: no radar known).
 std_msgs/Header header
 RadarTrack[] tracks

@@ -20,6 +20,7 @@ use tokio::signal::unix::{SignalKind, signal};
 use node_common::*;
 use risk_guidance::planner::{PlanError, PlanOutcome};
 use risk_guidance::ros::convert::{
+    TrackGate,
     goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry, tracks_from_msg,
 };
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
@@ -79,6 +80,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     });
 
     let mut core = PlannerCore::new(p.clone());
+    let mut gate = TrackGate::new(p.tracks);
     let (done_tx, mut done_rx) = tokio::sync::mpsc::unbounded_channel::<Finished>();
     let mut running: Option<(u64, Arc<AtomicBool>)> = None;
     let mut goal: Option<(f64, f64)> = None;
@@ -98,7 +100,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
             _ = sigterm.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
             Some(m) = tracks.next() => match m {
-                Ok((msg, _)) => match tracks_from_msg(&msg, &model.terrain, &frame) {
+                Ok((msg, _)) => match tracks_from_msg(&msg, &model.terrain, &frame).and_then(|v| gate.admit(v, stamp(&clock))) {
                     Ok(v) => core.on_tracks(v),
                     Err(e) => {
                         log::warn!("rejected {e}");

@@ -17,7 +17,8 @@ use futures::StreamExt;
 use tokio::signal::unix::{SignalKind, signal};
 
 use node_common::*;
-use risk_guidance::ros::convert::{nav_path, reference_from_msg, state_from_odometry, tracks_from_msg};
+use risk_guidance::ros::convert::{
+    TrackGate,nav_path, reference_from_msg, state_from_odometry, tracks_from_msg};
 use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
 use risk_guidance::ros::{GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath, TwistStamped};
 
@@ -69,6 +70,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
 
     let terrain = core.model().terrain.clone();
     let period = p.control_period_s;
+    let mut gate = TrackGate::new(p.tracks);
     let mut next: Option<f64> = None;
     let mut last_odom_warn = Instant::now() - Duration::from_secs(10);
     let mut last_reason = String::new();
@@ -78,6 +80,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
     let mut refs = pin!(ref_sub.async_stream());
     let mut sigterm = signal(SignalKind::terminate())?;
     let mut tick = tokio::time::interval(Duration::from_millis(5));
+    let started = Instant::now();
     log::info!("mpc_node ready");
     loop {
         tokio::select! {
@@ -98,7 +101,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
                 Err(e) => log::warn!("odom: undecodable message: {e:?}"),
             },
             Some(m) = tracks.next() => match m {
-                Ok((msg, _)) => match tracks_from_msg(&msg, &terrain, &frame) {
+                Ok((msg, _)) => match tracks_from_msg(&msg, &terrain, &frame).and_then(|v| gate.admit(v, clock.now().unwrap_or(0.0))) {
                     Ok(v) => core.on_tracks(v),
                     Err(e) => {
                         log::warn!("rejected {e}");
@@ -123,6 +126,9 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
             _ = tick.tick() => {}
         }
         let Some(now) = clock.now() else { continue };
+        if next.is_none() && !core.ready() && started.elapsed().as_secs_f64() < p.startup_wait_s {
+            continue;
+        }
         let due = match next {
             None => true,
             // A clock that jumped back (a restarted simulation) re-anchors the schedule.

@@ -494,3 +494,117 @@ mod tests {
         );
     }
 }
+
+/// Policy on the radar-track stream beyond per-message validation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackGateParams {
+    /// Accept an empty array as "no radar known" (default false: rejected, since losing every
+    /// radar at once is likelier a fault upstream than intelligence).
+    pub accept_empty: bool,
+    /// A change of the set of radar ids sooner than this after the previous accepted change is
+    /// rejected as id churn [s, node clock]; the previous set stays in force (tracks are
+    /// republished, so a real change is taken at the next message after the dwell). 0 = off.
+    pub id_churn_dwell_s: f64,
+}
+
+impl Default for TrackGateParams {
+    fn default() -> Self {
+        TrackGateParams {
+            accept_empty: false,
+            id_churn_dwell_s: 5.0,
+        }
+    }
+}
+
+/// Applies [`TrackGateParams`] to validated track arrays.
+#[derive(Debug, Clone, Default)]
+pub struct TrackGate {
+    params: TrackGateParams,
+    ids: Option<Vec<String>>,
+    last_change_s: Option<f64>,
+}
+
+impl TrackGate {
+    /// A gate with `params`.
+    pub fn new(params: TrackGateParams) -> Self {
+        TrackGate {
+            params,
+            ids: None,
+            last_change_s: None,
+        }
+    }
+
+    /// Accepts (returns the tracks) or rejects (returns why) an array received at `now_s`.
+    pub fn admit(&mut self, tracks: Vec<IdTrack>, now_s: f64) -> Result<Vec<IdTrack>, InputError> {
+        if tracks.is_empty() && !self.params.accept_empty {
+            return Err(err(
+                "radar_tracks",
+                "tracks",
+                "[]",
+                "empty track array rejected (set accept_empty_track_array to treat it as 'no radar known'); previous tracks kept",
+            ));
+        }
+        let mut ids: Vec<String> = tracks.iter().map(|t| t.id.clone()).collect();
+        ids.sort();
+        let changed = self.ids.as_ref().is_some_and(|old| *old != ids);
+        if changed {
+            if let Some(t) = self.last_change_s
+                && self.params.id_churn_dwell_s > 0.0
+                && (0.0..self.params.id_churn_dwell_s).contains(&(now_s - t))
+            {
+                return Err(err(
+                    "radar_tracks",
+                    "tracks[].id",
+                    format!("{ids:?}"),
+                    &format!(
+                        "radar id churn: the id set changed {:.1} s after the previous change (id_churn_dwell_s = {}); previous tracks kept",
+                        now_s - t,
+                        self.params.id_churn_dwell_s
+                    ),
+                ));
+            }
+            self.last_change_s = Some(now_s);
+        }
+        self.ids = Some(ids);
+        Ok(tracks)
+    }
+}
+
+#[cfg(test)]
+mod gate_tests {
+    use super::*;
+    use crate::geo::MapPoint;
+
+    fn t(id: &str) -> IdTrack {
+        IdTrack {
+            id: id.into(),
+            track: LibTrack {
+                t_obs_s: 0.0,
+                position: MapPoint { x_m: 0.0, y_m: 0.0 },
+                velocity_mps: (0.0, 0.0),
+                antenna_agl_m: 15.0,
+                route: None,
+                r_max_m: None,
+                sigma_ref_m2: None,
+            },
+        }
+    }
+
+    #[test]
+    fn empty_and_churn_are_rejected_real_changes_pass() {
+        let mut g = TrackGate::new(TrackGateParams::default());
+        assert!(g.admit(vec![], 0.0).unwrap_err().reason.contains("empty"));
+        assert_eq!(g.admit(vec![t("a")], 0.0).unwrap().len(), 1);
+        // A new radar: accepted (first change).
+        assert_eq!(g.admit(vec![t("a"), t("b")], 1.0).unwrap().len(), 2);
+        // Churn: another change 1 s later is rejected, the same set is fine.
+        assert!(g.admit(vec![t("a"), t("x1")], 2.0).unwrap_err().reason.contains("churn"));
+        assert!(g.admit(vec![t("b"), t("a")], 2.5).is_ok());
+        // After the dwell the change is taken.
+        assert!(g.admit(vec![t("a"), t("x1")], 6.5).is_ok());
+        let mut g = TrackGate::new(TrackGateParams { accept_empty: true, id_churn_dwell_s: 0.0 });
+        assert!(g.admit(vec![], 0.0).is_ok());
+        assert!(g.admit(vec![t("a")], 0.1).is_ok());
+        assert!(g.admit(vec![t("b")], 0.2).is_ok());
+    }
+}

@@ -15,7 +15,7 @@ use crate::planner::ReferencePath as RefPath;
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
-use super::convert::{IdTrack, header, to_time};
+use super::convert::{IdTrack, TrackGateParams, header, to_time};
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
 use super::{GuidanceCommand, MpcStatus, Twist, TwistStamped, Vector3};
 
@@ -38,6 +38,11 @@ pub struct MpcNodeParams {
     pub loiter_turn_fraction: f64,
     /// Distance to the path's last point at which the goal counts as reached [m].
     pub goal_radius_m: f64,
+    /// Track-stream policy (empty arrays, id churn).
+    pub tracks: TrackGateParams,
+    /// After (re)start, wait up to this long (wall time) for state, reference path and tracks
+    /// before the first update, so that a restarted node resumes instead of holding [s].
+    pub startup_wait_s: f64,
 }
 
 impl MpcNodeParams {
@@ -53,6 +58,8 @@ impl MpcNodeParams {
             twist_topic: p.string("twist_topic", "cmd_vel")?,
             loiter_turn_fraction: p.f64("loiter_turn_fraction", 0.5)?,
             goal_radius_m: p.f64("goal_radius_m", -1.0)?,
+            tracks: super::planner_core::read_gate(&mut p)?,
+            startup_wait_s: p.non_negative("startup_wait_s", 5.0)?,
             common,
         };
         if !(0.0..=1.0).contains(&out.loiter_turn_fraction) {
@@ -63,7 +70,9 @@ impl MpcNodeParams {
             });
         }
         let mut model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
-        p.finish()?;
+        for k in p.finish()? {
+            log::debug!("parameter {k} (from a /** section) is not used by this node");
+        }
         model.mpc.dt_s = control_period_s;
         let goal_radius_m = if out.goal_radius_m < 0.0 {
             model.goal_radius_m
@@ -153,6 +162,11 @@ impl MpcCore {
     pub fn on_reference(&mut self, p: RefPath) {
         self.reference = Some(p);
         self.mpc.reset_tracking();
+    }
+
+    /// Whether state, reference path and tracks have all been received.
+    pub fn ready(&self) -> bool {
+        self.state.is_some() && self.reference.is_some() && self.tracks.is_some()
     }
 
     /// Whether a reference path is held.

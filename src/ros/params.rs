@@ -65,6 +65,7 @@ pub enum ParamError {
 pub struct ParamSet {
     node: String,
     values: BTreeMap<String, (Value, String)>,
+    wildcard: std::collections::BTreeSet<String>,
     known: Vec<String>,
 }
 
@@ -141,6 +142,7 @@ impl ParamSet {
         ];
         spellings.dedup();
         let mut values = BTreeMap::new();
+        let mut wildcard = std::collections::BTreeSet::new();
         for (path, text) in texts {
             let doc: Value = serde_norway::from_str(text).map_err(|e| ParamError::File {
                 path: path.clone(),
@@ -171,7 +173,7 @@ impl ParamSet {
                 sections.push((rank, key, v));
             }
             sections.sort_by_key(|s| s.0);
-            for (_, key, v) in sections {
+            for (rank, key, v) in sections {
                 let Value::Mapping(m) = v else {
                     return Err(ParamError::Shape {
                         path: path.clone(),
@@ -191,18 +193,29 @@ impl ParamSet {
                             message: "only `ros__parameters` may appear under a node name".into(),
                         });
                     }
-                    flatten("", &params, path, &mut values);
+                    let mut here = BTreeMap::new();
+                    flatten("", &params, &format!("{path} [{key}]"), &mut here);
+                    for k in here.keys() {
+                        if rank == 0 {
+                            wildcard.insert(k.clone());
+                        } else {
+                            wildcard.remove(k);
+                        }
+                    }
+                    values.extend(here);
                 }
             }
         }
         for (k, v) in overrides {
             let val: Value = serde_norway::from_str(v).unwrap_or(Value::String(v.clone()));
             values.insert(k.clone(), (val, "-p".to_string()));
+            wildcard.remove(k);
         }
         values.remove("");
         Ok(ParamSet {
             node: name.to_string(),
             values,
+            wildcard,
             known: Vec::new(),
         })
     }
@@ -302,16 +315,23 @@ impl ParamSet {
         Value::Mapping(root)
     }
 
-    /// Fails on the first key nothing consumed.
-    pub fn finish(self) -> Result<(), ParamError> {
-        match self.values.into_iter().next() {
-            None => Ok(()),
-            Some((key, (_, source))) => Err(ParamError::Unknown {
+    /// Fails on the first key of the node's own sections (or `-p`) that nothing consumed.
+    /// Unconsumed keys from `/**` sections are meant for other nodes: they are returned (to be
+    /// logged), as ROS ignores undeclared parameters.
+    pub fn finish(self) -> Result<Vec<String>, ParamError> {
+        let mut ignored = Vec::new();
+        for (key, (_, source)) in self.values {
+            if self.wildcard.contains(&key) {
+                ignored.push(key);
+                continue;
+            }
+            return Err(ParamError::Unknown {
                 key: format!("{key} (from {source})"),
                 node: self.node,
                 known: self.known.join(", "),
-            }),
+            });
         }
+        Ok(ignored)
     }
 }
 
@@ -466,6 +486,9 @@ mod tests {
         );
         let e = p.finish().unwrap_err();
         assert!(e.to_string().contains("contrl_period_s"), "{e}");
+        // A key for another node under /** is ignored, not an error.
+        let p = set("/**:\n  ros__parameters:\n    replan_deviation_m: 5\n", &[]).unwrap();
+        assert_eq!(p.finish().unwrap(), vec!["replan_deviation_m".to_string()]);
         let e = set("mpc_node:\n  parameters:\n    a: 1\n", &[]).unwrap_err();
         assert!(e.to_string().contains("mpc_node.parameters"), "{e}");
         let mut p = set("mpc_node:\n  ros__parameters:\n    use_sim_time: 1\n", &[]).unwrap();

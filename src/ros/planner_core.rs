@@ -11,7 +11,7 @@ use crate::planner::{PlanError, PlanOutcome, PlanRequest, plan_risk_astar};
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
-use super::convert::IdTrack;
+use super::convert::{IdTrack, TrackGateParams};
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
 
 /// Parameters of `global_planner_node`.
@@ -27,6 +27,8 @@ pub struct PlannerNodeParams {
     pub goal_agl_m: f64,
     /// A UAV state older than this is not planned from [s].
     pub state_timeout_s: f64,
+    /// Track-stream policy (empty arrays, id churn).
+    pub tracks: TrackGateParams,
 }
 
 impl PlannerNodeParams {
@@ -38,10 +40,13 @@ impl PlannerNodeParams {
             replan_min_interval_s: p.non_negative("replan_min_interval_s", 1.0)?,
             goal_agl_m: p.positive("goal_agl_m", 80.0)?,
             state_timeout_s: p.positive("state_timeout_s", 5.0)?,
+            tracks: read_gate(&mut p)?,
             common,
         };
         let model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
-        p.finish()?;
+        for k in p.finish()? {
+            log::debug!("parameter {k} (from a /** section) is not used by this node");
+        }
         let lim = model.limits;
         if out.goal_agl_m < lim.h_min_agl_m || out.goal_agl_m > lim.h_max_agl_m {
             return Err(ParamError::Value {
@@ -52,6 +57,15 @@ impl PlannerNodeParams {
         }
         Ok((out, model))
     }
+}
+
+/// Reads `accept_empty_track_array` and `id_churn_dwell_s`.
+pub fn read_gate(p: &mut ParamSet) -> Result<TrackGateParams, ParamError> {
+    let d = TrackGateParams::default();
+    Ok(TrackGateParams {
+        accept_empty: p.bool("accept_empty_track_array", d.accept_empty)?,
+        id_churn_dwell_s: p.non_negative("id_churn_dwell_s", d.id_churn_dwell_s)?,
+    })
 }
 
 /// Why a plan is requested.

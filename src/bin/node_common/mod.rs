@@ -50,7 +50,7 @@ pub fn setup(default_name: &str) -> Result<(NodeSetup, ParamSet)> {
     let args = NodeArgs::parse(raw)?;
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
     let filter = std::env::var("RUST_LOG")
-        .unwrap_or_else(|_| format!("{level},rustdds=warn,ros2_client=warn"));
+        .unwrap_or_else(|_| format!("{level},rustdds=error,ros2_client=warn"));
     env_logger::Builder::new().parse_filters(&filter).format_timestamp_millis().init();
     let name = args.node_name.clone().unwrap_or_else(|| default_name.to_string());
     let namespace = match args.namespace.as_deref() {
@@ -128,9 +128,18 @@ fn type_name<M: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(pkg, ty)
 }
 
+/// The absolute topic name of `name` (after remapping): relative names are resolved in the
+/// node's namespace here (ros2-client would turn `odom` in `/` into `//odom`).
 fn topic_name(setup: &NodeSetup, name: &str) -> Result<Name> {
     let n = setup.args.remap(name);
-    Name::parse(n).map_err(|e| anyhow::anyhow!("topic name {n:?}: {e:?}"))
+    let full = if n.starts_with('/') {
+        n.to_string()
+    } else if setup.namespace == "/" {
+        format!("/{n}")
+    } else {
+        format!("{}/{n}", setup.namespace)
+    };
+    Name::parse(&full).map_err(|e| anyhow::anyhow!("topic name {full:?}: {e:?}"))
 }
 
 /// A publisher of `M` on `name` (remapped, relative to the namespace).

@@ -1,0 +1,38 @@
+# ROS 2 parameters of global_planner_node and mpc_node (the defaults; MODEL.md values).
+#
+# The model (terrain, UAV limits, radar equation, RCS, Risk-A* and MPC parameters) comes from
+# `scenario` (a scenario YAML; "" = the embedded default, config/scenarios/default.yaml) with
+# `dem` replacing its terrain. Any key of the scenario's uav / radar / rcs / planner / mpc / sim
+# sections may be overridden here with the same nesting, e.g.
+#     mpc:
+#       weights:
+#         risk: 2.0
+# Unknown keys in a node's own section are errors that name the key; keys under /** that a
+# node does not use are ignored by it.
+/**:
+  ros__parameters:
+    use_sim_time: false          # follow /clock (rosgraph_msgs/Clock)
+    frame_id: map                # frame of every position in and out (REP-103 ENU)
+    scenario: ""                 # scenario YAML for terrain and model; "" = embedded default
+    dem: ""                      # GeoTIFF DEM replacing the scenario's terrain; "" = keep
+    data_dir: ""                 # where relative DEM names in the scenario resolve
+    accept_empty_track_array: false  # true: an empty RadarTrackArray means "no radar known"
+    id_churn_dwell_s: 5.0        # id-set changes sooner than this after the last are rejected [s]
+
+global_planner_node:
+  ros__parameters:
+    replan_deviation_m: 1000.0   # replan when a track is this far from its plan-time prediction [m]
+    replan_min_interval_s: 1.0   # minimum time between two plan starts [s]
+    goal_agl_m: 80.0             # goal height above ground [m] (goal pose z is ignored)
+    state_timeout_s: 5.0         # do not plan from a state older than this [s]
+
+mpc_node:
+  ros__parameters:
+    control_period_s: 3.0        # MPC update period = prediction step dt [s]
+    state_timeout_s: 1.0         # older state: safe holding turn [s]
+    track_timeout_s: 30.0        # older tracks are used but reported stale [s]
+    startup_wait_s: 5.0          # wait (wall) for state, path and tracks after (re)start [s]
+    loiter_turn_fraction: 0.5    # safe behaviour: level turn at this fraction of omega_max
+    goal_radius_m: -1.0          # < 0: the scenario's goal radius [m]
+    publish_twist: false         # also publish geometry_msgs/TwistStamped
+    twist_topic: cmd_vel

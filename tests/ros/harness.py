@@ -1,0 +1,306 @@
+"""rclpy harness for global_planner_node + mpc_node (run inside a loopback-only namespace).
+
+It simulates the aircraft (integrates the received GuidanceCommand with the MODEL section 2
+kinematics and publishes nav_msgs/Odometry), publishes /clock and moving radar tracks, sends a
+goal, and judges the flown trajectory with its own detection check (world.py) from the DEM and
+the radar truth. The simulation runs in lockstep with the MPC: whenever a command is due (one
+control period after the last one) the clock is held until it arrives, so the aircraft never
+flies a stale command because the harness outran the nodes.
+"""
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path as NavPath
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from risk_guidance_msgs.msg import (GuidanceCommand, MpcStatus, PlanStatus, RadarTrack,
+                                    RadarTrackArray, ReferencePath)
+
+from world import Patrol, Uav, World
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+
+
+def stamp(t):
+    sec = int(math.floor(t))
+    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+def secs(s):
+    return s.sec + s.nanosec * 1e-9
+
+
+class NodeProcs:
+    """Starts and restarts the two Rust nodes."""
+
+    def __init__(self, bin_dir, params, export_dir, log_dir, extra=()):
+        self.bin_dir, self.params, self.log_dir = Path(bin_dir), params, Path(log_dir)
+        self.dem = str(Path(export_dir) / "terrain.tif")
+        self.extra = list(extra)
+        self.procs, self.starts = {}, {}
+
+    def start(self, name):
+        self.starts[name] = self.starts.get(name, 0) + 1
+        log = open(self.log_dir / f"{name}.{self.starts[name]}.log", "w")
+        cmd = [str(self.bin_dir / name), "--ros-args", "--params-file", self.params,
+               "-p", "use_sim_time:=true", "-p", f"dem:={self.dem}"] + self.extra
+        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+
+    def stop(self, name):
+        p = self.procs.pop(name, None)
+        if p is None:
+            return None
+        p.send_signal(signal.SIGINT)
+        try:
+            return p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            return p.wait()
+
+    def alive(self, name):
+        p = self.procs.get(name)
+        return p is not None and p.poll() is None
+
+    def stop_all(self):
+        return {n: self.stop(n) for n in list(self.procs)}
+
+
+class Recorder:
+    """Everything the harness publishes and receives, in order, for the bag and the checks."""
+
+    def __init__(self):
+        self.rows = []  # (topic, msgtype, t_ns, message)
+        self.count = {}
+
+    def add(self, topic, msgtype, msg, t_ns):
+        self.rows.append((topic, msgtype, t_ns, msg))
+        self.count[topic] = self.count.get(topic, 0) + 1
+
+
+class Harness(Node):
+    def __init__(self, world, rec):
+        super().__init__("risk_guidance_harness")
+        self.w, self.rec = world, rec
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.pub_odom = self.create_publisher(Odometry, "odom", 10)
+        self.pub_tracks = self.create_publisher(RadarTrackArray, "radar_tracks", 10)
+        self.pub_goal = self.create_publisher(PoseStamped, "goal_pose", LATCHED)
+        self.pub_goal_volatile = self.create_publisher(PoseStamped, "goal_pose", 10)
+        self.refs, self.cmds, self.pstat, self.mstat = [], [], [], []
+        self.create_subscription(ReferencePath, "reference_path", self._cb(self.refs, "/reference_path", "risk_guidance_msgs/msg/ReferencePath"), LATCHED)
+        self.create_subscription(GuidanceCommand, "guidance_command", self._cb(self.cmds, "/guidance_command", "risk_guidance_msgs/msg/GuidanceCommand"), RELIABLE)
+        self.create_subscription(PlanStatus, "plan_status", self._cb(self.pstat, "/plan_status", "risk_guidance_msgs/msg/PlanStatus"), RELIABLE)
+        self.create_subscription(MpcStatus, "mpc_status", self._cb(self.mstat, "/mpc_status", "risk_guidance_msgs/msg/MpcStatus"), RELIABLE)
+        self.wall_of = {}  # id(msg) -> wall receive time
+
+    def _cb(self, store, topic, msgtype):
+        def f(m):
+            store.append(m)
+            self.wall_of[id(m)] = time.monotonic()
+            self.rec.add(topic, msgtype, m, self.t_ns)
+        return f
+
+    t_ns = 0
+
+    def publish(self, pub, topic, msgtype, msg):
+        pub.publish(msg)
+        self.rec.add(topic, msgtype, msg, self.t_ns)
+
+    def clock(self, t):
+        self.t_ns = int(round(t * 1e9))
+        self.publish(self.pub_clock, "/clock", "rosgraph_msgs/msg/Clock", Clock(clock=stamp(t)))
+
+    def odom(self, t, uav, yaw_rate, climb, speed):
+        o = Odometry()
+        o.header.stamp, o.header.frame_id, o.child_frame_id = stamp(t), "map", "base_link"
+        o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = uav.x, uav.y, uav.h
+        o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(uav.yaw / 2), math.cos(uav.yaw / 2)
+        o.twist.twist.linear.x, o.twist.twist.linear.z, o.twist.twist.angular.z = speed, climb, yaw_rate
+        self.publish(self.pub_odom, "/odom", "nav_msgs/msg/Odometry", o)
+
+    def tracks(self, t, radars, extra=()):
+        a = RadarTrackArray()
+        a.header.stamp, a.header.frame_id = stamp(t), "map"
+        for p in radars:
+            (x, y), (vx, vy) = p.state(t)
+            tr = RadarTrack(id=p.id, stamp=stamp(t), antenna_height_agl_m=p.antenna)
+            tr.position.x, tr.position.y, tr.velocity.x, tr.velocity.y = x, y, vx, vy
+            a.tracks.append(tr)
+        a.tracks.extend(extra)
+        self.publish(self.pub_tracks, "/radar_tracks", "risk_guidance_msgs/msg/RadarTrackArray", a)
+
+    def goal(self, x, y, latched=True):
+        g = PoseStamped()
+        g.header.frame_id = "map"
+        g.pose.position.x, g.pose.position.y = x, y
+        g.pose.orientation.w = 1.0
+        self.publish(self.pub_goal if latched else self.pub_goal_volatile, "/goal_pose",
+                     "geometry_msgs/msg/PoseStamped", g)
+
+    def spin_for(self, wall_s):
+        end = time.monotonic() + wall_s
+        while True:
+            rclpy.spin_once(self, timeout_sec=max(0.0, min(0.005, end - time.monotonic())))
+            if time.monotonic() >= end:
+                return
+
+
+def radars_of(world):
+    return [Patrol(r["id"], r["route"], r["speed_m_s"], r["mode"], r["start_offset_m"], r["antenna_agl_m"])
+            for r in world.sc["radars"]]
+
+
+class Flight:
+    """One closed-loop flight; `events` maps a sim time to an action run once."""
+
+    def __init__(self, h, world, procs, radars, rate, dt=0.1, hold_timeout=40.0):
+        self.h, self.w, self.procs, self.radars = h, world, procs, radars
+        self.rate, self.dt, self.hold_timeout = rate, dt, hold_timeout
+        s = world.sc["start"]
+        self.uav = Uav(world, s["x_m"], s["y_m"], s["h_asl_m"], s["yaw_rad"])
+        self.t = 0.0
+        self.samples = []  # (t, x, y, h, yaw)
+        self.truth = []    # radar positions per sample [(x, y, antenna)]
+        self.cmd = None
+        self.cmd_stamps = []
+        self.holds = []    # wall seconds spent waiting per command
+        self.extra_tracks = []
+        self.events = []
+
+    def radar_positions(self, t):
+        return [(*p.state(t)[0], p.antenna) for p in self.radars]
+
+    def publish_world(self, tracks):
+        self.h.clock(self.t)
+        c = self.cmd
+        self.h.odom(self.t, self.uav, c.heading_rate_rad_s if c else 0.0, c.climb_rate_m_s if c else 0.0,
+                    self.w.uav["speed_mps"])
+        if tracks:
+            self.h.tracks(self.t, self.radars, self.extra_tracks)
+
+    def wait_for(self, pred, timeout, what, tracks_every=0.5):
+        """Holds the clock (republishing clock, state and tracks) until pred() or timeout."""
+        t0 = last = time.monotonic()
+        while not pred():
+            if time.monotonic() - t0 > timeout:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what} at t={self.t:.1f}")
+            self.h.spin_for(0.02)
+            if time.monotonic() - last > 0.1:
+                self.publish_world(tracks=time.monotonic() - last > tracks_every)
+                last = time.monotonic()
+        return time.monotonic() - t0
+
+    def run(self, t_max, goal_radius):
+        h, w = self.h, self.w
+        g = w.sc["goal"]
+        period = w.sc["control_period_s"]
+        self.publish_world(tracks=True)
+        h.goal(g["x_m"], g["y_m"])
+        self.wait_for(lambda: len(h.refs) > 0, 120, "the first reference path", tracks_every=0.3)
+        self.first_ref_wall = time.monotonic()
+        next_track_t = 0.0
+        wall0 = time.monotonic()
+        reached = False
+        while self.t < t_max:
+            for ev in list(self.events):
+                if self.t >= ev[0]:
+                    self.events.remove(ev)
+                    ev[1](self)
+            # Lockstep: the next command is due one period after the last one.
+            last_stamp = secs(h.cmds[-1].stamp) if h.cmds else None
+            if last_stamp is None or self.t >= last_stamp + period - 1e-6:
+                n = len(h.cmds)
+                self.holds.append(self.wait_for(
+                    lambda: len(h.cmds) > n and secs(h.cmds[-1].stamp) >= self.t - period + 1e-6,
+                    self.hold_timeout, "a guidance command"))
+            if h.cmds and (self.cmd is None or h.cmds[-1] is not self.cmd):
+                self.cmd = h.cmds[-1]
+                self.cmd_stamps.append(secs(self.cmd.stamp))
+            c = self.cmd
+            self.uav.step(c.heading_rate_rad_s, c.climb_rate_m_s, c.ground_speed_m_s, self.dt)
+            self.t = round(self.t + self.dt, 6)
+            self.samples.append((self.t, self.uav.x, self.uav.y, self.uav.h, self.uav.yaw))
+            self.truth.append(self.radar_positions(self.t))
+            pub_tracks = self.t >= next_track_t
+            if pub_tracks:
+                next_track_t = self.t + 1.0
+            self.publish_world(tracks=pub_tracks)
+            # Real-time factor: sim dt per wall dt / rate (never faster than the nodes allow).
+            target = wall0 + self.t / self.rate
+            h.spin_for(max(0.0, target - time.monotonic()))
+            if math.hypot(self.uav.x - g["x_m"], self.uav.y - g["y_m"]) <= goal_radius:
+                reached = True
+                break
+        self.wall_s = time.monotonic() - wall0
+        self.reached = reached
+        return reached
+
+
+def score(world, flight):
+    """The harness's detection check over every flown sample (10 Hz)."""
+    exposed, los_s, worst, min_agl = 0, 0.0, 0.0, 1e9
+    dt = flight.dt
+    for (t, x, y, hh, yaw), radars in zip(flight.samples, flight.truth):
+        m, los = world.detection(x, y, hh, yaw, radars)
+        worst = max(worst, m / world.eta)
+        if m >= world.eta:
+            exposed += 1
+        if los:
+            los_s += dt
+        min_agl = min(min_agl, hh - world.height(x, y))
+    return {"samples": len(flight.samples), "exposed_samples": exposed, "peak_metric_ratio": worst,
+            "los_visible_s": round(los_s, 1), "min_agl_m": min_agl}
+
+
+def route_margin(world, ref, radars_at):
+    """Worst M/eta over a reference path's waypoints with sigma_max, radars at each ETA."""
+    worst = 0.0
+    for wp in ref.waypoints:
+        m, _ = world.detection(wp.position.x, wp.position.y, wp.altitude_asl_m, None, radars_at(wp.eta_s))
+        worst = max(worst, m / world.eta)
+    return worst
+
+
+def write_bag(path, rec, msg_dir):
+    """rosbag2 MCAP bag (rosbags) of everything recorded; returns the count per topic."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    ts = get_typestore(Stores.ROS2_KILTED) if hasattr(Stores, "ROS2_KILTED") else get_typestore(Stores.LATEST)
+    add = {}
+    for f in sorted(Path(msg_dir).glob("*.msg")):
+        add.update(get_types_from_msg(f.read_text(), f"risk_guidance_msgs/msg/{f.stem}"))
+    ts.register(add)
+    conns = {}
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
+        for topic, msgtype, t_ns, msg in rec.rows:
+            if topic not in conns:
+                conns[topic] = wr.add_connection(topic, msgtype, typestore=ts)
+            wr.write(conns[topic], t_ns, serialize_message(msg))
+    return ts
+
+
+def read_bag(path, ts):
+    from rosbags.highlevel import AnyReader
+    counts, first = {}, {}
+    with AnyReader([Path(path)], default_typestore=ts) as rd:
+        for conn, t_ns, raw in rd.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic not in first:
+                first[conn.topic] = rd.deserialize(raw, conn.msgtype)
+    return counts, first

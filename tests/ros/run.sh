@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The ROS 2 tests: builds the nodes, sets up the Python peer (tests/ros/setup_venv.sh), exports
+# the default scenario for the harness, and runs tests/ros/test_ros.py and the launch-file
+# check inside a private network namespace with only loopback (DDS never leaves the machine).
+# Needs root (unshare -n), as on the development machines and in CI.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+ROOT="$PWD"
+OUT="${RISK_GUIDANCE_ROS_OUT:-$ROOT/target/ros-tests}"
+VENV="${RISK_GUIDANCE_ROS_VENV:-$ROOT/.ros-venv}"
+mkdir -p "$OUT"
+
+cargo build --release --locked --bins
+tests/ros/setup_venv.sh "$VENV"
+./target/release/risk-guidance export --out "$OUT/export" >/dev/null
+
+echo "== launch file: static check"
+"$VENV/bin/python" tests/ros/check_launch.py
+
+echo "== rclpy harness (unshare -n, loopback only)"
+export ROOT OUT VENV
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+unshare -n bash -c '
+  set -euo pipefail
+  ip link set lo up
+  cd "$ROOT"
+  "$VENV/bin/python" -u tests/ros/test_ros.py --bin-dir target/release --params config/params.yaml \
+    --export "$OUT/export" --msg-dir msg/msg --out "$OUT" ${RISK_GUIDANCE_ROS_CASE:+--case $RISK_GUIDANCE_ROS_CASE}
+'

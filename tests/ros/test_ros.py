@@ -1,0 +1,272 @@
+"""End-to-end tests of the node pair against a real ROS 2 peer (rclpy, Fast DDS).
+
+Run by tests/ros/run.sh inside `unshare -n` (loopback only). Writes a JSON report with the
+figures (replan latency, command period jitter, end-to-end result) to --out.
+"""
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from risk_guidance_msgs.msg import PlanStatus, RadarTrack
+
+sys.path.insert(0, str(Path(__file__).parent))
+from harness import (Flight, Harness, NodeProcs, Patrol, Recorder, radars_of, read_bag, route_margin,  # noqa: E402
+                     score, secs, stamp, write_bag)
+from world import World  # noqa: E402
+
+FAILURES = []
+
+
+def check(cond, what):
+    print(("  ok   " if cond else "  FAIL ") + what, flush=True)
+    if not cond:
+        FAILURES.append(what)
+
+
+def period_stats(stamps, period, skip=()):
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    jit = [g - period for i, g in enumerate(gaps) if i not in skip]
+    return gaps, jit
+
+
+def case_e2e(args, world, out):
+    print("== end to end: default scenario, malformed input, id churn, node restarts, bag", flush=True)
+    rec = Recorder()
+    h = Harness(world, rec)
+    procs = NodeProcs(args.bin_dir, args.params, args.export, out)
+    procs.start("global_planner_node")
+    procs.start("mpc_node")
+    f = Flight(h, world, procs, radars_of(world), args.rate)
+    marks = {}
+
+    def malformed(fl):
+        marks["malformed_t"] = fl.t
+        bad = RadarTrack(id="north-west", stamp=stamp(fl.t), antenna_height_agl_m=15.0)
+        bad.position.x = float("nan")
+        from risk_guidance_msgs.msg import RadarTrackArray
+        for tracks in ([bad], [RadarTrack(id="dup", stamp=stamp(fl.t)), RadarTrack(id="dup", stamp=stamp(fl.t))], []):
+            a = RadarTrackArray()
+            a.header.stamp, a.header.frame_id = stamp(fl.t), "map"
+            for tr in tracks:
+                if tr.id == "dup":
+                    tr.position.x, tr.position.y = 1000.0, 1000.0
+            a.tracks = tracks
+            h.publish(h.pub_tracks, "/radar_tracks", "risk_guidance_msgs/msg/RadarTrackArray", a)
+        h.goal(1e7, 5.0, latched=False)
+        # One NaN odometry among the good ones.
+        from harness import Uav
+        u = Uav(world, float("nan"), fl.uav.y, fl.uav.h, fl.uav.yaw)
+        h.odom(fl.t, u, 0.0, 0.0, world.uav["speed_mps"])
+
+    def ghost(k):
+        def ev(fl):
+            if k is None:
+                fl.extra_tracks = []
+                return
+            g = RadarTrack(id=f"ghost-{k}", stamp=stamp(fl.t), antenna_height_agl_m=15.0, max_range_m=500.0)
+            g.position.x, g.position.y = 300.0 + 100 * k, 300.0
+            fl.extra_tracks = [g]
+        return ev
+
+    def restart(name):
+        def ev(fl):
+            marks[f"restart_{name}_t"] = fl.t
+            marks[f"refs_before_{name}"] = len(h.refs)
+            procs.stop(name)
+            procs.start(name)
+        return ev
+
+    f.events = [(20.0, malformed), (30.0, ghost(1)), (31.0, ghost(2)), (32.0, ghost(3)), (33.0, ghost(None)),
+                (60.0, restart("mpc_node")), (120.0, restart("global_planner_node"))]
+    t0 = time.monotonic()
+    try:
+        reached = f.run(t_max=900.0, goal_radius=world.sc["goal_radius_m"])
+    finally:
+        # Let the last statuses arrive, then stop the nodes.
+        h.spin_for(0.5)
+        alive = {n: procs.alive(n) for n in ("global_planner_node", "mpc_node")}
+        codes = procs.stop_all()
+    wall = time.monotonic() - t0
+    s = score(world, f)
+    period = world.sc["control_period_s"]
+    # The restart of the MPC re-anchors its schedule once: that gap is reported, not judged.
+    restart_t = marks.get("restart_mpc_node_t", -1)
+    skip = {i for i, (a, b) in enumerate(zip(f.cmd_stamps, f.cmd_stamps[1:])) if a <= restart_t + 1e-6 <= b + period}
+    gaps, jit = period_stats(f.cmd_stamps, period, skip)
+    rtf = f.t / f.wall_s if f.wall_s > 0 else 0.0
+    print(f"  flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall ({rtf:.1f}x real time), {len(f.cmd_stamps)} commands")
+    check(len(h.refs) >= 1, "the reference path arrived")
+    check(reached, f"the aircraft reached the goal (t = {f.t:.1f} s)")
+    check(s["exposed_samples"] == 0,
+          f"no flown sample detected by the harness's own check ({s['samples']} samples, peak M/eta {s['peak_metric_ratio']:.3f})")
+    check(rtf >= 10.0, f"ran at >= 10x real time ({rtf:.1f}x)")
+    check(all(abs(j) <= f.dt + 1e-6 for j in jit),
+          f"a command every control period (max |gap - {period}| = {max(abs(j) for j in jit):.3f} s)")
+    st = h.pstat
+    text = lambda code: [p.error_msg for p in st if p.error_code == code]  # noqa: E731
+    inval = text(PlanStatus.INVALID_INPUT)
+    check(any("tracks[0].position.x" in m for m in inval), "NaN track position rejected with a PlanStatus")
+    check(any("duplicate" in m for m in inval), "duplicate radar ids rejected with a PlanStatus")
+    check(any("empty track array" in m for m in inval), "empty track array rejected with a PlanStatus")
+    check(any("churn" in m for m in inval), "radar id churn rejected with a PlanStatus")
+    check(len(text(PlanStatus.GOAL_OUTSIDE_MAP)) >= 1, "goal off the map answered with GOAL_OUTSIDE_MAP")
+    check(any("rejected input" in m.reason and "pose.pose.position.x" in m.reason for m in h.mstat),
+          "NaN odometry rejected, named in an MpcStatus")
+    check(len(h.refs) > marks.get("refs_before_global_planner_node", 1e9),
+          "the restarted planner replanned (a new reference path after its restart)")
+    after_mpc = [c for c in f.cmd_stamps if c > restart_t]
+    check(len(after_mpc) > 5, "the restarted MPC resumed commanding with the latched path")
+    check(all(alive.values()), f"both nodes kept running to the end ({alive})")
+    # Bag: everything published and received, read back.
+    bag = out / "e2e_bag"
+    if bag.exists():
+        import shutil
+        shutil.rmtree(bag)
+    ts = write_bag(bag, rec, args.msg_dir)
+    counts, first = read_bag(bag, ts)
+    check(counts == rec.count, f"bag read back with the count per topic recorded ({counts})")
+    o = first.get("/odom")
+    check(o is not None and abs(o.pose.pose.position.x - world.sc["start"]["x_m"]) < 1e-6,
+          "bag values decode (first odometry x = the start)")
+    check(rec.count.get("/guidance_command", 0) == rec.count.get("/mpc_status", -1),
+          "one MpcStatus per GuidanceCommand received")
+    return {
+        "reached": reached, "sim_time_s": f.t, "wall_s": round(f.wall_s, 2), "real_time_factor": round(rtf, 1),
+        "commands": len(f.cmd_stamps), "score": s,
+        "command_period_jitter_s": {"max_abs": max(abs(j) for j in jit), "mean": statistics.fmean(jit),
+                                    "restart_gap_s": [g for i, g in enumerate(gaps) if i in skip]},
+        "mpc_solve_ms": {"median": statistics.median([m.solve_time_s * 1e3 for m in h.mstat if m.candidates > 0]),
+                         "max": max(m.solve_time_s * 1e3 for m in h.mstat if m.candidates > 0)},
+        "lockstep_hold_wall_s": {"median": statistics.median(f.holds), "max": max(f.holds)},
+        "bag_counts": counts, "exit_codes": codes, "total_wall_s": round(wall, 1),
+    }
+
+
+def pick_intruder(world, ref, t_now, pos, radars_now):
+    """A static radar position whose coverage exposes the route ahead (with sigma_max) but not
+    the aircraft now: the fewest exposed waypoints among those exposing at least 3."""
+    ahead = [wp for wp in ref.waypoints if t_now + 40 <= wp.eta_s <= t_now + 160][::3]
+    best = None
+    step = 1500.0
+    xs = [step * i for i in range(1, int((world.cols - 1) * world.cell / step))]
+    ys = [step * j for j in range(1, int((world.rows - 1) * world.cell / step))]
+    for x in xs:
+        for y in ys:
+            if math.hypot(x - pos[0], y - pos[1]) < 12000:
+                continue
+            site = [(x, y, 15.0)]
+            m_now, _ = world.detection(pos[0], pos[1], pos[2], None, site)
+            if m_now >= 0.5 * world.eta:
+                continue
+            n = sum(1 for wp in ahead
+                    if world.detection(wp.position.x, wp.position.y, wp.altitude_asl_m, None, site)[0] >= world.eta)
+            if n >= 3 and (best is None or n < best[0]):
+                best = (n, x, y)
+    return best
+
+
+def case_replan(args, world, out):
+    print("== radar-intelligence update: a new radar across the route", flush=True)
+    rec = Recorder()
+    h = Harness(world, rec)
+    procs = NodeProcs(args.bin_dir, args.params, args.export, out / "replan")
+    (out / "replan").mkdir(exist_ok=True)
+    procs.start("global_planner_node")
+    procs.start("mpc_node")
+    radars = radars_of(world)
+    f = Flight(h, world, procs, radars, args.rate)
+    info = {}
+
+    def intrude(fl):
+        ref = h.refs[-1]
+        pick = pick_intruder(world, ref, fl.t, (fl.uav.x, fl.uav.y, fl.uav.h), fl.radar_positions(fl.t))
+        assert pick is not None, "no intruder position exposes the route"
+        n, x, y = pick
+        info.update(t=fl.t, x=x, y=y, exposed_waypoints_sampled=n, refs_before=len(h.refs),
+                    status_before=len(h.pstat))
+        fl.radars.append(Patrol("intruder", [(x, y), (x, y)], 0.0, "ping_pong", 0.0, 15.0))
+        info["wall"] = time.monotonic()
+        fl.h.tracks(fl.t, fl.radars)
+        # Tracks as the planner knows them at the update: constant-velocity predictions.
+        info["tracks"] = [(p.id, *p.state(fl.t)[0], *p.state(fl.t)[1], p.antenna) for p in fl.radars]
+        info["old_ref"] = ref
+
+    f.events = [(30.0, intrude)]
+    try:
+        reached = f.run(t_max=900.0, goal_radius=world.sc["goal_radius_m"])
+    finally:
+        h.spin_for(0.5)
+        procs.stop_all()
+    s = score(world, f)
+    new_refs = h.refs[info["refs_before"]:]
+    check(len(new_refs) >= 1, f"a replan was published after the update ({len(new_refs)} new paths)")
+    latency = None
+    if new_refs:
+        r = new_refs[0]
+        latency = h.wall_of[id(r)] - info["wall"]
+        recv_sim = [t for (topic, _, t, m) in rec.rows if m is r][0] * 1e-9
+        sim_latency = recv_sim - info["t"]
+        print(f"  replan latency: {latency:.3f} s wall, {sim_latency:.2f} s sim (control period {world.sc['control_period_s']} s)")
+        t_upd = info["t"]
+
+        def cv(t):
+            return [(x + vx * (t - t_upd), y + vy * (t - t_upd), hr) for (_, x, y, vx, vy, hr) in info["tracks"]]
+        old = [wp for wp in info["old_ref"].waypoints if wp.eta_s >= t_upd]
+        from types import SimpleNamespace
+        worst_old = route_margin(world, SimpleNamespace(waypoints=old), cv)
+        worst_new = route_margin(world, r, cv)
+        check(worst_old >= 1.0, f"the old route was exposed by the new radar (worst M/eta {worst_old:.2f})")
+        check(worst_new < 1.0, f"the new route keeps its margin against every known radar (worst M/eta {worst_new:.3f})")
+        st = [p for p in h.pstat[info["status_before"]:] if p.error_code == PlanStatus.NONE]
+        check(any("radar set changed" in p.error_msg and "intruder" in p.error_msg for p in st),
+              "the PlanStatus names the new radar as the reason")
+        info.update(latency_wall_s=latency, latency_sim_s=sim_latency, worst_old=worst_old, worst_new=worst_new)
+    check(s["exposed_samples"] == 0,
+          f"no flown sample detected after the update (peak M/eta {s['peak_metric_ratio']:.3f})")
+    check(reached, f"the aircraft reached the goal (t = {f.t:.1f} s)")
+    info.pop("old_ref", None)
+    info.pop("tracks", None)
+    info.pop("wall", None)
+    return {"reached": reached, "score": s, **info}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin-dir", required=True)
+    ap.add_argument("--params", required=True)
+    ap.add_argument("--export", required=True)
+    ap.add_argument("--msg-dir", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--rate", type=float, default=15.0)
+    ap.add_argument("--case", default="all", choices=["all", "e2e", "replan"])
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    world = World(args.export)
+    rclpy.init()
+    report = {}
+    try:
+        if args.case in ("all", "e2e"):
+            report["e2e"] = case_e2e(args, world, out)
+        if args.case in ("all", "replan"):
+            report["replan"] = case_replan(args, world, out)
+    finally:
+        (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
+        rclpy.try_shutdown()
+    print(f"report: {out / 'report.json'}")
+    if FAILURES:
+        print(f"{len(FAILURES)} check(s) failed:")
+        for x in FAILURES:
+            print("  -", x)
+        sys.exit(1)
+    print("ROS 2 harness: all checks passed")
+
+
+if __name__ == "__main__":
+    main()
