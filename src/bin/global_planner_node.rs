@@ -20,8 +20,8 @@ use tokio::signal::unix::{SignalKind, signal};
 use node_common::*;
 use risk_guidance::planner::{PlanError, PlanOutcome};
 use risk_guidance::ros::convert::{
-    TrackGate,
-    goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry, tracks_from_msg,
+    TrackGate, goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry,
+    tracks_from_msg,
 };
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
 use risk_guidance::ros::{Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray, ReferencePath};
@@ -31,7 +31,9 @@ type Finished = (PlanJob, Result<PlanOutcome, PlanError>, f64);
 
 fn main() {
     let (setup, params) = setup("global_planner_node").or_exit();
-    let (p, model) = PlannerNodeParams::read(params).map_err(params_error).or_exit();
+    let (p, model) = PlannerNodeParams::read(params)
+        .map_err(params_error)
+        .or_exit();
     log::info!(
         "model: terrain {} ({} x {} cells at {} m), frame {}, use_sim_time {}",
         model.terrain_source,
@@ -66,13 +68,16 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     let ref_pub = publisher::<ReferencePath>(&mut node, &setup, "reference_path", latched())?;
     let path_pub = publisher::<Path>(&mut node, &setup, "plan", latched())?;
     let status_pub = publisher::<PlanStatus>(&mut node, &setup, "plan_status", reliable(10))?;
-    let tracks_sub = subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
+    let tracks_sub =
+        subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
     let odom_sub = subscription::<Odometry>(&mut node, &setup, "odom", best_effort(5))?;
     // Two readers on the goal: volatile (RViz, `ros2 topic pub`) and transient-local (a
     // latched goal is recovered after a restart). Duplicates are ignored.
     let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", reliable(10))?;
     let goal_latched_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", latched())?;
-    let spinner = node.spinner().map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
+    let spinner = node
+        .spinner()
+        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
     tokio::spawn(async move {
         if let Err(e) = spinner.spin().await {
             log::error!("spinner stopped: {e:?}");
@@ -89,7 +94,10 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     let mut tracks = pin!(tracks_sub.async_stream());
     let mut odom = pin!(odom_sub.async_stream());
-    let mut goals = pin!(futures::stream::select(goal_sub.async_stream(), goal_latched_sub.async_stream()));
+    let mut goals = pin!(futures::stream::select(
+        goal_sub.async_stream(),
+        goal_latched_sub.async_stream()
+    ));
     let mut sigterm = signal(SignalKind::terminate())?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let stamp = |clock: &NodeClock| clock.now().unwrap_or(0.0);
@@ -192,7 +200,19 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
                 let b = core.blocked(now);
                 if b.is_some() && b != last_blocked {
                     log::info!("plan pending: {}", b.as_deref().unwrap_or(""));
-                    send(&status_pub, "plan_status", status(now, &frame, PlanStatus::UNKNOWN, format!("plan pending: {}", b.as_deref().unwrap_or("")), 0.0, 0)).await;
+                    send(
+                        &status_pub,
+                        "plan_status",
+                        status(
+                            now,
+                            &frame,
+                            PlanStatus::UNKNOWN,
+                            format!("plan pending: {}", b.as_deref().unwrap_or("")),
+                            0.0,
+                            0,
+                        ),
+                    )
+                    .await;
                 }
                 last_blocked = b;
             }

@@ -18,9 +18,13 @@ use tokio::signal::unix::{SignalKind, signal};
 
 use node_common::*;
 use risk_guidance::ros::convert::{
-    TrackGate,nav_path, reference_from_msg, state_from_odometry, tracks_from_msg};
+    TrackGate, nav_path, reference_from_msg, state_from_odometry, tracks_from_msg,
+};
 use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
-use risk_guidance::ros::{GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath, TwistStamped};
+use risk_guidance::ros::{
+    GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath, TwistStamped,
+};
+use risk_guidance::terrain::Terrain;
 
 fn main() {
     let (setup, params) = setup("mpc_node").or_exit();
@@ -45,23 +49,53 @@ fn main() {
     rt.block_on(run(setup, MpcCore::new(p, model))).or_exit();
 }
 
+fn on_odom(
+    core: &mut MpcCore,
+    msg: &Odometry,
+    terrain: &Terrain,
+    frame: &str,
+    last_warn: &mut Instant,
+) {
+    match state_from_odometry(msg, terrain, frame) {
+        Ok((s, t)) => core.on_state(s, t),
+        Err(e) => {
+            // At odometry rates: log at most once per second; every rejection is counted in
+            // the next status.
+            if last_warn.elapsed() > Duration::from_secs(1) {
+                *last_warn = Instant::now();
+                log::warn!("rejected {e}");
+            }
+            core.note_rejection(e.to_string());
+        }
+    }
+}
+
 async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
     let p = core.params().clone();
     let frame = p.common.frame_id.clone();
     let (_ctx, mut node) = make_node(&setup)?;
     let (clock, clock_sub) = NodeClock::new(&mut node, &setup, p.common.use_sim_time)?;
-    let cmd_pub = publisher::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
+    let cmd_pub =
+        publisher::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
     let pred_pub = publisher::<Path>(&mut node, &setup, "predicted_path", reliable(1))?;
     let status_pub = publisher::<MpcStatus>(&mut node, &setup, "mpc_status", reliable(10))?;
     let twist_pub = if p.publish_twist {
-        Some(publisher::<TwistStamped>(&mut node, &setup, &p.twist_topic, reliable(10))?)
+        Some(publisher::<TwistStamped>(
+            &mut node,
+            &setup,
+            &p.twist_topic,
+            reliable(10),
+        )?)
     } else {
         None
     };
-    let odom_sub = subscription::<Odometry>(&mut node, &setup, "odom", best_effort(5))?;
-    let tracks_sub = subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
+    let odom_sub = subscription::<Odometry>(&mut node, &setup, "odom", best_effort(20))?;
+    let tracks_sub =
+        subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
     let ref_sub = subscription::<ReferencePath>(&mut node, &setup, "reference_path", latched())?;
-    let spinner = node.spinner().map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
+    let spinner = node
+        .spinner()
+        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
     tokio::spawn(async move {
         if let Err(e) = spinner.spin().await {
             log::error!("spinner stopped: {e:?}");
@@ -88,16 +122,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
             _ = sigterm.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
             Some(m) = odom.next() => match m {
-                Ok((msg, _)) => match state_from_odometry(&msg, &terrain, &frame) {
-                    Ok((s, t)) => core.on_state(s, t),
-                    Err(e) => {
-                        if last_odom_warn.elapsed() > Duration::from_secs(1) {
-                            last_odom_warn = Instant::now();
-                            log::warn!("rejected {e}");
-                        }
-                        core.note_rejection(e.to_string());
-                    }
-                },
+                Ok((msg, _)) => on_odom(&mut core, &msg, &terrain, &frame, &mut last_odom_warn),
                 Err(e) => log::warn!("odom: undecodable message: {e:?}"),
             },
             Some(m) = tracks.next() => match m {
@@ -115,6 +140,10 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
                     Ok(r) => {
                         log::info!("reference path: {} waypoints, {:.0} m", r.points.len(), r.length_m());
                         core.on_reference(r);
+                        // Holding only for want of a path: resume at once, not a period later.
+                        if last_reason.contains("no reference path") {
+                            next = None;
+                        }
                     }
                     Err(e) => {
                         log::warn!("rejected {e}; keeping the previous reference");
@@ -141,6 +170,11 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
             Some(t) if now >= t && now < t + period => t + period,
             _ => now + period,
         });
+        // Use the freshest state DDS holds, not only what this loop has polled so far (the
+        // clock and the odometry are separate streams).
+        while let Ok(Some((msg, _))) = odom_sub.take() {
+            on_odom(&mut core, &msg, &terrain, &frame, &mut last_odom_warn);
+        }
         let out = tokio::task::block_in_place(|| core.step(now));
         if out.status.reason != last_reason {
             if out.status.reason.is_empty() {
@@ -165,7 +199,12 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
         }
         send(&status_pub, "mpc_status", out.status).await;
         if !out.predicted.is_empty() {
-            send(&pred_pub, "predicted_path", nav_path(&out.predicted, &terrain, now, &frame)).await;
+            send(
+                &pred_pub,
+                "predicted_path",
+                nav_path(&out.predicted, &terrain, now, &frame),
+            )
+            .await;
         }
     }
     log::info!("mpc_node shutting down");

@@ -800,7 +800,14 @@ fn export(sc: &Scenario, out: &Path) -> Result<()> {
             "route": r.route.iter().map(|p| [p.x_m, p.y_m]).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     });
-    std::fs::write(out.join("scenario.json"), serde_json::to_string_pretty(&doc)?)?;
-    println!("wrote {} and {}", tif.display(), out.join("scenario.json").display());
+    std::fs::write(
+        out.join("scenario.json"),
+        serde_json::to_string_pretty(&doc)?,
+    )?;
+    println!(
+        "wrote {} and {}",
+        tif.display(),
+        out.join("scenario.json").display()
+    );
     Ok(())
 }

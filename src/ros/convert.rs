@@ -598,11 +598,19 @@ mod gate_tests {
         // A new radar: accepted (first change).
         assert_eq!(g.admit(vec![t("a"), t("b")], 1.0).unwrap().len(), 2);
         // Churn: another change 1 s later is rejected, the same set is fine.
-        assert!(g.admit(vec![t("a"), t("x1")], 2.0).unwrap_err().reason.contains("churn"));
+        assert!(
+            g.admit(vec![t("a"), t("x1")], 2.0)
+                .unwrap_err()
+                .reason
+                .contains("churn")
+        );
         assert!(g.admit(vec![t("b"), t("a")], 2.5).is_ok());
         // After the dwell the change is taken.
         assert!(g.admit(vec![t("a"), t("x1")], 6.5).is_ok());
-        let mut g = TrackGate::new(TrackGateParams { accept_empty: true, id_churn_dwell_s: 0.0 });
+        let mut g = TrackGate::new(TrackGateParams {
+            accept_empty: true,
+            id_churn_dwell_s: 0.0,
+        });
         assert!(g.admit(vec![], 0.0).is_ok());
         assert!(g.admit(vec![t("a")], 0.1).is_ok());
         assert!(g.admit(vec![t("b")], 0.2).is_ok());

@@ -187,23 +187,29 @@ class Flight:
         return [(*p.state(t)[0], p.antenna) for p in self.radars]
 
     def publish_world(self, tracks):
-        self.h.clock(self.t)
+        # State and tracks first, then the clock that makes them current.
         c = self.cmd
+        self.h.t_ns = int(round(self.t * 1e9))
         self.h.odom(self.t, self.uav, c.heading_rate_rad_s if c else 0.0, c.climb_rate_m_s if c else 0.0,
                     self.w.uav["speed_mps"])
         if tracks:
             self.h.tracks(self.t, self.radars, self.extra_tracks)
+        self.h.clock(self.t)
 
     def wait_for(self, pred, timeout, what, tracks_every=0.5):
         """Holds the clock (republishing clock, state and tracks) until pred() or timeout."""
-        t0 = last = time.monotonic()
+        t0 = last = last_tracks = time.monotonic()
         while not pred():
             if time.monotonic() - t0 > timeout:
                 raise AssertionError(f"timed out after {timeout} s waiting for {what} at t={self.t:.1f}")
             self.h.spin_for(0.02)
-            if time.monotonic() - last > 0.1:
-                self.publish_world(tracks=time.monotonic() - last > tracks_every)
-                last = time.monotonic()
+            now = time.monotonic()
+            if now - last > 0.1:
+                tracks = now - last_tracks > tracks_every
+                self.publish_world(tracks=tracks)
+                last = now
+                if tracks:
+                    last_tracks = now
         return time.monotonic() - t0
 
     def run(self, t_max, goal_radius):

@@ -150,7 +150,9 @@ def case_e2e(args, world, out):
 
 def pick_intruder(world, ref, t_now, pos, radars_now):
     """A static radar position whose coverage exposes the route ahead (with sigma_max) but not
-    the aircraft now: the fewest exposed waypoints among those exposing at least 3."""
+    the aircraft now: among positions exposing at least 3 sampled waypoints, the one whose
+    worst exposure is the most marginal (lowest peak M/eta), so that a masked detour is
+    likely to exist."""
     ahead = [wp for wp in ref.waypoints if t_now + 40 <= wp.eta_s <= t_now + 160][::3]
     best = None
     step = 1500.0
@@ -164,10 +166,11 @@ def pick_intruder(world, ref, t_now, pos, radars_now):
             m_now, _ = world.detection(pos[0], pos[1], pos[2], None, site)
             if m_now >= 0.5 * world.eta:
                 continue
-            n = sum(1 for wp in ahead
-                    if world.detection(wp.position.x, wp.position.y, wp.altitude_asl_m, None, site)[0] >= world.eta)
-            if n >= 3 and (best is None or n < best[0]):
-                best = (n, x, y)
+            ratios = [world.detection(wp.position.x, wp.position.y, wp.altitude_asl_m, None, site)[0] / world.eta
+                      for wp in ahead]
+            n = sum(1 for r in ratios if r >= 1.0)
+            if n >= 3 and (best is None or max(ratios) < best[3]):
+                best = (n, x, y, max(ratios))
     return best
 
 
@@ -187,8 +190,8 @@ def case_replan(args, world, out):
         ref = h.refs[-1]
         pick = pick_intruder(world, ref, fl.t, (fl.uav.x, fl.uav.y, fl.uav.h), fl.radar_positions(fl.t))
         assert pick is not None, "no intruder position exposes the route"
-        n, x, y = pick
-        info.update(t=fl.t, x=x, y=y, exposed_waypoints_sampled=n, refs_before=len(h.refs),
+        n, x, y, peak = pick
+        info.update(t=fl.t, x=x, y=y, exposed_waypoints_sampled=n, peak_ratio_on_old_route=peak, refs_before=len(h.refs),
                     status_before=len(h.pstat))
         fl.radars.append(Patrol("intruder", [(x, y), (x, y)], 0.0, "ping_pong", 0.0, 15.0))
         info["wall"] = time.monotonic()
@@ -221,6 +224,10 @@ def case_replan(args, world, out):
         from types import SimpleNamespace
         worst_old = route_margin(world, SimpleNamespace(waypoints=old), cv)
         worst_new = route_margin(world, r, cv)
+        (out / "replan" / "new_reference.json").write_text(json.dumps({
+            "tracks_at_update": info["tracks"], "t_update": t_upd,
+            "waypoints": [[w.position.x, w.position.y, w.altitude_asl_m, w.eta_s, w.detection_margin]
+                          for w in r.waypoints]}))
         check(worst_old >= 1.0, f"the old route was exposed by the new radar (worst M/eta {worst_old:.2f})")
         check(worst_new < 1.0, f"the new route keeps its margin against every known radar (worst M/eta {worst_new:.3f})")
         st = [p for p in h.pstat[info["status_before"]:] if p.error_code == PlanStatus.NONE]

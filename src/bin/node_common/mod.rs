@@ -51,8 +51,14 @@ pub fn setup(default_name: &str) -> Result<(NodeSetup, ParamSet)> {
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
     let filter = std::env::var("RUST_LOG")
         .unwrap_or_else(|_| format!("{level},rustdds=error,ros2_client=warn"));
-    env_logger::Builder::new().parse_filters(&filter).format_timestamp_millis().init();
-    let name = args.node_name.clone().unwrap_or_else(|| default_name.to_string());
+    env_logger::Builder::new()
+        .parse_filters(&filter)
+        .format_timestamp_millis()
+        .init();
+    let name = args
+        .node_name
+        .clone()
+        .unwrap_or_else(|| default_name.to_string());
     let namespace = match args.namespace.as_deref() {
         None | Some("") | Some("/") => "/".to_string(),
         Some(ns) => format!("/{}", ns.trim_matches('/')),
@@ -93,7 +99,11 @@ pub fn make_node(setup: &NodeSetup) -> Result<(Context, Node)> {
     log::info!(
         "node {}{}{} on ROS_DOMAIN_ID {domain}",
         setup.namespace,
-        if setup.namespace.ends_with('/') { "" } else { "/" },
+        if setup.namespace.ends_with('/') {
+            ""
+        } else {
+            "/"
+        },
         setup.name
     );
     Ok((ctx, node))
@@ -186,18 +196,31 @@ pub struct NodeClock {
 impl NodeClock {
     /// A clock; with `use_sim_time` it subscribes to `/clock` and returns the subscription
     /// (to be driven with [`NodeClock::drive`]).
-    pub fn new(node: &mut Node, setup: &NodeSetup, use_sim_time: bool) -> Result<(NodeClock, Option<Subscription<Clock>>)> {
+    pub fn new(
+        node: &mut Node,
+        setup: &NodeSetup,
+        use_sim_time: bool,
+    ) -> Result<(NodeClock, Option<Subscription<Clock>>)> {
         if !use_sim_time {
             return Ok((NodeClock { sim: None }, None));
         }
         let t = node
-            .create_topic(&Name::new("/", "clock").unwrap(), type_name::<Clock>(), &best_effort(1))
+            .create_topic(
+                &Name::new("/", "clock").unwrap(),
+                type_name::<Clock>(),
+                &best_effort(1),
+            )
             .map_err(|e| anyhow::anyhow!("topic /clock: {e:?}"))?;
         let _ = setup;
         let sub = node
             .create_subscription(&t, Some(best_effort(1)))
             .map_err(|e| anyhow::anyhow!("subscription /clock: {e:?}"))?;
-        Ok((NodeClock { sim: Some(Arc::new(Mutex::new(None))) }, Some(sub)))
+        Ok((
+            NodeClock {
+                sim: Some(Arc::new(Mutex::new(None))),
+            },
+            Some(sub),
+        ))
     }
 
     /// Records a `/clock` message.
@@ -210,14 +233,23 @@ impl NodeClock {
     /// Now [s] on the node clock; `None` while simulated time has not started.
     pub fn now(&self) -> Option<f64> {
         match &self.sim {
-            None => Some(SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)),
+            None => Some(
+                SystemTime::now()
+                    .duration_since(UNIX_EPOCH)
+                    .map(|d| d.as_secs_f64())
+                    .unwrap_or(0.0),
+            ),
             Some(s) => *s.lock().unwrap(),
         }
     }
 }
 
 /// Next item of an optional subscription stream (pending forever when absent).
-pub async fn next_clock(s: &mut Option<impl futures::Stream<Item = ros2_client::ReadResult<(Clock, ros2_client::MessageInfo)>> + Unpin>) -> Option<Clock> {
+pub async fn next_clock(
+    s: &mut Option<
+        impl futures::Stream<Item = ros2_client::ReadResult<(Clock, ros2_client::MessageInfo)>> + Unpin,
+    >,
+) -> Option<Clock> {
     match s {
         None => futures::future::pending().await,
         Some(st) => match st.next().await {
