@@ -25,6 +25,7 @@ global_planner_node:
     replan_min_interval_s: 1.0   # minimum time between two plan starts [s]
     goal_agl_m: 80.0             # goal height above ground [m] (goal pose z is ignored)
     state_timeout_s: 5.0         # do not plan from a state older than this [s]
+    startup_wait_s: 5.0          # wait (wall) for radar tracks before the first plan [s]
 
 mpc_node:
   ros__parameters:

@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
-# Runs every check and test of the project. Needs only the Rust toolchain (cargo with rustfmt
-# and clippy); installs those components if rustup is present and they are missing.
+# Runs every check and test of the project: Rust (fmt, clippy, unit/integration/property tests,
+# doc tests, benches compile) and the ROS 2 tests against a real rclpy peer (tests/ros/run.sh:
+# creates the Python venv from PyPI on first use, needs python3.11 or 3.12, cmake via pip, a C
+# compiler, and root for `unshare -n`). Installs rustfmt/clippy if rustup is present and they
+# are missing. RISK_GUIDANCE_SKIP_ROS=1 skips the ROS part (not allowed with CI=true).
 # The real-DEM tests read ../shared/data/dem (or $RISK_GUIDANCE_DATA_DIR); with CI=true their
 # absence is a failure, otherwise they are skipped with a printed reason.
 set -euo pipefail
@@ -27,4 +30,10 @@ echo "== doc tests"
 cargo test --release --locked --doc
 echo "== benches compile"
 cargo bench --locked --no-run
+if [ "${RISK_GUIDANCE_SKIP_ROS:-0}" = "1" ] && [ "${CI:-}" != "true" ]; then
+  echo "== ROS 2 tests skipped (RISK_GUIDANCE_SKIP_ROS=1)"
+else
+  echo "== ROS 2 tests (rclpy peer, loopback-only network namespace)"
+  tests/ros/run.sh
+fi
 echo "all tests passed"

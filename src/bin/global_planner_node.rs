@@ -101,6 +101,8 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     let mut sigterm = signal(SignalKind::terminate())?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let stamp = |clock: &NodeClock| clock.now().unwrap_or(0.0);
+    let started = Instant::now();
+    let mut blind_allowed = false;
     log::info!("global_planner_node ready");
     loop {
         tokio::select! {
@@ -179,6 +181,10 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
             _ = tick.tick() => {}
         }
         let Some(now) = clock.now() else { continue };
+        if !blind_allowed && started.elapsed().as_secs_f64() >= p.startup_wait_s {
+            blind_allowed = true;
+            core.allow_without_tracks();
+        }
         match core.poll(now, &model) {
             Some(job) => {
                 last_blocked = None;
@@ -188,6 +194,12 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
                 }
                 let flag = Arc::new(AtomicBool::new(false));
                 running = Some((job.seq, flag.clone()));
+                if job.tracks.is_empty() {
+                    log::warn!(
+                        "planning #{} without any radar track (none received within startup_wait_s)",
+                        job.seq
+                    );
+                }
                 log::info!("planning #{} ({})", job.seq, job.reason);
                 let (model, tx) = (model.clone(), done_tx.clone());
                 tokio::task::spawn_blocking(move || {

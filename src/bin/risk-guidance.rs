@@ -55,6 +55,9 @@ enum Cmd {
         /// Override the scenario's altitude model (clip = the paper, strict = AGL bounds are violations).
         #[arg(long, value_parser = parse_altitude_model)]
         altitude_model: Option<AltitudeModel>,
+        /// Also write the first trial as a rosbag2 MCAP bag into this (new) directory.
+        #[arg(long)]
+        bag: Option<PathBuf>,
     },
     /// Risk-A* alone: reference path (JSON, CSV) and a figure.
     Plan {
@@ -208,6 +211,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
             no_figures,
             altitude_model,
+            bag,
         } => {
             if trials == 0 {
                 bail!("--trials must be >= 1");
@@ -216,7 +220,15 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(m) = altitude_model {
                 sc.sim.altitude_model = m;
             }
-            simulate(&sc, trials, seed, &out, !no_figures)
+            if let Some(b) = &bag
+                && b.exists()
+            {
+                bail!(
+                    "--bag {}: already exists (a bag directory must be new)",
+                    b.display()
+                );
+            }
+            simulate(&sc, trials, seed, &out, !no_figures, bag.as_deref())
         }
         Cmd::Experiment {
             suite,
@@ -262,7 +274,14 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) -> Result<()> {
+fn simulate(
+    sc: &Scenario,
+    trials: usize,
+    seed: u64,
+    out: &Path,
+    figures: bool,
+    bag: Option<&Path>,
+) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     println!(
         "scenario {} | terrain {} ({} x {} @ {:.1} m) | {} radars | eta = {:.1} | altitude model {:?}",
@@ -333,6 +352,10 @@ fn simulate(sc: &Scenario, trials: usize, seed: u64, out: &Path, figures: bool) 
             out.join("reference_000.csv"),
             report::reference_csv(sc, &r.reference),
         )?;
+        if let Some(b) = bag {
+            let counts = report::bag::write_trial_bag(sc, r, b)?;
+            println!("bag {} (trial seed {}): {counts:?}", b.display(), r.seed);
+        }
     }
     println!(
         "{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>7} {:>6}",

@@ -1,5 +1,6 @@
-//! Outputs: summaries (JSON), trajectories and paths (CSV), figures (PNG).
+//! Outputs: summaries (JSON), trajectories and paths (CSV), figures (PNG), rosbag2 bags (MCAP).
 
+pub mod bag;
 mod figures;
 mod summary;
 

@@ -434,6 +434,7 @@ mod tests {
         // Plan with no radar known, then a normal update.
         planner.on_goal(model.goal);
         planner.on_state(model.start, 0.0);
+        planner.on_tracks(Vec::new());
         let job = planner.poll(0.0, &model).unwrap();
         let plan = job.run(&model, &|| false).unwrap();
         mpc.on_reference(plan.path);

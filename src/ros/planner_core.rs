@@ -27,6 +27,8 @@ pub struct PlannerNodeParams {
     pub goal_agl_m: f64,
     /// A UAV state older than this is not planned from [s].
     pub state_timeout_s: f64,
+    /// After (re)start, wait up to this long (wall time) for radar tracks before planning [s].
+    pub startup_wait_s: f64,
     /// Track-stream policy (empty arrays, id churn).
     pub tracks: TrackGateParams,
 }
@@ -41,6 +43,7 @@ impl PlannerNodeParams {
             goal_agl_m: p.positive("goal_agl_m", 80.0)?,
             state_timeout_s: p.positive("state_timeout_s", 5.0)?,
             tracks: read_gate(&mut p)?,
+            startup_wait_s: p.non_negative("startup_wait_s", 5.0)?,
             common,
         };
         let model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
@@ -163,6 +166,8 @@ pub struct PlannerCore {
     pending: Option<ReplanReason>,
     last_start_s: Option<f64>,
     seq: u64,
+    tracks_known: bool,
+    blind_ok: bool,
 }
 
 impl PlannerCore {
@@ -177,6 +182,8 @@ impl PlannerCore {
             pending: None,
             last_start_s: None,
             seq: 0,
+            tracks_known: false,
+            blind_ok: false,
         }
     }
 
@@ -203,8 +210,15 @@ impl PlannerCore {
         self.goal = Some(goal);
     }
 
+    /// Allows planning before any radar track has arrived (the node calls this once its
+    /// start-up wait has passed: a plan without radar knowledge is flagged in the log).
+    pub fn allow_without_tracks(&mut self) {
+        self.blind_ok = true;
+    }
+
     /// A new (validated) track array: replaces the radar knowledge.
     pub fn on_tracks(&mut self, tracks: Vec<IdTrack>) {
+        self.tracks_known = true;
         if let Some(planned) = &self.planned_with {
             let appeared: Vec<String> = tracks
                 .iter()
@@ -243,6 +257,9 @@ impl PlannerCore {
     /// Why a plan cannot start now (for the status), if there is a pending request.
     pub fn blocked(&self, now_s: f64) -> Option<String> {
         self.pending.as_ref()?;
+        if !self.tracks_known && !self.blind_ok {
+            return Some("no radar tracks yet (waiting up to startup_wait_s)".into());
+        }
         match self.state {
             None => Some("no UAV state yet".into()),
             Some((_, t)) if now_s - t > self.params.state_timeout_s => Some(format!(
@@ -258,6 +275,9 @@ impl PlannerCore {
     /// interval since the last start elapsed). Marks it started.
     pub fn poll(&mut self, now_s: f64, model: &Scenario) -> Option<PlanJob> {
         self.pending.as_ref()?;
+        if !self.tracks_known && !self.blind_ok {
+            return None;
+        }
         let goal = self.goal?;
         let (s, t) = self.state?;
         if now_s - t > self.params.state_timeout_s {
@@ -384,6 +404,9 @@ mod tests {
         let (mut c, m) = core();
         c.on_goal((600.0, 1500.0));
         c.on_state(m.start, 0.0);
+        assert!(c.blocked(0.0).unwrap().contains("no radar tracks"));
+        assert!(c.poll(0.0, &m).is_none());
+        c.allow_without_tracks();
         assert!(c.poll(0.0, &m).is_some());
         for k in 1..10 {
             let t = k as f64 * 0.1;

@@ -14,6 +14,9 @@ cargo build --release --locked --bins
 tests/ros/setup_venv.sh "$VENV"
 ./target/release/risk-guidance export --out "$OUT/export" >/dev/null
 
+echo "== simulate --bag read back with rosbags"
+"$VENV/bin/python" tests/ros/test_sim_bag.py
+
 echo "== launch file: static check"
 "$VENV/bin/python" tests/ros/check_launch.py
 

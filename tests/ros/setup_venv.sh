@@ -37,7 +37,7 @@ python -m pip install --quiet \
 # this venv's Python headers and numpy.
 PYINC="$(python -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
 NPINC="$(python -c 'import numpy; print(numpy.get_include())')"
-grep -rl --include='*.cmake' '/opt/python/cp3' "$VENV/share" 2>/dev/null | while read -r f; do
+{ grep -rl --include='*.cmake' '/opt/python/cp3' "$VENV/share" 2>/dev/null || true; } | while read -r f; do
   sed -i -E "s#/opt/python/cp3[0-9]+-cp3[0-9]+/include/python3\.[0-9]+#${PYINC}#g; \
              s#/opt/python/cp3[0-9]+-cp3[0-9]+/lib/python3\.[0-9]+/site-packages/numpy/(_core|core)/include#${NPINC}#g" "$f"
 done

@@ -29,6 +29,12 @@ def check(cond, what):
         FAILURES.append(what)
 
 
+def instants(stamps):
+    # An update repeated at the same instant (the MPC resumes at once when the first path
+    # arrives after a holding command) is one control instant.
+    return [s for i, s in enumerate(stamps) if i + 1 == len(stamps) or stamps[i + 1] > s + 1e-6]
+
+
 def period_stats(stamps, period, skip=()):
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
     jit = [g - period for i, g in enumerate(gaps) if i not in skip]
@@ -97,8 +103,9 @@ def case_e2e(args, world, out):
     period = world.sc["control_period_s"]
     # The restart of the MPC re-anchors its schedule once: that gap is reported, not judged.
     restart_t = marks.get("restart_mpc_node_t", -1)
-    skip = {i for i, (a, b) in enumerate(zip(f.cmd_stamps, f.cmd_stamps[1:])) if a <= restart_t + 1e-6 <= b + period}
-    gaps, jit = period_stats(f.cmd_stamps, period, skip)
+    stamps = instants(f.cmd_stamps)
+    skip = {i for i, (a, b) in enumerate(zip(stamps, stamps[1:])) if a <= restart_t + 1e-6 <= b}
+    gaps, jit = period_stats(stamps, period, skip)
     rtf = f.t / f.wall_s if f.wall_s > 0 else 0.0
     print(f"  flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall ({rtf:.1f}x real time), {len(f.cmd_stamps)} commands")
     check(len(h.refs) >= 1, "the reference path arrived")
@@ -207,7 +214,7 @@ def case_replan(args, world, out):
         h.spin_for(0.5)
         procs.stop_all()
     s = score(world, f)
-    new_refs = h.refs[info["refs_before"]:]
+    new_refs = [r for r in h.refs[info["refs_before"]:] if secs(r.header.stamp) >= info["t"] - 1e-6]
     check(len(new_refs) >= 1, f"a replan was published after the update ({len(new_refs)} new paths)")
     latency = None
     if new_refs:
@@ -250,7 +257,7 @@ def main():
     ap.add_argument("--export", required=True)
     ap.add_argument("--msg-dir", required=True)
     ap.add_argument("--out", required=True)
-    ap.add_argument("--rate", type=float, default=15.0)
+    ap.add_argument("--rate", type=float, default=25.0)
     ap.add_argument("--case", default="all", choices=["all", "e2e", "replan"])
     args = ap.parse_args()
     out = Path(args.out)
