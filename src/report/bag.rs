@@ -476,7 +476,6 @@ pub fn write_trial_bag(
             bag.write("/radar_tracks", ns(s.t_s), &msg)?;
         }
     }
-    let _ = Odometry::default;
     bag.finish()
 }
 

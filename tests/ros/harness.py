@@ -49,13 +49,17 @@ def secs(s):
 class NodeProcs:
     """Starts and restarts the two Rust nodes."""
 
-    def __init__(self, bin_dir, params, export_dir, log_dir, extra=()):
+    def __init__(self, bin_dir, params, export_dir, log_dir, extra=(), external=False):
+        # external: the nodes run elsewhere (docker compose); start/stop are no-ops.
+        self.external = external
         self.bin_dir, self.params, self.log_dir = Path(bin_dir), params, Path(log_dir)
         self.dem = str(Path(export_dir) / "terrain.tif")
         self.extra = list(extra)
         self.procs, self.starts = {}, {}
 
     def start(self, name):
+        if self.external:
+            return
         self.starts[name] = self.starts.get(name, 0) + 1
         log = open(self.log_dir / f"{name}.{self.starts[name]}.log", "w")
         cmd = [str(self.bin_dir / name), "--ros-args", "--params-file", self.params,
@@ -74,6 +78,8 @@ class NodeProcs:
             return p.wait()
 
     def alive(self, name):
+        if self.external:
+            return True
         p = self.procs.get(name)
         return p is not None and p.poll() is None
 

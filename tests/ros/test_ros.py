@@ -45,7 +45,7 @@ def case_e2e(args, world, out):
     print("== end to end: default scenario, malformed input, id churn, node restarts, bag", flush=True)
     rec = Recorder()
     h = Harness(world, rec)
-    procs = NodeProcs(args.bin_dir, args.params, args.export, out)
+    procs = NodeProcs(args.bin_dir, args.params, args.export, out, external=args.external_nodes)
     procs.start("global_planner_node")
     procs.start("mpc_node")
     f = Flight(h, world, procs, radars_of(world), args.rate)
@@ -88,8 +88,9 @@ def case_e2e(args, world, out):
             procs.start(name)
         return ev
 
-    f.events = [(20.0, malformed), (30.0, ghost(1)), (31.0, ghost(2)), (32.0, ghost(3)), (33.0, ghost(None)),
-                (60.0, restart("mpc_node")), (120.0, restart("global_planner_node"))]
+    f.events = [(20.0, malformed), (30.0, ghost(1)), (31.0, ghost(2)), (32.0, ghost(3)), (33.0, ghost(None))]
+    if not args.external_nodes:
+        f.events += [(60.0, restart("mpc_node")), (120.0, restart("global_planner_node"))]
     t0 = time.monotonic()
     try:
         reached = f.run(t_max=900.0, goal_radius=world.sc["goal_radius_m"])
@@ -125,10 +126,11 @@ def case_e2e(args, world, out):
     check(len(text(PlanStatus.GOAL_OUTSIDE_MAP)) >= 1, "goal off the map answered with GOAL_OUTSIDE_MAP")
     check(any("rejected input" in m.reason and "pose.pose.position.x" in m.reason for m in h.mstat),
           "NaN odometry rejected, named in an MpcStatus")
-    check(len(h.refs) > marks.get("refs_before_global_planner_node", 1e9),
-          "the restarted planner replanned (a new reference path after its restart)")
-    after_mpc = [c for c in f.cmd_stamps if c > restart_t]
-    check(len(after_mpc) > 5, "the restarted MPC resumed commanding with the latched path")
+    if not args.external_nodes:
+        check(len(h.refs) > marks.get("refs_before_global_planner_node", 1e9),
+              "the restarted planner replanned (a new reference path after its restart)")
+        after_mpc = [c for c in f.cmd_stamps if c > restart_t]
+        check(len(after_mpc) > 5, "the restarted MPC resumed commanding with the latched path")
     check(all(alive.values()), f"both nodes kept running to the end ({alive})")
     # Bag: everything published and received, read back.
     bag = out / "e2e_bag"
@@ -259,6 +261,8 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--rate", type=float, default=25.0)
     ap.add_argument("--case", default="all", choices=["all", "e2e", "replan"])
+    ap.add_argument("--external-nodes", action="store_true",
+                    help="the nodes are started elsewhere (docker compose): no restarts, e2e only")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -268,7 +272,7 @@ def main():
     try:
         if args.case in ("all", "e2e"):
             report["e2e"] = case_e2e(args, world, out)
-        if args.case in ("all", "replan"):
+        if args.case in ("all", "replan") and not args.external_nodes:
             report["replan"] = case_replan(args, world, out)
     finally:
         (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
