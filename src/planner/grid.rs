@@ -150,10 +150,24 @@ impl<'a> LayeredGrid<'a> {
             let max_dh = self.limits.vz_max_mps * d_xy / self.limits.speed_mps;
             let k = (max_dh / self.layer_spacing_m + 1e-9).floor() as i32;
             let (lo, hi) = self.layer_range(ni, nj);
+            // Terrain under the edge, sampled once for every candidate layer.
+            let mut ground = [0.0f64; 64];
+            let n_in = if self.check_edges {
+                self.edge_ground(i, j, ni, nj, &mut ground)
+            } else {
+                0
+            };
             for nl in (l - k).max(lo)..=(l + k).min(hi) {
                 let nh = self.h0_m + nl as f64 * self.layer_spacing_m;
-                if self.check_edges && !self.edge_clear(i, j, h, ni, nj, nh) {
-                    continue;
+                if self.check_edges {
+                    let clear = if n_in == usize::MAX {
+                        self.edge_clear(i, j, h, ni, nj, nh)
+                    } else {
+                        self.edge_clear_with(h, nh, &ground[..n_in])
+                    };
+                    if !clear {
+                        continue;
+                    }
                 }
                 let dh = nh - h;
                 let node = self.node(ni, nj, nl).expect("layer in range");
@@ -163,6 +177,34 @@ impl<'a> LayeredGrid<'a> {
     }
 
     /// Terrain clearance `h(λ) − Ẑ ≥ h_min` sampled once per DEM cell along the edge.
+    /// Terrain elevations at the interior edge samples `t = k / factor`, `k = 1..factor`, into
+    /// `out` (`usize::MAX` when the factor exceeds its length: `edge_clear` then samples per layer).
+    fn edge_ground(&self, i: usize, j: usize, ni: usize, nj: usize, out: &mut [f64; 64]) -> usize {
+        let n = self.factor.max(1);
+        if n > out.len() {
+            return usize::MAX;
+        }
+        let f = self.factor as f64;
+        let (r0, c0) = (i as f64 * f, j as f64 * f);
+        let (r1, c1) = (ni as f64 * f, nj as f64 * f);
+        for k in 1..n {
+            let t = k as f64 / n as f64;
+            out[k - 1] = self
+                .terrain
+                .elevation(r0 + t * (r1 - r0), c0 + t * (c1 - c0));
+        }
+        n - 1
+    }
+
+    /// The same test as `edge_clear` on pre-sampled terrain.
+    fn edge_clear_with(&self, h: f64, nh: f64, ground: &[f64]) -> bool {
+        let n = ground.len() + 1;
+        ground.iter().enumerate().all(|(k, &z)| {
+            let t = (k + 1) as f64 / n as f64;
+            h + t * (nh - h) - z >= self.limits.h_min_agl_m - 1e-9
+        })
+    }
+
     fn edge_clear(&self, i: usize, j: usize, h: f64, ni: usize, nj: usize, nh: f64) -> bool {
         let f = self.factor as f64;
         let (r0, c0) = (i as f64 * f, j as f64 * f);

@@ -187,8 +187,13 @@ struct SiteCache<'a> {
 }
 
 impl SiteCache<'_> {
+    /// The time quantum of `t` (sites are constant within one).
+    fn slot(&self, t: f64) -> usize {
+        (((t - self.t0) / self.step).round().max(0.0)) as usize
+    }
+
     fn at(&mut self, t: f64) -> &[RadarSite] {
-        let k = (((t - self.t0) / self.step).round().max(0.0)) as usize;
+        let k = self.slot(t);
         if k >= self.slots.len() {
             self.slots.resize(k + 1, None);
         }
@@ -254,6 +259,9 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     };
 
     let nn = grid.node_count();
+    // The node metric depends only on (node, time quantum): the last one is remembered per node
+    // (nodes are relaxed from several parents at nearby times).
+    let mut node_metric: Vec<(u32, f64)> = vec![(u32::MAX, 0.0); nn];
     let mut g = vec![f64::INFINITY; nn];
     let mut time = vec![0f32; nn];
     let mut parent = vec![u32::MAX; nn];
@@ -305,10 +313,18 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
                 return;
             }
             let (r, c, h) = grid.position(m);
-            let here = sites.at(req.start_time_s + tm);
-            let f = det.fused(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
+            let slot = sites.slot(req.start_time_s + tm) as u32;
+            let metric = match node_metric[m as usize] {
+                (k, v) if k == slot => v,
+                _ => {
+                    let here = sites.at(req.start_time_s + tm);
+                    let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
+                    node_metric[m as usize] = (slot, v);
+                    v
+                }
+            };
             let escaping = ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
-            if f.metric >= prune && !escaping {
+            if metric >= prune && !escaping {
                 return;
             }
             if p.edge_radar_spacing_m > 0.0 && !escaping {
@@ -324,14 +340,14 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
                     let hit = if p.prune_fraction >= 1.0 {
                         det.exceeds(terrain, pt, None, sites_q)
                     } else {
-                        det.fused(terrain, pt, None, sites_q).metric >= prune
+                        det.metric_at_least(terrain, pt, None, sites_q, prune)
                     };
                     if hit {
                         return;
                     }
                 }
             }
-            let cost = base + p.risk_weight * (-(eta - f.metric) / kappa).min(50.0).exp();
+            let cost = base + p.risk_weight * (-(eta - metric) / kappa).min(50.0).exp();
             if cost < g[m as usize] {
                 g[m as usize] = cost;
                 time[m as usize] = tm as f32;

@@ -105,6 +105,69 @@ impl DetectionModel {
     }
 
     /// Horizontal range [m] between a UAV grid position and a radar.
+    /// The fused metric `M = max_m M_m` alone: the same value as `fused(..).metric`, computed
+    /// with fewer LOS tests. Each radar's metric without the LOS gate is an upper bound of its
+    /// `M_m`; radars are visited in decreasing bound and the LOS test is skipped for any whose
+    /// bound cannot exceed the best visible metric found so far (max-fusion is order-free).
+    pub fn max_metric(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+    ) -> f64 {
+        let s = terrain.cell_size_m();
+        let mut cand: [(f64, usize); 16] = [(0.0, 0); 16];
+        if sites.len() > cand.len() {
+            return self.fused(terrain, uav, psi_rad, sites).metric;
+        }
+        let mut n = 0;
+        for (i, site) in sites.iter().enumerate() {
+            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
+            let range = (dr * dr + dc * dc).sqrt() * s;
+            let (gate, k) = self.gate_and_constant(site);
+            if range > gate {
+                continue;
+            }
+            let sigma = self.sigma_towards(uav, psi_rad, site);
+            cand[n] = (k * sigma / range.max(1.0).powi(4), i);
+            n += 1;
+        }
+        let cand = &mut cand[..n];
+        cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        for &(bound, i) in cand.iter() {
+            if terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m) {
+                // The largest bound that is visible is the max: every later bound is smaller.
+                return bound;
+            }
+        }
+        0.0
+    }
+
+    /// Whether the fused metric reaches `threshold` (`max_metric(..) >= threshold`), with an
+    /// exit at the first radar that does and no LOS test for radars whose bound is below it.
+    pub fn metric_at_least(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        threshold: f64,
+    ) -> bool {
+        let s = terrain.cell_size_m();
+        sites.iter().any(|site| {
+            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
+            let range = (dr * dr + dc * dc).sqrt() * s;
+            let (gate, k) = self.gate_and_constant(site);
+            if range > gate {
+                return false;
+            }
+            let sigma = self.sigma_towards(uav, psi_rad, site);
+            k * sigma / range.max(1.0).powi(4) >= threshold
+                && terrain.line_of_sight(site.point(), uav, self.los_clearance_m)
+        })
+    }
+
     /// The range gate [m] and radar constant `K` of `site` (its overrides, else the model's).
     #[inline]
     pub fn gate_and_constant(&self, site: &RadarSite) -> (f64, f64) {

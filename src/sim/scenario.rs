@@ -15,7 +15,7 @@ use crate::mpc::MpcParams;
 use crate::planner::RiskAstarParams;
 use crate::radar::{DetectionModel, PatrolMode, PatrolPath, PatrolRandomization, RadarEquation};
 use crate::rcs::RcsModel;
-use crate::terrain::{NodataPolicy, SyntheticTerrain, Terrain, read_geotiff};
+use crate::terrain::{LosMode, NodataPolicy, SyntheticTerrain, Terrain, read_geotiff};
 
 /// The embedded default scenario (synthetic terrain).
 pub const DEFAULT_SCENARIO_YAML: &str = include_str!("../../config/scenarios/default.yaml");
@@ -54,6 +54,9 @@ struct RawTerrain {
     dem: Option<PathBuf>,
     #[serde(default = "default_fill")]
     nodata_max_fill_cells: usize,
+    /// LOS implementation: `fast` (default) or `reference` (the sampled oracle; same answers).
+    #[serde(default)]
+    los: LosMode,
 }
 
 fn default_fill() -> usize {
@@ -334,6 +337,7 @@ impl Scenario {
                     ));
                 }
             };
+        let terrain = terrain.with_los_mode(raw.terrain.los);
         let u = &raw.uav;
         let limits = UavLimits {
             speed_mps: positive("uav.speed_kmh", u.speed_kmh)? / 3.6,

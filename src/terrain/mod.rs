@@ -32,13 +32,34 @@ pub struct Terrain {
     georef: Georef,
     min_m: f64,
     max_m: f64,
-    /// Maximum elevation per block of `BLOCK` x `BLOCK` cells (corners included), row-major.
-    block_max: Vec<f32>,
+    /// Maximum elevation per block of `BLOCK` x `BLOCK` cells (corners included), row-major,
+    /// plus `BOUND_PAD_M` (so that it bounds the bilinear surface despite rounding).
+    block_max: Vec<f64>,
     block_cols: usize,
+    /// The same over `COARSE` x `COARSE` blocks.
+    coarse_max: Vec<f64>,
+    coarse_cols: usize,
+    los_mode: LosMode,
 }
 
 /// Block size of the max pyramid used to skip LOS samples that cannot be blocked.
 const BLOCK: usize = 8;
+/// Blocks per coarse block side.
+const COARSE: usize = 8;
+/// Added to every block maximum: the bilinear value in f64 of f32 corners can exceed the
+/// largest corner by rounding (far below 1e-6 m); the padded bound keeps the skip exact.
+const BOUND_PAD_M: f64 = 1e-6;
+
+/// Which implementation answers [`Terrain::line_of_sight`]; both give the same answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LosMode {
+    /// Max-pyramid span skipping (default): samples that cannot block are skipped in runs.
+    #[default]
+    Fast,
+    /// Every sample of MODEL §1 evaluated: the oracle of the differential tests.
+    Reference,
+}
 
 impl Terrain {
     /// Builds a terrain from row-major elevations [m]. `z.len()` must be `rows * cols`, with at
@@ -74,14 +95,24 @@ impl Terrain {
             max_m = max_m.max(v as f64);
         }
         let (block_rows, block_cols) = ((rows - 1).div_ceil(BLOCK), (cols - 1).div_ceil(BLOCK));
-        let mut block_max = vec![f32::NEG_INFINITY; block_rows * block_cols];
+        let mut block_max = vec![f64::NEG_INFINITY; block_rows * block_cols];
         for (bi, row) in block_max.chunks_mut(block_cols).enumerate() {
             for (bj, m) in row.iter_mut().enumerate() {
+                let mut v = f32::NEG_INFINITY;
                 for r in bi * BLOCK..=((bi + 1) * BLOCK).min(rows - 1) {
                     for c in bj * BLOCK..=((bj + 1) * BLOCK).min(cols - 1) {
-                        *m = m.max(z[r * cols + c]);
+                        v = v.max(z[r * cols + c]);
                     }
                 }
+                *m = v as f64 + BOUND_PAD_M;
+            }
+        }
+        let (coarse_rows, coarse_cols) = (block_rows.div_ceil(COARSE), block_cols.div_ceil(COARSE));
+        let mut coarse_max = vec![f64::NEG_INFINITY; coarse_rows * coarse_cols];
+        for bi in 0..block_rows {
+            for bj in 0..block_cols {
+                let k = (bi / COARSE) * coarse_cols + bj / COARSE;
+                coarse_max[k] = coarse_max[k].max(block_max[bi * block_cols + bj]);
             }
         }
         Ok(Terrain {
@@ -96,17 +127,32 @@ impl Terrain {
             max_m,
             block_max,
             block_cols,
+            coarse_max,
+            coarse_cols,
+            los_mode: LosMode::Fast,
         })
     }
 
-    /// Upper bound of `Ẑ` over the block containing `(r, c)` (clamped into the grid).
+    /// This terrain with LOS answered by `mode`.
+    pub fn with_los_mode(mut self, mode: LosMode) -> Self {
+        self.los_mode = mode;
+        self
+    }
+
+    /// The LOS implementation in use.
+    pub fn los_mode(&self) -> LosMode {
+        self.los_mode
+    }
+
+    /// The block `(i, j)` whose bound covers the bilinear cell of `(r, c)` (clamped as
+    /// [`Terrain::elevation`] clamps). Monotone in `r` and `c`.
     #[inline]
-    fn block_bound(&self, r: f64, c: f64) -> f64 {
+    fn block_of(&self, r: f64, c: f64) -> (usize, usize) {
         let rows = self.geometry.rows;
         let cols = self.geometry.cols;
         let i = ((r.clamp(0.0, (rows - 1) as f64) as usize).min(rows - 2)) / BLOCK;
         let j = ((c.clamp(0.0, (cols - 1) as f64) as usize).min(cols - 2)) / BLOCK;
-        self.block_max[i * self.block_cols + j] as f64
+        (i, j)
     }
 
     /// Grid geometry (size, cell size, conversions).
@@ -177,30 +223,114 @@ impl Terrain {
     /// horizontal distance in cells; the ray is blocked when any sample has
     /// `Ẑ + clearance_m >= H(λ_i)`. Returns `true` when visible (every sample clear).
     ///
-    /// This is the single LOS entry point of the library: a faster implementation must give
-    /// the same or a more conservative (more often visible) answer.
+    /// This is the single LOS entry point of the library. [`LosMode::Fast`] (default) and
+    /// [`LosMode::Reference`] return the same answer (`tests/los_differential.rs`).
     #[inline]
     pub fn line_of_sight(&self, radar: GridPoint3, target: GridPoint3, clearance_m: f64) -> bool {
-        let dr = target.r - radar.r;
-        let dc = target.c - radar.c;
-        let dh = target.h_asl_m - radar.h_asl_m;
-        let d_px = (dr * dr + dc * dc).sqrt();
-        let n = (d_px.ceil() as usize).max(1);
+        match self.los_mode {
+            LosMode::Fast => self.line_of_sight_fast(radar, target, clearance_m),
+            LosMode::Reference => self.line_of_sight_reference(radar, target, clearance_m),
+        }
+    }
+
+    /// The oracle: every sample of MODEL §1 evaluated in order.
+    pub fn line_of_sight_reference(
+        &self,
+        radar: GridPoint3,
+        target: GridPoint3,
+        clearance_m: f64,
+    ) -> bool {
+        let (dr, dc, dh) = (
+            target.r - radar.r,
+            target.c - radar.c,
+            target.h_asl_m - radar.h_asl_m,
+        );
+        let n = (((dr * dr + dc * dc).sqrt()).ceil() as usize).max(1);
         let inv = 1.0 / (n as f64 + 1.0);
-        // Walk from the target end: masking terrain is usually near a low-flying target, so a
-        // blocked ray is found after few samples. The set of samples is the same either way.
-        for i in (1..=n).rev() {
+        (1..=n).all(|i| {
             let l = i as f64 * inv;
-            let ray = radar.h_asl_m + l * dh;
-            // Skip samples that cannot block: the ray above the highest terrain of the block
-            // (an exact bound on the bilinear surface there). The set of samples is unchanged.
-            let (r, c) = (radar.r + l * dr, radar.c + l * dc);
-            if ray > self.block_bound(r, c) + clearance_m {
+            self.elevation(radar.r + l * dr, radar.c + l * dc) + clearance_m
+                < radar.h_asl_m + l * dh
+        })
+    }
+
+    /// The fast path: the same samples, marched from the target end (masking terrain is usually
+    /// near a low-flying target). A sample whose ray is above its 8 x 8-cell block maximum +
+    /// clearance cannot block and is not interpolated; when the ray is above the enclosing
+    /// 64 x 64-cell block's maximum, the whole run of samples that stays in that block with the
+    /// ray above its bound is skipped at once (the block index is monotone and the ray linear
+    /// along the ray, so a run is contiguous; its end is estimated, then fixed by testing the
+    /// exact predicate). Every skipped sample is one the reference finds clear.
+    pub fn line_of_sight_fast(
+        &self,
+        radar: GridPoint3,
+        target: GridPoint3,
+        clearance_m: f64,
+    ) -> bool {
+        let (dr, dc, dh) = (
+            target.r - radar.r,
+            target.c - radar.c,
+            target.h_asl_m - radar.h_asl_m,
+        );
+        let n = (((dr * dr + dc * dc).sqrt()).ceil() as usize).max(1);
+        let inv = 1.0 / (n as f64 + 1.0);
+        let at = |i: usize| {
+            let l = i as f64 * inv;
+            (radar.r + l * dr, radar.c + l * dc, radar.h_asl_m + l * dh)
+        };
+        let mut i = n;
+        while i >= 1 {
+            let (r, c, ray) = at(i);
+            let (bi, bj) = self.block_of(r, c);
+            if ray > self.block_max[bi * self.block_cols + bj] + clearance_m {
+                let (ci, cj) = (bi / COARSE, bj / COARSE);
+                let coarse = self.coarse_max[ci * self.coarse_cols + cj] + clearance_m;
+                if ray <= coarse {
+                    i -= 1;
+                    continue;
+                }
+                // Above the coarse block's maximum: skip the run of samples that stay in this
+                // coarse block with the ray above it. Estimated from where the ray leaves the
+                // block or drops to its bound, then corrected with the exact predicate (true at
+                // i, and true on one contiguous run ending at i).
+                let skip = |k: usize| {
+                    let (r2, c2, ray2) = at(k);
+                    let (b2i, b2j) = self.block_of(r2, c2);
+                    (b2i / COARSE, b2j / COARSE) == (ci, cj) && ray2 > coarse
+                };
+                let size = (BLOCK * COARSE) as f64;
+                let (sr, sc, sh) = (inv * dr, inv * dc, inv * dh);
+                let lower = |x0: f64, step: f64, lo_edge: f64, hi_edge: f64| -> f64 {
+                    if step > 0.0 {
+                        (lo_edge - x0) / step + 1.0
+                    } else if step < 0.0 {
+                        (hi_edge - x0) / step + 1.0
+                    } else {
+                        1.0
+                    }
+                };
+                let kr = lower(radar.r, sr, ci as f64 * size, (ci + 1) as f64 * size);
+                let kc = lower(radar.c, sc, cj as f64 * size, (cj + 1) as f64 * size);
+                let kh = if sh > 0.0 {
+                    (coarse - radar.h_asl_m) / sh + 1.0
+                } else {
+                    1.0
+                };
+                let est = kr.max(kc).max(kh).max(1.0);
+                let mut lo = if est < i as f64 { est as usize } else { i };
+                while lo < i && !skip(lo) {
+                    lo += 1;
+                }
+                while lo > 1 && skip(lo - 1) {
+                    lo -= 1;
+                }
+                i = lo - 1;
                 continue;
             }
             if self.elevation(r, c) + clearance_m >= ray {
                 return false;
             }
+            i -= 1;
         }
         true
     }
@@ -310,19 +440,25 @@ mod tests {
     }
 
     #[test]
-    fn block_bound_covers_the_bilinear_surface() {
-        // GIVEN a rough 37 x 29 grid WHEN sampling Ẑ densely THEN it never exceeds the block bound.
-        let z: Vec<f32> = (0..37 * 29).map(|i| ((i * 7919) % 1013) as f32).collect();
-        let t = Terrain::new(37, 29, 30.0, z, Georef::synthetic()).unwrap();
-        for k in 0..20_000 {
-            let r = (k as f64 * 0.618_033_988_7).fract() * 36.0;
-            let c = (k as f64 * 0.414_213_562_3).fract() * 28.0;
-            assert!(
-                t.elevation(r, c) <= t.block_bound(r, c) + 1e-9,
-                "at ({r}, {c})"
-            );
+    fn block_bounds_cover_the_bilinear_surface() {
+        // GIVEN a rough 137 x 129 grid WHEN sampling Ẑ densely THEN it never exceeds the fine
+        // block bound, nor that the coarse bound.
+        let z: Vec<f32> = (0..137 * 129).map(|i| ((i * 7919) % 1013) as f32).collect();
+        let t = Terrain::new(137, 129, 30.0, z, Georef::synthetic()).unwrap();
+        let bounds = |r: f64, c: f64| {
+            let (i, j) = t.block_of(r, c);
+            let fine = t.block_max[i * t.block_cols + j];
+            let coarse = t.coarse_max[(i / COARSE) * t.coarse_cols + j / COARSE];
+            (fine, coarse)
+        };
+        for k in 0..50_000 {
+            let r = (k as f64 * 0.618_033_988_7).fract() * 140.0 - 1.0;
+            let c = (k as f64 * 0.414_213_562_3).fract() * 131.0 - 1.0;
+            let (fine, coarse) = bounds(r, c);
+            assert!(t.elevation(r, c) < fine && fine <= coarse, "at ({r}, {c})");
         }
-        assert!(t.elevation(36.0, 28.0) <= t.block_bound(36.0, 28.0));
+        let (fine, _) = bounds(136.0, 128.0);
+        assert!(t.elevation(136.0, 128.0) < fine);
     }
 
     #[test]

@@ -1,0 +1,80 @@
+//! Whole MPC updates agree between the fast LOS and the reference sampled LOS: every
+//! rollout's feasible flag and rejection, and the chosen control, over the states of closed-loop
+//! flights (the default scenario and, when the fixtures are present, Big Tujunga).
+
+mod common;
+
+use risk_guidance::mpc::{Control, Mpc, MpcInput};
+use risk_guidance::radar::TrackForecast;
+use risk_guidance::sim::{Scenario, radar_truth, run_trial, tracks_at};
+use risk_guidance::terrain::LosMode;
+
+fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
+    let r = run_trial(sc, seed, &|_| {}).unwrap();
+    let reference_terrain = sc.terrain.clone().with_los_mode(LosMode::Reference);
+    assert_eq!(sc.terrain.los_mode(), LosMode::Fast);
+    let truth = radar_truth(sc, seed);
+    let (mut fast, mut slow) = (Mpc::new(sc.mpc), Mpc::new(sc.mpc));
+    let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
+    let mut compared = 0;
+    let mut prev = Control::default();
+    for (k, s) in r.samples.iter().enumerate().step_by(per_update * stride) {
+        let tracks = tracks_at(sc, &truth, s.t_s);
+        let mut outs = Vec::new();
+        for (mpc, terrain) in [(&mut fast, &sc.terrain), (&mut slow, &reference_terrain)] {
+            let fc = TrackForecast::new(terrain, &tracks);
+            let out = mpc.update(&MpcInput {
+                terrain,
+                detection: &sc.detection,
+                limits: sc.limits,
+                altitude_model: sc.sim.altitude_model,
+                state: s.state,
+                time_s: s.t_s,
+                prev_control: prev,
+                reference: &r.reference,
+                forecast: &fc,
+            });
+            outs.push(out);
+        }
+        assert_eq!(outs[0].control, outs[1].control, "update at t={}", s.t_s);
+        assert_eq!(outs[0].feasible, outs[1].feasible);
+        let (a, b) = (fast.last_rollouts(), slow.last_rollouts());
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert_eq!(
+                (x.feasible, x.reject),
+                (y.feasible, y.reject),
+                "rollout {}/{} at t={}",
+                x.first,
+                x.second,
+                s.t_s
+            );
+        }
+        prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
+        compared += 1;
+    }
+    compared
+}
+
+#[test]
+fn mpc_decisions_are_identical_with_the_reference_los_on_the_default_scenario() {
+    let sc = Scenario::embedded_default().unwrap();
+    let n = compare(&sc, 1, 3);
+    assert!(n >= 20, "{n} updates compared");
+}
+
+#[test]
+fn mpc_decisions_are_identical_with_the_reference_los_on_big_tujunga() {
+    let Some(dir) = common::dem_dir() else { return };
+    let sc = Scenario::load(
+        std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/config/scenarios/bigtujunga.yaml"
+        )),
+        Some(&dir),
+        None,
+    )
+    .unwrap();
+    let n = compare(&sc, 2, 4);
+    assert!(n >= 10, "{n} updates compared");
+}
