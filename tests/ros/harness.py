@@ -20,7 +20,7 @@ from pathlib import Path
 
 import rclpy
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path as NavPath
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -49,12 +49,13 @@ def secs(s):
 class NodeProcs:
     """Starts and restarts the two Rust nodes."""
 
-    def __init__(self, bin_dir, params, export_dir, log_dir, extra=(), external=False):
+    def __init__(self, bin_dir, params, export_dir, log_dir, extra=(), external=False, sim_time=True):
         # external: the nodes run elsewhere (docker compose); start/stop are no-ops.
         self.external = external
         self.bin_dir, self.params, self.log_dir = Path(bin_dir), params, Path(log_dir)
         self.dem = str(Path(export_dir) / "terrain.tif")
-        self.extra = list(extra)
+        self.extra = dict(extra)  # node name -> extra arguments
+        self.sim_time = sim_time
         self.procs, self.starts = {}, {}
 
     def start(self, name):
@@ -63,7 +64,7 @@ class NodeProcs:
         self.starts[name] = self.starts.get(name, 0) + 1
         log = open(self.log_dir / f"{name}.{self.starts[name]}.log", "w")
         cmd = [str(self.bin_dir / name), "--ros-args", "--params-file", self.params,
-               "-p", "use_sim_time:=true", "-p", f"dem:={self.dem}"] + self.extra
+               "-p", f"use_sim_time:={'true' if self.sim_time else 'false'}", "-p", f"dem:={self.dem}"] + list(self.extra.get(name, ()))
         self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
 
     def stop(self, name):
@@ -113,6 +114,8 @@ class Harness(Node):
         self.create_subscription(GuidanceCommand, "guidance_command", self._cb(self.cmds, "/guidance_command", "risk_guidance_msgs/msg/GuidanceCommand"), RELIABLE)
         self.create_subscription(PlanStatus, "plan_status", self._cb(self.pstat, "/plan_status", "risk_guidance_msgs/msg/PlanStatus"), RELIABLE)
         self.create_subscription(MpcStatus, "mpc_status", self._cb(self.mstat, "/mpc_status", "risk_guidance_msgs/msg/MpcStatus"), RELIABLE)
+        self.twists = []
+        self.create_subscription(TwistStamped, "cmd_vel", self._cb(self.twists, "/cmd_vel", "geometry_msgs/msg/TwistStamped"), RELIABLE)
         self.wall_of = {}  # id(msg) -> wall receive time
 
     def _cb(self, store, topic, msgtype):

@@ -45,7 +45,8 @@ def case_e2e(args, world, out):
     print("== end to end: default scenario, malformed input, id churn, node restarts, bag", flush=True)
     rec = Recorder()
     h = Harness(world, rec)
-    procs = NodeProcs(args.bin_dir, args.params, args.export, out, external=args.external_nodes)
+    procs = NodeProcs(args.bin_dir, args.params, args.export, out, external=args.external_nodes,
+                      extra={"mpc_node": ["-p", "publish_twist:=true"]})
     procs.start("global_planner_node")
     procs.start("mpc_node")
     f = Flight(h, world, procs, radars_of(world), args.rate)
@@ -145,6 +146,12 @@ def case_e2e(args, world, out):
           "bag values decode (first odometry x = the start)")
     check(rec.count.get("/guidance_command", 0) == rec.count.get("/mpc_status", -1),
           "one MpcStatus per GuidanceCommand received")
+    if not args.external_nodes:
+        pairs = list(zip(h.cmds, h.twists))
+        check(len(h.twists) == len(h.cmds) and all(
+            abs(t.twist.angular.z - c.heading_rate_rad_s) < 1e-12 and abs(t.twist.linear.z - c.climb_rate_m_s) < 1e-12
+            and abs(t.twist.linear.x - c.ground_speed_m_s) < 1e-12 and secs(t.header.stamp) == secs(c.stamp)
+            for c, t in pairs), f"a TwistStamped per command with the same rates ({len(h.twists)} twists)")
     return {
         "reached": reached, "sim_time_s": f.t, "wall_s": round(f.wall_s, 2), "real_time_factor": round(rtf, 1),
         "commands": len(f.cmd_stamps), "score": s,
@@ -252,6 +259,60 @@ def case_replan(args, world, out):
     return {"reached": reached, "score": s, **info}
 
 
+def case_period(args, world, out):
+    """Wall-clock operation (use_sim_time false): command period jitter of the real timer."""
+    print("== wall-clock control period (use_sim_time false, 10 periods)", flush=True)
+    rec = Recorder()
+    h = Harness(world, rec)
+    (out / "period").mkdir(exist_ok=True)
+    procs = NodeProcs(args.bin_dir, args.params, args.export, out / "period", sim_time=False)
+    procs.start("global_planner_node")
+    procs.start("mpc_node")
+    radars = radars_of(world)
+    s, g = world.sc["start"], world.sc["goal"]
+    from harness import Uav
+    uav = Uav(world, s["x_m"], s["y_m"], s["h_asl_m"], s["yaw_rad"])
+    period = world.sc["control_period_s"]
+    arrivals = []
+    try:
+        h.goal(g["x_m"], g["y_m"])
+        t_end = None
+        last_tracks = 0.0
+        t_start = time.monotonic()
+        while True:
+            now = time.time()
+            h.t_ns = int(now * 1e9)
+            h.odom(now, uav, 0.0, 0.0, world.uav["speed_mps"])
+            if now - last_tracks > 1.0:
+                h.tracks(now, radars)
+                last_tracks = now
+            n = len(h.cmds)
+            h.spin_for(0.1)
+            if len(h.cmds) > n:
+                arrivals.append(h.wall_of[id(h.cmds[-1])])
+            if t_end is None and h.refs:
+                t_end = time.monotonic() + 10 * period + 1.0
+            if t_end is not None and time.monotonic() > t_end:
+                break
+            if t_end is None and time.monotonic() - t_start > 60:
+                check(False, "a reference path within 60 s on the wall clock")
+                break
+    finally:
+        procs.stop_all()
+    stamps = [secs(c.stamp) for c in h.cmds]
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])][1:]
+    arr_gaps = [b - a for a, b in zip(arrivals, arrivals[1:])][1:]
+    check(len(gaps) >= 8, f"commands every period on the wall clock ({len(stamps)} commands)")
+    jit = [g - period for g in gaps] or [0.0]
+    arr_jit = [g - period for g in arr_gaps] or [0.0]
+    print(f"  stamp period jitter: max |gap - {period}| = {max(abs(j) for j in jit) * 1e3:.1f} ms; "
+          f"arrival jitter: max {max(abs(j) for j in arr_jit) * 1e3:.1f} ms, median {statistics.median([abs(j) for j in arr_jit]) * 1e3:.1f} ms")
+    return {"commands": len(stamps), "stamp_jitter_ms": {"max_abs": max(abs(j) for j in jit) * 1e3,
+                                                          "median_abs": statistics.median([abs(j) for j in jit]) * 1e3},
+            "arrival_jitter_ms": {"max_abs": max(abs(j) for j in arr_jit) * 1e3,
+                                  "median_abs": statistics.median([abs(j) for j in arr_jit]) * 1e3}}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin-dir", required=True)
@@ -260,7 +321,7 @@ def main():
     ap.add_argument("--msg-dir", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--rate", type=float, default=25.0)
-    ap.add_argument("--case", default="all", choices=["all", "e2e", "replan"])
+    ap.add_argument("--case", default="all", choices=["all", "e2e", "replan", "period"])
     ap.add_argument("--external-nodes", action="store_true",
                     help="the nodes are started elsewhere (docker compose): no restarts, e2e only")
     args = ap.parse_args()
@@ -274,6 +335,8 @@ def main():
             report["e2e"] = case_e2e(args, world, out)
         if args.case in ("all", "replan") and not args.external_nodes:
             report["replan"] = case_replan(args, world, out)
+        if args.case in ("all", "period") and not args.external_nodes:
+            report["period"] = case_period(args, world, out)
     finally:
         (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
         rclpy.try_shutdown()
