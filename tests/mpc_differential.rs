@@ -1,4 +1,5 @@
-//! Whole MPC updates agree between the fast LOS and the reference sampled LOS: every
+//! Whole MPC updates agree between the fast path (fast LOS, LOS answers shared between rollouts
+//! on one horizontal track) and the oracle (reference sampled LOS, nothing shared): every
 //! rollout's feasible flag and rejection, and the chosen control, over the states of closed-loop
 //! flights (the default scenario and, when the fixtures are present, Big Tujunga).
 
@@ -14,7 +15,12 @@ fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
     let reference_terrain = sc.terrain.clone().with_los_mode(LosMode::Reference);
     assert_eq!(sc.terrain.los_mode(), LosMode::Fast);
     let truth = radar_truth(sc, seed);
-    let (mut fast, mut slow) = (Mpc::new(sc.mpc), Mpc::new(sc.mpc));
+    assert!(sc.mpc.share_los);
+    let oracle = risk_guidance::mpc::MpcParams {
+        share_los: false,
+        ..sc.mpc
+    };
+    let (mut fast, mut slow) = (Mpc::new(sc.mpc), Mpc::new(oracle));
     let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
     let mut compared = 0;
     let mut prev = Control::default();
@@ -38,6 +44,8 @@ fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
         }
         assert_eq!(outs[0].control, outs[1].control, "update at t={}", s.t_s);
         assert_eq!(outs[0].feasible, outs[1].feasible);
+        assert_eq!(outs[0].status.best_cost, outs[1].status.best_cost);
+        assert_eq!(outs[0].status.feasible_count, outs[1].status.feasible_count);
         let (a, b) = (fast.last_rollouts(), slow.last_rollouts());
         assert_eq!(a.len(), b.len());
         for (x, y) in a.iter().zip(b) {

@@ -4,7 +4,7 @@ use serde::Serialize;
 
 use super::cost::{CostBreakdown, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
-use crate::radar::{DetectionModel, RadarSite};
+use crate::radar::{DetectionModel, LosMemo, RadarSite};
 use crate::terrain::{GridPoint3, Terrain};
 
 /// Why a rollout was rejected.
@@ -96,6 +96,8 @@ pub(crate) struct UpdateCtx<'a> {
     pub stall_radius_m: f64,
     /// Margin inside `[h_min, h_max]` required at checks under `strict` [m].
     pub agl_margin_m: f64,
+    /// LOS memo entries per check (the most sites at any check).
+    pub memo_stride: usize,
 }
 
 /// Result of propagating one segment.
@@ -114,7 +116,10 @@ impl UpdateCtx<'_> {
     /// Propagates `n_steps` steps of control `u` from `start` (steps `first_step+1 ..`),
     /// with `u_prev` the control before the segment. With `full == false` it stops at the
     /// first violation; with `full == true` it evaluates every check (fallback ranking).
-    /// `states`, when given, receives the state at every control instant.
+    /// `states`, when given, receives the state at every control instant. `memo`, when given,
+    /// shares LOS answers between calls that fly the same horizontal track (same start
+    /// position and heading, same heading rates): `memo_stride` entries per check, indexed like
+    /// `sites`; it changes no answer.
     #[allow(clippy::too_many_arguments)]
     pub fn propagate(
         &self,
@@ -126,6 +131,7 @@ impl UpdateCtx<'_> {
         terminal: bool,
         full: bool,
         mut states: Option<&mut Vec<UavState>>,
+        mut memo: Option<&mut [LosMemo]>,
     ) -> SegOut {
         let s = self.terrain.cell_size_m();
         let speed_px = self.limits.speed_mps / s;
@@ -176,11 +182,20 @@ impl UpdateCtx<'_> {
                         (raw, agl)
                     }
                 };
-                let sites = &self.sites[(step - 1) * self.n_sub + (sub - 1)];
+                let check = (step - 1) * self.n_sub + (sub - 1);
+                let sites = &self.sites[check];
                 let p = GridPoint3 { r, c, h_asl_m: h };
                 let instant = sub == self.n_sub;
+                let mut mm = memo
+                    .as_deref_mut()
+                    .map(|m| &mut m[check * self.memo_stride..(check + 1) * self.memo_stride]);
                 if full || instant {
-                    let m = self.det.fused(self.terrain, p, Some(psi), sites).metric;
+                    let m = match mm.as_deref_mut() {
+                        Some(m) => self
+                            .det
+                            .max_metric_memo(self.terrain, p, Some(psi), sites, m),
+                        None => self.det.max_metric(self.terrain, p, Some(psi), sites),
+                    };
                     out.peak_ratio = out.peak_ratio.max(m / self.eta);
                     if violation.is_none() && m >= self.hard {
                         violation = Some(RejectReason::Detected);
@@ -188,7 +203,11 @@ impl UpdateCtx<'_> {
                     if instant {
                         metric_end = m;
                     }
-                } else if violation.is_none() && self.det.exceeds(self.terrain, p, Some(psi), sites)
+                } else if violation.is_none()
+                    && match mm {
+                        Some(m) => self.det.exceeds_memo(self.terrain, p, Some(psi), sites, m),
+                        None => self.det.exceeds(self.terrain, p, Some(psi), sites),
+                    }
                 {
                     violation = Some(RejectReason::Detected);
                 }

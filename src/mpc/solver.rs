@@ -10,7 +10,7 @@ use super::stall::{StallDetector, StallParams};
 use super::{CandidateGrid, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
 use crate::planner::ReferencePath;
-use crate::radar::{DetectionModel, Forecast, RadarSite};
+use crate::radar::{DetectionModel, Forecast, LosMemo, RadarSite};
 use crate::terrain::Terrain;
 
 /// How the tracking term picks its reference points.
@@ -63,6 +63,9 @@ pub struct MpcParams {
     pub agl_margin_m: f64,
     /// Stall detection.
     pub stall: StallParams,
+    /// Share LOS answers between rollouts that fly the same horizontal track (exact: the
+    /// decisions are identical; `false` is the oracle of `tests/mpc_differential.rs`).
+    pub share_los: bool,
 }
 
 impl Default for MpcParams {
@@ -91,6 +94,7 @@ impl Default for MpcParams {
             stall_radius_m: 1500.0,
             agl_margin_m: 10.0,
             stall: StallParams::default(),
+            share_los: true,
         }
     }
 }
@@ -177,6 +181,8 @@ pub struct Mpc {
     params: MpcParams,
     first: Vec<SegOut>,
     evals: Vec<RolloutEval>,
+    /// The same evaluations in group order (groups of rollouts flying one horizontal track).
+    grouped: Vec<RolloutEval>,
     sites: Vec<Vec<RadarSite>>,
     stall: StallDetector,
     last_s: Option<f64>,
@@ -195,6 +201,7 @@ impl Mpc {
             params,
             first: Vec::with_capacity(max_pairs),
             evals: vec![RolloutEval::empty(); max_pairs * max_pairs],
+            grouped: vec![RolloutEval::empty(); max_pairs * max_pairs],
             sites: vec![Vec::new(); steps * 64],
             stall: StallDetector::default(),
             last_s: None,
@@ -304,7 +311,13 @@ impl Mpc {
             hard: p.hard_fraction * eta,
             stall_radius_m: p.stall_radius_m,
             agl_margin_m: p.agl_margin_m,
+            memo_stride: self.sites[..steps * n_sub]
+                .iter()
+                .map(Vec::len)
+                .max()
+                .unwrap_or(0),
         };
+        let memo_len = steps * n_sub * ctx.memo_stride;
         let u_prev = (
             inp.prev_control.heading_rate_rad_s,
             inp.prev_control.climb_rate_m_s,
@@ -313,44 +326,78 @@ impl Mpc {
 
         // First segments (shared by every rollout that starts with them).
         self.first.clear();
-        self.first.par_extend(
-            (0..np)
-                .into_par_iter()
-                .map(|a| ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, false, None)),
-        );
+        self.first.par_extend((0..np).into_par_iter().map(|a| {
+            ctx.propagate(
+                &state,
+                0,
+                p.n1,
+                controls[a],
+                u_prev,
+                false,
+                false,
+                None,
+                None,
+            )
+        }));
         let first = &self.first;
         let n_evals = np * np;
-        self.evals[..n_evals]
-            .par_iter_mut()
+        // Rollouts with the same two heading rates fly the same horizontal track (the climb
+        // rates change only the altitude), so they are evaluated together, sharing what is
+        // known of each check's LOS (`LosMemo`: visibility is monotone in altitude). Groups run
+        // in parallel; results land in candidate order, so nothing depends on scheduling.
+        let (n_omega, n_vz) = (grid.n_omega, grid.n_vz);
+        let group = n_vz * n_vz;
+        let member = |gidx: usize, m: usize| {
+            let (ia, ib) = (gidx / n_omega, gidx % n_omega);
+            (ia * n_vz + m / n_vz, ib * n_vz + m % n_vz)
+        };
+        self.grouped[..n_evals]
+            .par_chunks_mut(group)
             .enumerate()
-            .for_each(|(idx, ev)| {
-                let (a, b) = (idx / np, idx % np);
-                let fa = &first[a];
-                *ev = RolloutEval {
-                    first: a,
-                    second: b,
-                    ..RolloutEval::empty()
-                };
-                if fa.reject.is_some() {
-                    ev.reject = fa.reject;
-                    ev.cost = fa.cost;
-                    return;
-                }
-                let sb = ctx.propagate(
-                    &fa.end,
-                    p.n1,
-                    p.n2,
-                    controls[b],
-                    controls[a],
-                    true,
-                    false,
-                    None,
-                );
-                ev.cost = fa.cost.add(&sb.cost);
-                ev.reject = sb.reject;
-                ev.feasible = sb.reject.is_none();
-                ev.min_margin = fa.min_margin.min(sb.min_margin);
-            });
+            .for_each_init(
+                || vec![LosMemo::default(); memo_len],
+                |memo, (gidx, chunk)| {
+                    memo.fill(LosMemo::default());
+                    for (m, ev) in chunk.iter_mut().enumerate() {
+                        if !p.share_los {
+                            memo.fill(LosMemo::default());
+                        }
+                        let (a, b) = member(gidx, m);
+                        let fa = &first[a];
+                        *ev = RolloutEval {
+                            first: a,
+                            second: b,
+                            ..RolloutEval::empty()
+                        };
+                        if fa.reject.is_some() {
+                            ev.reject = fa.reject;
+                            ev.cost = fa.cost;
+                            continue;
+                        }
+                        let sb = ctx.propagate(
+                            &fa.end,
+                            p.n1,
+                            p.n2,
+                            controls[b],
+                            controls[a],
+                            true,
+                            false,
+                            None,
+                            Some(&mut memo[..]),
+                        );
+                        ev.cost = fa.cost.add(&sb.cost);
+                        ev.reject = sb.reject;
+                        ev.feasible = sb.reject.is_none();
+                        ev.min_margin = fa.min_margin.min(sb.min_margin);
+                    }
+                },
+            );
+        for gidx in 0..n_evals / group {
+            for m in 0..group {
+                let (a, b) = member(gidx, m);
+                self.evals[a * np + b] = self.grouped[gidx * group + m];
+            }
+        }
         self.n_evals = n_evals;
 
         // Deterministic argmin: cost, then candidate index.
@@ -377,29 +424,61 @@ impl Mpc {
                 // Fallback: evaluate every rollout fully; fewest terrain violations (never trade
                 // the ground for stealth), then fewest violating checks, then lowest peak M/η,
                 // then cost, then index.
-                self.evals[..n_evals]
-                    .par_iter_mut()
+                self.grouped[..n_evals]
+                    .par_chunks_mut(group)
                     .enumerate()
-                    .for_each(|(idx, ev)| {
-                        let (a, b) = (idx / np, idx % np);
-                        let fa =
-                            ctx.propagate(&state, 0, p.n1, controls[a], u_prev, false, true, None);
-                        let sb = ctx.propagate(
-                            &fa.end,
-                            p.n1,
-                            p.n2,
-                            controls[b],
-                            controls[a],
-                            true,
-                            true,
-                            None,
-                        );
-                        ev.cost = fa.cost.add(&sb.cost);
-                        ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
-                        ev.violations = fa.violations + sb.violations;
-                        ev.terrain_violations = fa.terrain_violations + sb.terrain_violations;
-                        ev.min_margin = fa.min_margin.min(sb.min_margin);
-                    });
+                    .for_each_init(
+                        || vec![LosMemo::default(); memo_len],
+                        |memo, (gidx, chunk)| {
+                            memo.fill(LosMemo::default());
+                            for (m, ev) in chunk.iter_mut().enumerate() {
+                                if !p.share_los {
+                                    memo.fill(LosMemo::default());
+                                }
+                                let (a, b) = member(gidx, m);
+                                let fa = ctx.propagate(
+                                    &state,
+                                    0,
+                                    p.n1,
+                                    controls[a],
+                                    u_prev,
+                                    false,
+                                    true,
+                                    None,
+                                    Some(&mut memo[..]),
+                                );
+                                let sb = ctx.propagate(
+                                    &fa.end,
+                                    p.n1,
+                                    p.n2,
+                                    controls[b],
+                                    controls[a],
+                                    true,
+                                    true,
+                                    None,
+                                    Some(&mut memo[..]),
+                                );
+                                ev.cost = fa.cost.add(&sb.cost);
+                                ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
+                                ev.violations = fa.violations + sb.violations;
+                                ev.terrain_violations =
+                                    fa.terrain_violations + sb.terrain_violations;
+                                ev.min_margin = fa.min_margin.min(sb.min_margin);
+                            }
+                        },
+                    );
+                for gidx in 0..n_evals / group {
+                    for m in 0..group {
+                        let (a, b) = member(gidx, m);
+                        let g = self.grouped[gidx * group + m];
+                        let ev = &mut self.evals[a * np + b];
+                        ev.cost = g.cost;
+                        ev.peak_ratio = g.peak_ratio;
+                        ev.violations = g.violations;
+                        ev.terrain_violations = g.terrain_violations;
+                        ev.min_margin = g.min_margin;
+                    }
+                }
                 let evals = &self.evals[..n_evals];
                 let i = (0..n_evals)
                     .min_by(|&i, &j| {
@@ -435,6 +514,7 @@ impl Mpc {
             false,
             true,
             Some(&mut predicted),
+            None,
         );
         ctx.propagate(
             &fa.end,
@@ -445,6 +525,7 @@ impl Mpc {
             true,
             true,
             Some(&mut predicted),
+            None,
         );
         let (w, vz) = controls[a];
         MpcOutput {

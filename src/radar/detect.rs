@@ -51,6 +51,55 @@ impl RadarSite {
     }
 }
 
+/// What is known of the LOS from one radar site to one horizontal target position at various
+/// altitudes. The sampled LOS is monotone in the target altitude (raising the target raises the
+/// ray at every sample, in floating point too), so a visible altitude proves every higher one
+/// visible and a blocked altitude every lower one blocked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LosMemo {
+    /// Lowest altitude found visible [m ASL] (+∞: none yet).
+    pub visible_from: f64,
+    /// Highest altitude found blocked [m ASL] (−∞: none yet).
+    pub blocked_to: f64,
+}
+
+impl Default for LosMemo {
+    fn default() -> Self {
+        LosMemo {
+            visible_from: f64::INFINITY,
+            blocked_to: f64::NEG_INFINITY,
+        }
+    }
+}
+
+impl LosMemo {
+    /// The LOS answer at `uav` (its horizontal position fixed for this memo), from memory when
+    /// implied, else computed and remembered.
+    #[inline]
+    pub fn line_of_sight(
+        &mut self,
+        terrain: &Terrain,
+        site: &RadarSite,
+        uav: GridPoint3,
+        clearance_m: f64,
+    ) -> bool {
+        let h = uav.h_asl_m;
+        if h >= self.visible_from {
+            return true;
+        }
+        if h <= self.blocked_to {
+            return false;
+        }
+        let v = terrain.line_of_sight(site.point(), uav, clearance_m);
+        if v {
+            self.visible_from = h;
+        } else {
+            self.blocked_to = h;
+        }
+        v
+    }
+}
+
 /// Fused detection at one UAV position.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FusedDetection {
@@ -142,6 +191,71 @@ impl DetectionModel {
             }
         }
         0.0
+    }
+
+    /// [`DetectionModel::max_metric`] with LOS answers shared through `memo` (one entry per
+    /// site, for calls at the same horizontal position): the same value.
+    pub fn max_metric_memo(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        memo: &mut [LosMemo],
+    ) -> f64 {
+        let s = terrain.cell_size_m();
+        let mut cand: [(f64, usize); 16] = [(0.0, 0); 16];
+        if sites.len() > cand.len() || memo.len() < sites.len() {
+            return self.max_metric(terrain, uav, psi_rad, sites);
+        }
+        let mut n = 0;
+        for (i, site) in sites.iter().enumerate() {
+            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
+            let range = (dr * dr + dc * dc).sqrt() * s;
+            let (gate, k) = self.gate_and_constant(site);
+            if range > gate {
+                continue;
+            }
+            let sigma = self.sigma_towards(uav, psi_rad, site);
+            cand[n] = (k * sigma / range.max(1.0).powi(4), i);
+            n += 1;
+        }
+        let cand = &mut cand[..n];
+        cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        for &(bound, i) in cand.iter() {
+            if memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m) {
+                return bound;
+            }
+        }
+        0.0
+    }
+
+    /// [`DetectionModel::exceeds`] with LOS answers shared through `memo`: the same answer.
+    pub fn exceeds_memo(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        memo: &mut [LosMemo],
+    ) -> bool {
+        if memo.len() < sites.len() {
+            return self.exceeds(terrain, uav, psi_rad, sites);
+        }
+        let s2 = terrain.cell_size_m() * terrain.cell_size_m();
+        sites.iter().zip(memo.iter_mut()).any(|(site, m)| {
+            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
+            let range2 = (dr * dr + dc * dc) * s2;
+            let (gate, k) = self.gate_and_constant(site);
+            if range2 > gate * gate {
+                return false;
+            }
+            let sigma = self.sigma_towards(uav, psi_rad, site);
+            if range2.max(1.0) * range2.max(1.0) > k * sigma / self.eta {
+                return false;
+            }
+            m.line_of_sight(terrain, site, uav, self.los_clearance_m)
+        })
     }
 
     /// Whether the fused metric reaches `threshold` (`max_metric(..) >= threshold`), with an
