@@ -1,5 +1,6 @@
 //! Speed benchmarks: one MPC update at the paper's configuration (2025 rollouts, 12 steps,
-//! 3 radars in range, real 30 m DEM) and Risk-A* on the default and a real-DEM scenario.
+//! 3 radars in range, real 30 m DEM), in stall mode (4225) and on the oracle path (reference
+//! LOS, no sharing) side by side, and Risk-A* on the default and a real-DEM scenario.
 //! `cargo bench --bench guidance`; medians are reported in docs/PERFORMANCE.md.
 
 use std::path::PathBuf;
@@ -57,19 +58,52 @@ fn mpc_update(c: &mut Criterion) {
         .collect();
     let mut g = c.benchmark_group("mpc");
     g.sample_size(40);
-    let mut mpc = Mpc::new(sc.mpc);
-    let mut k = 0usize;
-    g.bench_function(
-        "update_2025_rollouts_12_steps_3_radars_bigtujunga30m",
-        |b| {
+    let oracle_terrain = sc
+        .terrain
+        .clone()
+        .with_los_mode(risk_guidance::terrain::LosMode::Reference);
+    let stall = risk_guidance::mpc::MpcParams {
+        grid: sc.mpc.stall_grid,
+        ..sc.mpc
+    };
+    let oracle = risk_guidance::mpc::MpcParams {
+        share_los: false,
+        ..sc.mpc
+    };
+    // (name, parameters, terrain, candidates): the fast path, stall mode, and the oracle
+    // (reference sampled LOS, no sharing) measured side by side.
+    let cases = [
+        (
+            "update_2025_rollouts_12_steps_3_radars_bigtujunga30m",
+            sc.mpc,
+            &sc.terrain,
+            2025,
+        ),
+        (
+            "update_4225_stall_rollouts_12_steps_3_radars_bigtujunga30m",
+            stall,
+            &sc.terrain,
+            4225,
+        ),
+        (
+            "update_2025_oracle_reference_los_no_sharing_bigtujunga30m",
+            oracle,
+            &oracle_terrain,
+            2025,
+        ),
+    ];
+    for (name, params, terrain, n) in cases {
+        let mut mpc = Mpc::new(params);
+        let mut k = 0usize;
+        g.bench_function(name, |b| {
             b.iter(|| {
                 let (state, t) = states[k % states.len()];
                 k += 1;
                 let tracks = tracks_at(&sc, &truth, t);
-                let fc = TrackForecast::new(&sc.terrain, &tracks);
+                let fc = TrackForecast::new(terrain, &tracks);
                 mpc.reset_tracking();
                 let out = mpc.update(&MpcInput {
-                    terrain: &sc.terrain,
+                    terrain,
                     detection: &sc.detection,
                     limits: sc.limits,
                     altitude_model: sc.sim.altitude_model,
@@ -79,11 +113,11 @@ fn mpc_update(c: &mut Criterion) {
                     reference: &reference,
                     forecast: &fc,
                 });
-                assert_eq!(out.status.candidates, 2025);
+                assert_eq!(out.status.candidates, n);
                 out.control
             })
-        },
-    );
+        });
+    }
     g.finish();
 }
 

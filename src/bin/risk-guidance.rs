@@ -390,12 +390,13 @@ fn simulate(
     }
     let m = summary.mpc_solve_ms;
     println!(
-        "success {}/{} | MPC solve ms: mean {:.1}, median {:.1}, p95 {:.1}, max {:.1} over {} updates | wall {:.1} s",
+        "success {}/{} | MPC solve ms: mean {:.1}, median {:.1}, p95 {:.1}, p99 {:.1}, max {:.1} over {} updates | wall {:.1} s",
         summary.successes,
         trials,
         m.mean,
         m.median,
         m.p95,
+        m.p99,
         m.max,
         m.count,
         t0.elapsed().as_secs_f64()

@@ -358,7 +358,9 @@ impl Mpc {
                 || vec![LosMemo::default(); memo_len],
                 |memo, (gidx, chunk)| {
                     memo.fill(LosMemo::default());
-                    for (m, ev) in chunk.iter_mut().enumerate() {
+                    // Highest climb rates first: a blocked ray at a higher altitude answers
+                    // every lower one (the order changes no result, only the work).
+                    for (m, ev) in chunk.iter_mut().enumerate().rev() {
                         if !p.share_los {
                             memo.fill(LosMemo::default());
                         }
@@ -431,7 +433,7 @@ impl Mpc {
                         || vec![LosMemo::default(); memo_len],
                         |memo, (gidx, chunk)| {
                             memo.fill(LosMemo::default());
-                            for (m, ev) in chunk.iter_mut().enumerate() {
+                            for (m, ev) in chunk.iter_mut().enumerate().rev() {
                                 if !p.share_los {
                                     memo.fill(LosMemo::default());
                                 }

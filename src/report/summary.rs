@@ -16,6 +16,8 @@ pub struct SolveStats {
     pub median: f64,
     /// 95th percentile (nearest rank).
     pub p95: f64,
+    /// 99th percentile (nearest rank).
+    pub p99: f64,
     /// Maximum.
     pub max: f64,
     /// Number of updates.
@@ -30,6 +32,7 @@ impl SolveStats {
                 mean: 0.0,
                 median: 0.0,
                 p95: 0.0,
+                p99: 0.0,
                 max: 0.0,
                 count: 0,
             };
@@ -41,6 +44,7 @@ impl SolveStats {
             mean: v.iter().sum::<f64>() / v.len() as f64,
             median: rank(0.5),
             p95: rank(0.95),
+            p99: rank(0.99),
             max: v[v.len() - 1],
             count: v.len(),
         }
@@ -194,8 +198,8 @@ mod tests {
         let v: Vec<f64> = (1..=20).map(f64::from).collect();
         let s = SolveStats::of(&v);
         assert_eq!(
-            (s.mean, s.median, s.p95, s.max, s.count),
-            (10.5, 10.0, 19.0, 20.0, 20)
+            (s.mean, s.median, s.p95, s.p99, s.max, s.count),
+            (10.5, 10.0, 19.0, 20.0, 20.0, 20)
         );
     }
 }
