@@ -466,4 +466,31 @@ mod tests {
         );
         assert!((m2 / m1 - 2.0).abs() < 1e-9);
     }
+
+    #[test]
+    fn los_memo_answers_like_the_terrain_at_every_altitude() {
+        // A ridge between radar and target: the target is masked below some altitude only.
+        let mut z = vec![0.0f32; 60 * 60];
+        for r in 0..60 {
+            z[r * 60 + 30] = 120.0;
+        }
+        let t = Terrain::new(60, 60, 30.0, z, Georef::synthetic()).unwrap();
+        let site = RadarSite::on_terrain(&t, 30.0, 5.0, 15.0);
+        let mut memo = LosMemo::default();
+        let mut seen = (false, false);
+        // Altitudes in a scrambled order, so that answers come from memory as well.
+        for k in 0..400 {
+            let h = ((k * 7919) % 400) as f64;
+            let uav = GridPoint3 {
+                r: 30.0,
+                c: 55.0,
+                h_asl_m: h,
+            };
+            let direct = t.line_of_sight(site.point(), uav, 0.0);
+            assert_eq!(memo.line_of_sight(&t, &site, uav, 0.0), direct, "h = {h}");
+            seen = (seen.0 | direct, seen.1 | !direct);
+        }
+        assert!(seen.0 && seen.1, "both outcomes occur");
+        assert!(memo.blocked_to < memo.visible_from);
+    }
 }
