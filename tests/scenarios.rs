@@ -78,7 +78,10 @@ fn impossible_scenario_reports_failure() {
     assert_ne!(yaml, risk_guidance::sim::DEFAULT_SCENARIO_YAML);
     let sc = Scenario::from_yaml(&yaml, "impossible", None, None).unwrap();
     match run_trial(&sc, 1, &|_| {}) {
-        Err(SimError::Plan(e)) => assert!(e.to_string().contains("no valid path"), "{e}"),
+        Err(SimError::Plan(e)) => {
+            let why = std::error::Error::source(&e).map(|s| s.to_string()).unwrap_or_default();
+            assert!(why.contains("no valid path"), "{e}: {why}");
+        }
         Ok(r) => assert!(
             !r.metrics.success && r.metrics.exposure_time_s > 0.0,
             "claimed success next to a radar"

@@ -53,8 +53,8 @@ impl Method {
 /// Why a reference could not be generated.
 #[derive(Debug, thiserror::Error)]
 pub enum ReferenceError {
-    /// Risk-A* failed.
-    #[error("Risk-A*: {0}")]
+    /// Risk-A* failed (the planner's error is the source, shown after it in a chain).
+    #[error("Risk-A*")]
     RiskAstar(#[from] PlanError),
     /// A geometry-only generator found no path.
     #[error("{0}: no path")]
