@@ -120,15 +120,30 @@ fn main() {
     let rss0 = peak_rss_mib();
     let base = sc.mpc;
     println!("## MPC update vs candidates (Big Tujunga, 3 radars, 5 checks per step)\n");
-    println!("| candidates | grid per segment | median [ms] | per 1000 candidates [ms] | fallback updates of 32 |\n|---|---|---|---|---|");
+    println!(
+        "| candidates | grid per segment | median [ms] | per 1000 candidates [ms] | fallback updates of 32 |\n|---|---|---|---|---|"
+    );
     for (no, nv) in [(9, 5), (13, 5), (13, 7)] {
-        let p = MpcParams { grid: CandidateGrid { n_omega: no, n_vz: nv }, ..base };
+        let p = MpcParams {
+            grid: CandidateGrid {
+                n_omega: no,
+                n_vz: nv,
+            },
+            ..base
+        };
         let (ms, n, fb) = mpc_ms(&sc, p, 0);
-        println!("| {n} | {no} × {nv} | {ms:.2} | {:.2} | {fb} |", ms / n as f64 * 1e3);
+        println!(
+            "| {n} | {no} × {nv} | {ms:.2} | {:.2} | {fb} |",
+            ms / n as f64 * 1e3
+        );
     }
     let rss_mpc = peak_rss_mib();
-    println!("\n## MPC update vs radars (2025 candidates; the scenario's 3 plus static radars on a lattice)\n");
-    println!("| radars | median [ms] | per radar [ms] | fallback updates of 32 |\n|---|---|---|---|");
+    println!(
+        "\n## MPC update vs radars (2025 candidates; the scenario's 3 plus static radars on a lattice)\n"
+    );
+    println!(
+        "| radars | median [ms] | per radar [ms] | fallback updates of 32 |\n|---|---|---|---|"
+    );
     for total in [1usize, 3, 10, 30] {
         let (ms, _, fb) = if total == 1 {
             // One radar: the scenario's first only.
@@ -141,16 +156,23 @@ fn main() {
         println!("| {total} | {ms:.2} | {:.2} | {fb} |", ms / total as f64);
     }
     println!("\n## MPC update vs sub-steps per control step (2025 candidates, 3 radars)\n");
-    println!("| checks per step | max_check_spacing_m | median [ms] | fallback updates of 32 |\n|---|---|---|---|");
+    println!(
+        "| checks per step | max_check_spacing_m | median [ms] | fallback updates of 32 |\n|---|---|---|---|"
+    );
     let step_m = sc.limits.speed_mps * base.dt_s;
     for n_sub in [1usize, 5, 10] {
         let spacing = step_m / n_sub as f64 + 1e-6;
-        let p = MpcParams { max_check_spacing_m: spacing, ..base };
+        let p = MpcParams {
+            max_check_spacing_m: spacing,
+            ..base
+        };
         let (ms, _, fb) = mpc_ms(&sc, p, 0);
         println!("| {n_sub} | {spacing:.1} | {ms:.2} | {fb} |");
     }
     println!("\n## Risk-A* vs route length (goal moved along the start → goal line)\n");
-    println!("| scenario | straight distance [km] | expansions | time [s] | expansions/s | down-sampling |\n|---|---|---|---|---|---|");
+    println!(
+        "| scenario | straight distance [km] | expansions | time [s] | expansions/s | down-sampling |\n|---|---|---|---|---|---|"
+    );
     let default = Scenario::embedded_default().expect("default");
     for (name, s0) in [("bigtujunga", &sc), ("default", &default)] {
         let truth = radar_truth(s0, 1);

@@ -79,7 +79,9 @@ fn impossible_scenario_reports_failure() {
     let sc = Scenario::from_yaml(&yaml, "impossible", None, None).unwrap();
     match run_trial(&sc, 1, &|_| {}) {
         Err(SimError::Plan(e)) => {
-            let why = std::error::Error::source(&e).map(|s| s.to_string()).unwrap_or_default();
+            let why = std::error::Error::source(&e)
+                .map(|s| s.to_string())
+                .unwrap_or_default();
             assert!(why.contains("no valid path"), "{e}: {why}");
         }
         Ok(r) => assert!(
