@@ -106,6 +106,11 @@ fn mpc_ms(sc: &Scenario, params: MpcParams, extra: usize) -> (f64, usize, usize)
 }
 
 fn main() {
+    // `cargo test --all-targets` runs bench binaries without `--bench`: nothing to measure then.
+    if !std::env::args().any(|a| a == "--bench") {
+        println!("scaling: run with `cargo bench --bench scaling`");
+        return;
+    }
     let dir = std::env::var_os("RISK_GUIDANCE_DATA_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/dem"));

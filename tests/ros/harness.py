@@ -230,7 +230,7 @@ class Flight:
         self.wait_for(lambda: len(h.refs) > 0, 120, "the first reference path", tracks_every=0.3)
         self.first_ref_wall = time.monotonic()
         next_track_t = 0.0
-        wall0 = time.monotonic()
+        wall0 = start_wall = time.monotonic()
         reached = False
         while self.t < t_max:
             for ev in list(self.events):
@@ -241,9 +241,13 @@ class Flight:
             last_stamp = secs(h.cmds[-1].stamp) if h.cmds else None
             if last_stamp is None or self.t >= last_stamp + period - 1e-6:
                 n = len(h.cmds)
-                self.holds.append(self.wait_for(
+                held = self.wait_for(
                     lambda: len(h.cmds) > n and secs(h.cmds[-1].stamp) >= self.t - period + 1e-6,
-                    self.hold_timeout, "a guidance command"))
+                    self.hold_timeout, "a guidance command")
+                self.holds.append(held)
+                # The clock was held: keep the real-time factor from here on instead of
+                # catching up (which would run the nodes far faster than `rate`).
+                wall0 += held
             if h.cmds and (self.cmd is None or h.cmds[-1] is not self.cmd):
                 self.cmd = h.cmds[-1]
                 self.cmd_stamps.append(secs(self.cmd.stamp))
@@ -262,7 +266,7 @@ class Flight:
             if math.hypot(self.uav.x - g["x_m"], self.uav.y - g["y_m"]) <= goal_radius:
                 reached = True
                 break
-        self.wall_s = time.monotonic() - wall0
+        self.wall_s = time.monotonic() - start_wall  # holds included
         self.reached = reached
         return reached
 

@@ -91,10 +91,17 @@ def case_e2e(args, world, out):
 
     f.events = [(20.0, malformed), (30.0, ghost(1)), (31.0, ghost(2)), (32.0, ghost(3)), (33.0, ghost(None))]
     if not args.external_nodes:
-        f.events += [(60.0, restart("mpc_node")), (120.0, restart("global_planner_node"))]
+        f.events += [(60.0, restart("mpc_node")), (100.0, restart("global_planner_node"))]
     t0 = time.monotonic()
     try:
         reached = f.run(t_max=900.0, goal_radius=world.sc["goal_radius_m"])
+        if "refs_before_global_planner_node" in marks:
+            # Recovery is judged, not its speed: give a late replan time to arrive.
+            try:
+                f.wait_for(lambda: len(h.refs) > marks["refs_before_global_planner_node"], 20.0,
+                           "the restarted planner's path")
+            except AssertionError:
+                pass
     finally:
         # Let the last statuses arrive, then stop the nodes.
         h.spin_for(0.5)
@@ -320,7 +327,7 @@ def main():
     ap.add_argument("--export", required=True)
     ap.add_argument("--msg-dir", required=True)
     ap.add_argument("--out", required=True)
-    ap.add_argument("--rate", type=float, default=25.0)
+    ap.add_argument("--rate", type=float, default=40.0)
     ap.add_argument("--case", default="all", choices=["all", "e2e", "replan", "period"])
     ap.add_argument("--external-nodes", action="store_true",
                     help="the nodes are started elsewhere (docker compose): no restarts, e2e only")
