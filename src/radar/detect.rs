@@ -153,7 +153,6 @@ impl DetectionModel {
         self.eta
     }
 
-    /// Horizontal range [m] between a UAV grid position and a radar.
     /// The fused metric `M = max_m M_m` alone: the same value as `fused(..).metric`, computed
     /// with fewer LOS tests. Each radar's metric without the LOS gate is an upper bound of its
     /// `M_m`; radars are visited in decreasing bound and the LOS test is skipped for any whose
@@ -165,32 +164,10 @@ impl DetectionModel {
         psi_rad: Option<f64>,
         sites: &[RadarSite],
     ) -> f64 {
-        let s = terrain.cell_size_m();
-        let mut cand: [(f64, usize); 16] = [(0.0, 0); 16];
-        if sites.len() > cand.len() {
-            return self.fused(terrain, uav, psi_rad, sites).metric;
-        }
-        let mut n = 0;
-        for (i, site) in sites.iter().enumerate() {
-            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
-            let range = (dr * dr + dc * dc).sqrt() * s;
-            let (gate, k) = self.gate_and_constant(site);
-            if range > gate {
-                continue;
-            }
-            let sigma = self.sigma_towards(uav, psi_rad, site);
-            cand[n] = (k * sigma / range.max(1.0).powi(4), i);
-            n += 1;
-        }
-        let cand = &mut cand[..n];
-        cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        for &(bound, i) in cand.iter() {
-            if terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m) {
-                // The largest bound that is visible is the max: every later bound is smaller.
-                return bound;
-            }
-        }
-        0.0
+        self.max_metric_by(terrain, uav, psi_rad, sites, |i| {
+            terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m)
+        })
+        .unwrap_or_else(|| self.fused(terrain, uav, psi_rad, sites).metric)
     }
 
     /// [`DetectionModel::max_metric`] with LOS answers shared through `memo` (one entry per
@@ -203,10 +180,30 @@ impl DetectionModel {
         sites: &[RadarSite],
         memo: &mut [LosMemo],
     ) -> f64 {
+        if memo.len() < sites.len() {
+            return self.max_metric(terrain, uav, psi_rad, sites);
+        }
+        self.max_metric_by(terrain, uav, psi_rad, sites, |i| {
+            memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m)
+        })
+        .unwrap_or_else(|| self.fused(terrain, uav, psi_rad, sites).metric)
+    }
+
+    /// The max-metric search with LOS answered by `los(site index)`; `None` for more than 16
+    /// sites (the callers then use `fused`).
+    #[inline]
+    fn max_metric_by(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        mut los: impl FnMut(usize) -> bool,
+    ) -> Option<f64> {
         let s = terrain.cell_size_m();
         let mut cand: [(f64, usize); 16] = [(0.0, 0); 16];
-        if sites.len() > cand.len() || memo.len() < sites.len() {
-            return self.max_metric(terrain, uav, psi_rad, sites);
+        if sites.len() > cand.len() {
+            return None;
         }
         let mut n = 0;
         for (i, site) in sites.iter().enumerate() {
@@ -222,12 +219,12 @@ impl DetectionModel {
         }
         let cand = &mut cand[..n];
         cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        for &(bound, i) in cand.iter() {
-            if memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m) {
-                return bound;
-            }
-        }
-        0.0
+        // The largest bound that is visible is the max: every later bound is smaller.
+        Some(
+            cand.iter()
+                .find(|&&(_, i)| los(i))
+                .map_or(0.0, |&(bound, _)| bound),
+        )
     }
 
     /// [`DetectionModel::exceeds`] with LOS answers shared through `memo`: the same answer.
@@ -242,8 +239,23 @@ impl DetectionModel {
         if memo.len() < sites.len() {
             return self.exceeds(terrain, uav, psi_rad, sites);
         }
+        self.exceeds_by(terrain, uav, psi_rad, sites, |i| {
+            memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m)
+        })
+    }
+
+    /// The hard check with LOS answered by `los(site index)`.
+    #[inline]
+    fn exceeds_by(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        mut los: impl FnMut(usize) -> bool,
+    ) -> bool {
         let s2 = terrain.cell_size_m() * terrain.cell_size_m();
-        sites.iter().zip(memo.iter_mut()).any(|(site, m)| {
+        sites.iter().enumerate().any(|(i, site)| {
             let (dr, dc) = (uav.r - site.r, uav.c - site.c);
             let range2 = (dr * dr + dc * dc) * s2;
             let (gate, k) = self.gate_and_constant(site);
@@ -251,10 +263,11 @@ impl DetectionModel {
                 return false;
             }
             let sigma = self.sigma_towards(uav, psi_rad, site);
+            // Metric ≥ η  <=>  r⁴ ≤ K σ / η.
             if range2.max(1.0) * range2.max(1.0) > k * sigma / self.eta {
                 return false;
             }
-            m.line_of_sight(terrain, site, uav, self.los_clearance_m)
+            los(i)
         })
     }
 
@@ -293,6 +306,7 @@ impl DetectionModel {
         (gate, self.eta * gate.powi(4) / sref)
     }
 
+    /// Horizontal range [m] between a UAV grid position and a radar.
     #[inline]
     fn range_m(&self, terrain: &Terrain, r: f64, c: f64, site: &RadarSite) -> f64 {
         let (dr, dc) = (r - site.r, c - site.c);
@@ -373,20 +387,8 @@ impl DetectionModel {
         psi_rad: Option<f64>,
         sites: &[RadarSite],
     ) -> bool {
-        let s2 = terrain.cell_size_m() * terrain.cell_size_m();
-        sites.iter().any(|site| {
-            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
-            let range2 = (dr * dr + dc * dc) * s2;
-            let (gate, k) = self.gate_and_constant(site);
-            if range2 > gate * gate {
-                return false;
-            }
-            let sigma = self.sigma_towards(uav, psi_rad, site);
-            // Metric ≥ η  <=>  r⁴ ≤ K σ / η.
-            if range2.max(1.0) * range2.max(1.0) > k * sigma / self.eta {
-                return false;
-            }
-            terrain.line_of_sight(site.point(), uav, self.los_clearance_m)
+        self.exceeds_by(terrain, uav, psi_rad, sites, |i| {
+            terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m)
         })
     }
 }
