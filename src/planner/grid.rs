@@ -130,11 +130,27 @@ impl<'a> LayeredGrid<'a> {
         )
     }
 
+    /// Horizontal length of one move [m] (the value `for_each_successor` reports).
+    pub fn move_length_m(&self, diagonal: bool) -> f64 {
+        let s = self.horizontal_scale_m();
+        if diagonal {
+            s * std::f64::consts::SQRT_2
+        } else {
+            s
+        }
+    }
+
+    /// Horizontal length of the move between adjacent nodes `a → b` [m].
+    pub fn move_length_between_m(&self, a: NodeId, b: NodeId) -> f64 {
+        let (ia, ja, _) = self.decode(a);
+        let (ib, jb, _) = self.decode(b);
+        self.move_length_m(ia != ib && ja != jb)
+    }
+
     /// Calls `visit(neighbour, horizontal_distance_m, distance_3d_m)` for every feasible edge
     /// out of `n`: 8-connected, layer change within `v_z,max · Δt`, clearance along the edge.
     pub fn for_each_successor(&self, n: NodeId, mut visit: impl FnMut(NodeId, f64, f64)) {
         let (i, j, l) = self.decode(n);
-        let s = self.terrain.cell_size_m() * self.factor as f64;
         let h = self.h0_m + l as f64 * self.layer_spacing_m;
         for (di, dj) in MOVES {
             let (ni, nj) = (i as i32 + di, j as i32 + dj);
@@ -142,11 +158,7 @@ impl<'a> LayeredGrid<'a> {
                 continue;
             }
             let (ni, nj) = (ni as usize, nj as usize);
-            let d_xy = if di != 0 && dj != 0 {
-                s * std::f64::consts::SQRT_2
-            } else {
-                s
-            };
+            let d_xy = self.move_length_m(di != 0 && dj != 0);
             let max_dh = self.limits.vz_max_mps * d_xy / self.limits.speed_mps;
             let k = (max_dh / self.layer_spacing_m + 1e-9).floor() as i32;
             let (lo, hi) = self.layer_range(ni, nj);

@@ -4,6 +4,12 @@
 //! `g(q_j) = g(q_i) + w_d · d(q_i, q_j) + λ · exp(−(η − M(q_j, t̂_j)) / κ)`, heuristic
 //! `w_d · s‖p − p_goal‖` (horizontal: any layer of the goal cell is accepted, so this lower
 //! bound is admissible and consistent; the risk term is non-negative).
+//!
+//! The heuristic is the octile distance (the shortest 8-connected horizontal path, ≥ the
+//! straight line) plus the risk term's floor `λ·exp(−η/κ)` (at `M = 0`) times the fewest moves
+//! to the goal cell (the Chebyshev distance): every move costs at least its horizontal length
+//! and that floor, and each move changes either distance by at most its own share, so the
+//! heuristic stays admissible and consistent and the search returns an optimal path.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -52,6 +58,12 @@ pub struct RiskAstarParams {
     pub resample_step_m: f64,
     /// Radar forecast time quantum [s] (positions are looked up at this resolution).
     pub forecast_step_s: f64,
+    /// Lazy evaluation (default): a successor is queued with the lower bound of its cost (the
+    /// risk term at `M = 0`) and its radar tests (node metric, edge checks) run only when it
+    /// is popped; most queued successors are never popped. `false` = the eager search (every
+    /// successor tested when generated), kept as the oracle: both return an optimal path of
+    /// the same cost.
+    pub lazy: bool,
 }
 
 impl Default for RiskAstarParams {
@@ -71,6 +83,7 @@ impl Default for RiskAstarParams {
             max_time_s: 120.0,
             resample_step_m: 100.0,
             forecast_step_s: 1.0,
+            lazy: true,
         }
     }
 }
@@ -178,6 +191,19 @@ pub enum PlanError {
     Cancelled,
 }
 
+/// A queued move into a node.
+#[derive(Clone, Copy)]
+struct Entry {
+    /// Cost `g` on arrival; for an untested entry without the risk term.
+    cost: f64,
+    /// Arrival time relative to the start time [s].
+    time_s: f64,
+    /// The node moved from (`u32::MAX` for the start).
+    parent: NodeId,
+    /// Whether the move's radar tests have run (`cost` includes the risk term).
+    tested: bool,
+}
+
 /// Caches radar sites per forecast time quantum.
 struct SiteCache<'a> {
     forecast: &'a dyn Forecast,
@@ -251,44 +277,131 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let start = grid.node(si, sj, sl).expect("clamped layer is valid");
     let (gi, gj) = grid.cell_of(req.goal.0, req.goal.1);
     let fs = s * factor as f64;
+    // The risk term's floor (at M = 0; the metric is never negative) times the fewest moves.
+    let risk_floor = (p.risk_weight * (-(eta - 0.0) / kappa).min(50.0).exp()).max(0.0);
     let heur = |n: NodeId| {
         let (i, j, _) = grid.decode(n);
-        p.distance_weight
-            * fs
-            * (((i as f64 - gi as f64).powi(2) + (j as f64 - gj as f64).powi(2)).sqrt())
+        let di = (i as f64 - gi as f64).abs();
+        let dj = (j as f64 - gj as f64).abs();
+        let (short, long) = (di.min(dj), di.max(dj));
+        p.distance_weight * fs * ((long - short) + short * std::f64::consts::SQRT_2)
+            + risk_floor * long
     };
 
     let nn = grid.node_count();
     // The node metric depends only on (node, time quantum): the last one is remembered per node
     // (nodes are relaxed from several parents at nearby times).
     let mut node_metric: Vec<(u32, f64)> = vec![(u32::MAX, 0.0); nn];
+    // Eager search: best queued cost per node (an entry is queued only when it improves it).
+    let mut best_queued = vec![f64::INFINITY; nn];
     let mut g = vec![f64::INFINITY; nn];
     let mut time = vec![0f32; nn];
     let mut parent = vec![u32::MAX; nn];
     let mut closed = vec![false; nn];
-    let mut heap: BinaryHeap<Reverse<(u64, NodeId)>> = BinaryHeap::new();
+    // Queued entries: key (f bits, node, entry index); ties resolve to the entry queued first.
+    let mut entries: Vec<Entry> = Vec::new();
+    let mut heap: BinaryHeap<Reverse<(u64, NodeId, u32)>> = BinaryHeap::new();
     let snap_d = ((si as f64 * factor as f64 - sr).powi(2)
         + (sj as f64 * factor as f64 - sc).powi(2))
     .sqrt()
         * s;
-    g[start as usize] = 0.0;
-    time[start as usize] = (snap_d / lim.speed_mps) as f32;
-    heap.push(Reverse((heur(start).to_bits(), start)));
+    entries.push(Entry {
+        cost: 0.0,
+        time_s: snap_d / lim.speed_mps,
+        parent: u32::MAX,
+        tested: true,
+    });
+    heap.push(Reverse((heur(start).to_bits(), start, 0)));
+
+    // The radar tests of the move `n → m` arriving at `tm` (relative seconds): the risk term,
+    // or None when the move is pruned.
+    let mut radar_test = |n: NodeId, m: NodeId, tn: f64, tm: f64| -> Option<f64> {
+        let (r, c, h) = grid.position(m);
+        let slot = sites.slot(req.start_time_s + tm) as u32;
+        let metric = match node_metric[m as usize] {
+            (k, v) if k == slot => v,
+            _ => {
+                let here = sites.at(req.start_time_s + tm);
+                let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
+                node_metric[m as usize] = (slot, v);
+                v
+            }
+        };
+        let escaping = ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
+        if metric >= prune && !escaping {
+            return None;
+        }
+        if p.edge_radar_spacing_m > 0.0 && !escaping {
+            let (nr, nc, nh) = grid.position(n);
+            let d_xy = grid.move_length_between_m(n, m);
+            let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
+            for q in 1..k {
+                let a = q as f64 / k as f64;
+                let pt = GridPoint3 {
+                    r: nr + a * (r - nr),
+                    c: nc + a * (c - nc),
+                    h_asl_m: nh + a * (h - nh),
+                };
+                let sites_q = sites.at(req.start_time_s + tn + a * (tm - tn));
+                let hit = if p.prune_fraction >= 1.0 {
+                    det.exceeds(terrain, pt, None, sites_q)
+                } else {
+                    det.metric_at_least(terrain, pt, None, sites_q, prune)
+                };
+                if hit {
+                    return None;
+                }
+            }
+        }
+        Some(p.risk_weight * (-(eta - metric) / kappa).min(50.0).exp())
+    };
+
     let mut expansions = 0usize;
     let mut goal_node = None;
-    while let Some(Reverse((_, n))) = heap.pop() {
+    while let Some(Reverse((_, n, e))) = heap.pop() {
         if closed[n as usize] {
             continue;
         }
+        let entry = entries[e as usize];
+        if !entry.tested {
+            // Lazy: the entry's cost assumed the risk floor; test the move now.
+            let tn = time[entry.parent as usize] as f64;
+            let Some(risk) = radar_test(entry.parent, n, tn, entry.time_s) else {
+                continue;
+            };
+            let cost = entry.cost + risk;
+            if cost > entry.cost + risk_floor {
+                // Dearer than assumed: queue it again at its true cost.
+                entries.push(Entry {
+                    cost,
+                    tested: true,
+                    ..entry
+                });
+                heap.push(Reverse((
+                    (cost + heur(n)).to_bits(),
+                    n,
+                    (entries.len() - 1) as u32,
+                )));
+                continue;
+            }
+            g[n as usize] = cost;
+        } else {
+            g[n as usize] = entry.cost;
+        }
         closed[n as usize] = true;
+        time[n as usize] = entry.time_s as f32;
+        parent[n as usize] = entry.parent;
         expansions += 1;
         let (i, j, _) = grid.decode(n);
         if (i, j) == (gi, gj) {
             goal_node = Some(n);
             break;
         }
-        if expansions.is_multiple_of(4096) {
-            if (req.cancel)() {
+        // The expansion budget is exact; the clock and the cancel flag are read at the first
+        // expansion and every 4096 after it.
+        let check_clock = (expansions - 1).is_multiple_of(4096);
+        if expansions >= p.max_expansions || check_clock {
+            if check_clock && (req.cancel)() {
                 return Err(PlanError::Cancelled);
             }
             let el = t_start.elapsed().as_secs_f64();
@@ -301,59 +414,41 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         }
         let gn = g[n as usize];
         let tn = time[n as usize] as f64;
-        let (nr, nc, nh) = grid.position(n);
         grid.for_each_successor(n, |m, d_xy, d3| {
             if closed[m as usize] {
                 return;
             }
             let tm = tn + d_xy / lim.speed_mps;
             let base = gn + p.distance_weight * d3;
-            // Cheapest possible arrival (risk >= 0) cannot improve: skip the radar test.
-            if base >= g[m as usize] {
-                return;
-            }
-            let (r, c, h) = grid.position(m);
-            let slot = sites.slot(req.start_time_s + tm) as u32;
-            let metric = match node_metric[m as usize] {
-                (k, v) if k == slot => v,
-                _ => {
-                    let here = sites.at(req.start_time_s + tm);
-                    let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
-                    node_metric[m as usize] = (slot, v);
-                    v
+            let (cost, tested) = if p.lazy {
+                (base, false)
+            } else {
+                // Cheapest possible arrival (risk >= 0) cannot improve: skip the radar test.
+                if base >= best_queued[m as usize] {
+                    return;
                 }
+                let Some(risk) = radar_test(n, m, tn, tm) else {
+                    return;
+                };
+                let cost = base + risk;
+                if cost >= best_queued[m as usize] {
+                    return;
+                }
+                best_queued[m as usize] = cost;
+                (cost, true)
             };
-            let escaping = ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
-            if metric >= prune && !escaping {
-                return;
-            }
-            if p.edge_radar_spacing_m > 0.0 && !escaping {
-                let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
-                for q in 1..k {
-                    let a = q as f64 / k as f64;
-                    let pt = GridPoint3 {
-                        r: nr + a * (r - nr),
-                        c: nc + a * (c - nc),
-                        h_asl_m: nh + a * (h - nh),
-                    };
-                    let sites_q = sites.at(req.start_time_s + tn + a * (tm - tn));
-                    let hit = if p.prune_fraction >= 1.0 {
-                        det.exceeds(terrain, pt, None, sites_q)
-                    } else {
-                        det.metric_at_least(terrain, pt, None, sites_q, prune)
-                    };
-                    if hit {
-                        return;
-                    }
-                }
-            }
-            let cost = base + p.risk_weight * (-(eta - metric) / kappa).min(50.0).exp();
-            if cost < g[m as usize] {
-                g[m as usize] = cost;
-                time[m as usize] = tm as f32;
-                parent[m as usize] = n;
-                heap.push(Reverse(((cost + heur(m)).to_bits(), m)));
-            }
+            let key = if tested {
+                cost + heur(m)
+            } else {
+                cost + risk_floor + heur(m)
+            };
+            entries.push(Entry {
+                cost,
+                time_s: tm,
+                parent: n,
+                tested,
+            });
+            heap.push(Reverse((key.to_bits(), m, (entries.len() - 1) as u32)));
         });
     }
     let Some(goal) = goal_node else {
