@@ -1,12 +1,14 @@
 //! Speed benchmarks: one MPC update at the paper's configuration (2025 rollouts, 12 steps,
 //! 3 radars in range, real 30 m DEM), in stall mode (4225) and on the oracle path (reference
-//! LOS, no sharing) side by side, and Risk-A* on the default and a real-DEM scenario.
+//! LOS, no sharing) side by side, and Risk-A* on the default and both real-DEM scenarios (a
+//! full plan, and a replan from a third of the way along after a new radar is reported).
 //! `cargo bench --bench guidance`; medians are reported in docs/PERFORMANCE.md.
 
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 
+use risk_guidance::kinematics::UavState;
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
 use risk_guidance::radar::TrackForecast;
 use risk_guidance::sim::{Scenario, plan_from, radar_truth, tracks_at};
@@ -19,14 +21,71 @@ fn data_dir() -> Option<PathBuf> {
 }
 
 fn real_scenario() -> Option<Scenario> {
+    real_scenario_named("bigtujunga")
+}
+
+fn real_scenario_named(name: &str) -> Option<Scenario> {
     let Some(d) = data_dir() else {
         eprintln!(
             "SKIP real-DEM benchmarks: ../shared/data/dem not found (set RISK_GUIDANCE_DATA_DIR)"
         );
         return None;
     };
-    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/bigtujunga.yaml");
-    Some(Scenario::load(&f, Some(&d), None).expect("bigtujunga scenario"))
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("config/scenarios/{name}.yaml"));
+    Some(Scenario::load(&f, Some(&d), None).unwrap_or_else(|e| panic!("{name} scenario: {e}")))
+}
+
+/// A replan after a radar-intelligence update: the aircraft a third of the way along the first
+/// plan (at its ETA), a new static radar reported beside the point two thirds of the way along
+/// it (so the old route is exposed to it): the first of 3 km north, south, east, west, then
+/// 6 km north, south for which a detection-free route still exists.
+fn replan_request(sc: &Scenario) -> (Vec<risk_guidance::radar::RadarTrack>, UavState, f64) {
+    let first = plan(sc).path;
+    let n = first.points.len();
+    let p = first.points[n / 3];
+    let q = first.points[n / 3 + 1];
+    let state = UavState {
+        r: p.r,
+        c: p.c,
+        psi_rad: (q.r - p.r).atan2(q.c - p.c),
+        h_asl_m: p.h_asl_m,
+    };
+    let truth = radar_truth(sc, 1);
+    let tracks = tracks_at(sc, &truth, p.eta_s);
+    let w = first.points[2 * n / 3];
+    let g = sc.terrain.geometry();
+    let (w_m, h_m) = g.extent_m();
+    let at = g.to_map(risk_guidance::geo::GridPoint { r: w.r, c: w.c });
+    for (dx, dy) in [
+        (0.0, 3000.0),
+        (0.0, -3000.0),
+        (3000.0, 0.0),
+        (-3000.0, 0.0),
+        (0.0, 6000.0),
+        (0.0, -6000.0),
+    ] {
+        let mut with_new = tracks.clone();
+        with_new.push(risk_guidance::radar::RadarTrack {
+            t_obs_s: p.eta_s,
+            position: risk_guidance::geo::MapPoint {
+                x_m: (at.x_m + dx).clamp(0.0, w_m - 1.0),
+                y_m: (at.y_m + dy).clamp(0.0, h_m - 1.0),
+            },
+            velocity_mps: (0.0, 0.0),
+            antenna_agl_m: 15.0,
+            route: None,
+            r_max_m: None,
+            sigma_ref_m2: None,
+        });
+        if let Ok(o) = plan_from(sc, &with_new, state, p.eta_s) {
+            eprintln!(
+                "replan case: new radar at ({dx:+}, {dy:+}) m from the route point, {} expansions",
+                o.expansions
+            );
+            return (with_new, state, p.eta_s);
+        }
+    }
+    panic!("no placement of the new radar leaves a route");
 }
 
 fn plan(sc: &Scenario) -> risk_guidance::planner::PlanOutcome {
@@ -46,7 +105,7 @@ fn mpc_update(c: &mut Criterion) {
             let q = reference.points[k * reference.points.len() / 9 + 1];
             let psi = (q.r - p.r).atan2(q.c - p.c);
             (
-                risk_guidance::kinematics::UavState {
+                UavState {
                     r: p.r,
                     c: p.c,
                     psi_rad: psi,
@@ -128,9 +187,21 @@ fn risk_astar(c: &mut Criterion) {
     g.bench_function("default_synthetic_48x36km", |b| {
         b.iter(|| plan(&sc).expansions)
     });
-    if let Some(sc) = real_scenario() {
-        g.bench_function("bigtujunga_srtm30_36x19km", |b| {
-            b.iter(|| plan(&sc).expansions)
+    for (name, label) in [
+        ("bigtujunga", "bigtujunga_srtm30_36x19km"),
+        ("baja", "baja_aster30"),
+    ] {
+        let Some(sc) = real_scenario_named(name) else {
+            break;
+        };
+        g.bench_function(label, |b| b.iter(|| plan(&sc).expansions));
+        let (tracks, state, t) = replan_request(&sc);
+        g.bench_function(format!("{label}_replan_new_radar"), |b| {
+            b.iter(|| {
+                plan_from(&sc, &tracks, state, t)
+                    .expect("replan")
+                    .expansions
+            })
         });
     }
     g.finish();
