@@ -6,11 +6,40 @@
 mod common;
 
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
-use risk_guidance::radar::TrackForecast;
+use risk_guidance::radar::{RadarTrack, TrackForecast};
 use risk_guidance::sim::{Scenario, radar_truth, run_trial, tracks_at};
 use risk_guidance::terrain::LosMode;
 
 fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
+    compare_with(sc, seed, stride, 0).0
+}
+
+/// Static radars on a deterministic lattice over the map.
+fn lattice(sc: &Scenario, n: usize, t_s: f64) -> Vec<RadarTrack> {
+    let (xm, ym) = sc.terrain.geometry().extent_m();
+    (0..n)
+        .map(|k| {
+            let f = (k as f64 + 0.5) / n as f64;
+            let g = ((k * 7) % n) as f64 / n as f64;
+            RadarTrack {
+                t_obs_s: t_s,
+                position: risk_guidance::geo::MapPoint {
+                    x_m: 0.05 * xm + 0.9 * xm * f,
+                    y_m: 0.05 * ym + 0.9 * ym * g,
+                },
+                velocity_mps: (0.0, 0.0),
+                antenna_agl_m: 15.0,
+                route: None,
+                r_max_m: None,
+                sigma_ref_m2: None,
+            }
+        })
+        .collect()
+}
+
+/// Compares `(updates, fallback updates)` along the flight, with `extra` lattice radars added
+/// to the scenario's in every compared update.
+fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize, usize) {
     let r = run_trial(sc, seed, &|_| {}).unwrap();
     let reference_terrain = sc.terrain.clone().with_los_mode(LosMode::Reference);
     assert_eq!(sc.terrain.los_mode(), LosMode::Fast);
@@ -23,9 +52,11 @@ fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
     let (mut fast, mut slow) = (Mpc::new(sc.mpc), Mpc::new(oracle));
     let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
     let mut compared = 0;
+    let mut fallbacks = 0;
     let mut prev = Control::default();
     for (k, s) in r.samples.iter().enumerate().step_by(per_update * stride) {
-        let tracks = tracks_at(sc, &truth, s.t_s);
+        let mut tracks = tracks_at(sc, &truth, s.t_s);
+        tracks.extend(lattice(sc, extra, s.t_s));
         let mut outs = Vec::new();
         for (mpc, terrain) in [(&mut fast, &sc.terrain), (&mut slow, &reference_terrain)] {
             let fc = TrackForecast::new(terrain, &tracks);
@@ -48,20 +79,22 @@ fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
         assert_eq!(outs[0].status.feasible_count, outs[1].status.feasible_count);
         let (a, b) = (fast.last_rollouts(), slow.last_rollouts());
         assert_eq!(a.len(), b.len());
+        fallbacks += (!outs[0].feasible) as usize;
         for (x, y) in a.iter().zip(b) {
             assert_eq!(
-                (x.feasible, x.reject),
-                (y.feasible, y.reject),
+                (x.feasible, x.reject, x.violations, x.terrain_violations),
+                (y.feasible, y.reject, y.violations, y.terrain_violations),
                 "rollout {}/{} at t={}",
                 x.first,
                 x.second,
                 s.t_s
             );
+            assert_eq!(x.peak_ratio, y.peak_ratio);
         }
         prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
         compared += 1;
     }
-    compared
+    (compared, fallbacks)
 }
 
 #[test]
@@ -85,4 +118,21 @@ fn mpc_decisions_are_identical_with_the_reference_los_on_big_tujunga() {
     .unwrap();
     let n = compare(&sc, 2, 4);
     assert!(n >= 10, "{n} updates compared");
+}
+
+/// Many radars (20 sites at every check, more than the max-metric search keeps on its short
+/// list before) put most states in view: the fallback's full evaluation (every check of every
+/// rollout, violations and peak M/η) must agree too. A smaller candidate grid keeps the oracle
+/// affordable.
+#[test]
+fn mpc_fallback_is_identical_with_the_reference_los_and_many_radars() {
+    let mut sc = Scenario::embedded_default().unwrap();
+    sc.mpc.grid = risk_guidance::mpc::CandidateGrid {
+        n_omega: 5,
+        n_vz: 3,
+    };
+    let (n, fallbacks) = compare_with(&sc, 1, 6, 17);
+    assert!(n >= 8, "{n} updates compared");
+    assert!(fallbacks >= 1, "no fallback update among {n}: the case is not exercised");
+    eprintln!("{n} updates compared, {fallbacks} fallbacks");
 }

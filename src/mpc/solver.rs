@@ -180,6 +180,8 @@ pub struct MpcInput<'a> {
 pub struct Mpc {
     params: MpcParams,
     first: Vec<SegOut>,
+    /// First segments fully evaluated (fallback only).
+    first_full: Vec<SegOut>,
     evals: Vec<RolloutEval>,
     /// The same evaluations in group order (groups of rollouts flying one horizontal track).
     grouped: Vec<RolloutEval>,
@@ -200,6 +202,7 @@ impl Mpc {
         Mpc {
             params,
             first: Vec::with_capacity(max_pairs),
+            first_full: Vec::with_capacity(max_pairs),
             evals: vec![RolloutEval::empty(); max_pairs * max_pairs],
             grouped: vec![RolloutEval::empty(); max_pairs * max_pairs],
             sites: vec![Vec::new(); steps * 64],
@@ -425,7 +428,33 @@ impl Mpc {
             None => {
                 // Fallback: evaluate every rollout fully; fewest terrain violations (never trade
                 // the ground for stealth), then fewest violating checks, then lowest peak M/η,
-                // then cost, then index.
+                // then cost, then index. First segments are evaluated once each (in groups of
+                // one heading rate, sharing LOS), then every rollout's second segment.
+                self.first_full.clear();
+                self.first_full.resize(np, self.first[0]);
+                self.first_full.par_chunks_mut(n_vz).enumerate().for_each_init(
+                    || vec![LosMemo::default(); memo_len],
+                    |memo, (ia, chunk)| {
+                        memo.fill(LosMemo::default());
+                        for (m, out) in chunk.iter_mut().enumerate().rev() {
+                            if !p.share_los {
+                                memo.fill(LosMemo::default());
+                            }
+                            *out = ctx.propagate(
+                                &state,
+                                0,
+                                p.n1,
+                                controls[ia * n_vz + m],
+                                u_prev,
+                                false,
+                                true,
+                                None,
+                                Some(&mut memo[..]),
+                            );
+                        }
+                    },
+                );
+                let first_full = &self.first_full;
                 self.grouped[..n_evals]
                     .par_chunks_mut(group)
                     .enumerate()
@@ -438,17 +467,7 @@ impl Mpc {
                                     memo.fill(LosMemo::default());
                                 }
                                 let (a, b) = member(gidx, m);
-                                let fa = ctx.propagate(
-                                    &state,
-                                    0,
-                                    p.n1,
-                                    controls[a],
-                                    u_prev,
-                                    false,
-                                    true,
-                                    None,
-                                    Some(&mut memo[..]),
-                                );
+                                let fa = &first_full[a];
                                 let sb = ctx.propagate(
                                     &fa.end,
                                     p.n1,

@@ -167,7 +167,6 @@ impl DetectionModel {
         self.max_metric_by(terrain, uav, psi_rad, sites, |i| {
             terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m)
         })
-        .unwrap_or_else(|| self.fused(terrain, uav, psi_rad, sites).metric)
     }
 
     /// [`DetectionModel::max_metric`] with LOS answers shared through `memo` (one entry per
@@ -186,11 +185,9 @@ impl DetectionModel {
         self.max_metric_by(terrain, uav, psi_rad, sites, |i| {
             memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m)
         })
-        .unwrap_or_else(|| self.fused(terrain, uav, psi_rad, sites).metric)
     }
 
-    /// The max-metric search with LOS answered by `los(site index)`; `None` for more than 16
-    /// sites (the callers then use `fused`).
+    /// The max-metric search with LOS answered by `los(site index)`.
     #[inline]
     fn max_metric_by(
         &self,
@@ -199,12 +196,17 @@ impl DetectionModel {
         psi_rad: Option<f64>,
         sites: &[RadarSite],
         mut los: impl FnMut(usize) -> bool,
-    ) -> Option<f64> {
+    ) -> f64 {
         let s = terrain.cell_size_m();
-        let mut cand: [(f64, usize); 16] = [(0.0, 0); 16];
-        if sites.len() > cand.len() {
-            return None;
-        }
+        // Bounds on the stack for up to 64 sites (no allocation per check), else on the heap.
+        let mut stack: [(f64, usize); 64] = [(0.0, 0); 64];
+        let mut heap = Vec::new();
+        let cand: &mut [(f64, usize)] = if sites.len() <= stack.len() {
+            &mut stack[..]
+        } else {
+            heap.resize(sites.len(), (0.0, 0));
+            &mut heap[..]
+        };
         let mut n = 0;
         for (i, site) in sites.iter().enumerate() {
             let (dr, dc) = (uav.r - site.r, uav.c - site.c);
@@ -220,11 +222,9 @@ impl DetectionModel {
         let cand = &mut cand[..n];
         cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         // The largest bound that is visible is the max: every later bound is smaller.
-        Some(
-            cand.iter()
-                .find(|&&(_, i)| los(i))
-                .map_or(0.0, |&(bound, _)| bound),
-        )
+        cand.iter()
+            .find(|&&(_, i)| los(i))
+            .map_or(0.0, |&(bound, _)| bound)
     }
 
     /// [`DetectionModel::exceeds`] with LOS answers shared through `memo`: the same answer.
@@ -494,5 +494,61 @@ mod tests {
         }
         assert!(seen.0 && seen.1, "both outcomes occur");
         assert!(memo.blocked_to < memo.visible_from);
+    }
+
+    #[test]
+    fn max_metric_and_exceeds_agree_with_fused_for_any_number_of_sites() {
+        use rand::{Rng, SeedableRng};
+        // Rolling hills (masking somewhere, visibility elsewhere), 6 x 6 km.
+        let (rows, cols) = (200, 200);
+        let z: Vec<f32> = (0..rows * cols)
+            .map(|i| {
+                let (r, c) = ((i / cols) as f32, (i % cols) as f32);
+                150.0 * ((r / 17.0).sin() * (c / 23.0).cos()) + 150.0
+            })
+            .collect();
+        let t = Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap();
+        let dm = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0)
+            .with_masking_margin(15.0);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut visible, mut masked) = (0, 0);
+        for n_sites in [1usize, 3, 17, 70] {
+            let sites: Vec<RadarSite> = (0..n_sites)
+                .map(|_| {
+                    RadarSite::on_terrain(
+                        &t,
+                        rng.random_range(0.0..199.0),
+                        rng.random_range(0.0..199.0),
+                        15.0,
+                    )
+                })
+                .collect();
+            for _ in 0..300 {
+                let (r, c) = (rng.random_range(0.0..199.0), rng.random_range(0.0..199.0));
+                let psi = rng.random_range(-3.1..3.1);
+                let mut memo = vec![LosMemo::default(); n_sites];
+                // Several altitudes at one position, highest first, sharing the memo.
+                for k in (0..4).rev() {
+                    let uav = GridPoint3 {
+                        r,
+                        c,
+                        h_asl_m: t.elevation(r, c) + 35.0 + 70.0 * k as f64,
+                    };
+                    let fused = dm.fused(&t, uav, Some(psi), &sites).metric;
+                    assert_eq!(dm.max_metric(&t, uav, Some(psi), &sites), fused);
+                    assert_eq!(
+                        dm.max_metric_memo(&t, uav, Some(psi), &sites, &mut memo),
+                        fused
+                    );
+                    assert_eq!(dm.exceeds(&t, uav, Some(psi), &sites), fused >= dm.eta());
+                    if fused > 0.0 {
+                        visible += 1;
+                    } else {
+                        masked += 1;
+                    }
+                }
+            }
+        }
+        assert!(visible > 100 && masked > 100, "{visible} visible, {masked} masked");
     }
 }
