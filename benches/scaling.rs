@@ -24,6 +24,12 @@ fn peak_rss_mib() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// Resets this process's peak RSS to its current RSS (Linux: `5` to `/proc/self/clear_refs`),
+/// so that the next reading is the peak of what ran in between.
+fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -54,7 +60,17 @@ fn states_along(sc: &Scenario) -> (risk_guidance::planner::ReferencePath, Vec<(U
 
 /// Median update time [ms] of `params` with `extra` static radars added to the scenario's.
 fn mpc_ms(sc: &Scenario, params: MpcParams, extra: usize) -> (f64, usize, usize) {
-    let (reference, states) = states_along(sc);
+    mpc_ms_along(sc, &states_along(sc), params, extra)
+}
+
+/// [`mpc_ms`] over given reference states.
+fn mpc_ms_along(
+    sc: &Scenario,
+    along: &(risk_guidance::planner::ReferencePath, Vec<(UavState, f64)>),
+    params: MpcParams,
+    extra: usize,
+) -> (f64, usize, usize) {
+    let (reference, states) = (&along.0, &along.1);
     let truth = radar_truth(sc, 1);
     let (xm, ym) = sc.terrain.geometry().extent_m();
     let mut mpc = Mpc::new(params);
@@ -62,7 +78,7 @@ fn mpc_ms(sc: &Scenario, params: MpcParams, extra: usize) -> (f64, usize, usize)
     let mut candidates = 0;
     let mut fallbacks = 0;
     for rep in 0..5 {
-        for &(state, t) in &states {
+        for &(state, t) in states {
             let mut tracks = tracks_at(sc, &truth, t);
             // Extra radars on a deterministic lattice over the map (static).
             for k in 0..extra {
@@ -92,7 +108,7 @@ fn mpc_ms(sc: &Scenario, params: MpcParams, extra: usize) -> (f64, usize, usize)
                 state,
                 time_s: t,
                 prev_control: Control::default(),
-                reference: &reference,
+                reference,
                 forecast: &fc,
             });
             if rep > 0 {
@@ -124,6 +140,9 @@ fn main() {
     };
     let rss0 = peak_rss_mib();
     let base = sc.mpc;
+    // The reference and states come from a Risk-A* plan: computed before the MPC's peak is taken.
+    let along = states_along(&sc);
+    let peak_reset = reset_peak_rss();
     println!("## MPC update vs candidates (Big Tujunga, 3 radars, 5 checks per step)\n");
     println!(
         "| candidates | grid per segment | median [ms] | per 1000 candidates [ms] | fallback updates of 32 |\n|---|---|---|---|---|"
@@ -136,13 +155,14 @@ fn main() {
             },
             ..base
         };
-        let (ms, n, fb) = mpc_ms(&sc, p, 0);
+        let (ms, n, fb) = mpc_ms_along(&sc, &along, p, 0);
         println!(
             "| {n} | {no} × {nv} | {ms:.2} | {:.2} | {fb} |",
             ms / n as f64 * 1e3
         );
     }
     let rss_mpc = peak_rss_mib();
+    let mut rss_plans = Vec::new();
     println!(
         "\n## MPC update vs radars (2025 candidates; the scenario's 3 plus static radars on a lattice)\n"
     );
@@ -182,6 +202,7 @@ fn main() {
     for (name, s0) in [("bigtujunga", &sc), ("default", &default)] {
         let truth = radar_truth(s0, 1);
         let tracks = tracks_at(s0, &truth, 0.0);
+        reset_peak_rss();
         for frac in [0.25, 0.5, 0.75, 1.0] {
             let mut s1 = s0.clone();
             s1.goal = (
@@ -205,11 +226,22 @@ fn main() {
                 Err(e) => println!("| {name} | {d_km:.1} | — | — | — | {e} |"),
             }
         }
+        rss_plans.push((name, s0.terrain.rows(), s0.terrain.cols(), peak_rss_mib()));
     }
-    let rss_plan = peak_rss_mib();
     println!("\n## Peak memory (VmHWM of this process)\n");
-    println!("| after | peak RSS [MiB] |\n|---|---|");
+    if !peak_reset {
+        println!(
+            "(/proc/self/clear_refs not writable: each figure includes everything before it)\n"
+        );
+    }
+    println!("| phase | peak RSS [MiB] |\n|---|---|");
     println!("| loading Big Tujunga (DEM, pyramid) | {rss0:.1} |");
-    println!("| MPC updates up to 8281 candidates | {rss_mpc:.1} |");
-    println!("| Risk-A* on Big Tujunga and on the default 1200 × 1600 grid | {rss_plan:.1} |");
+    println!(
+        "| MPC updates on Big Tujunga, up to 8281 candidates (peak reset after planning the reference) | {rss_mpc:.1} |"
+    );
+    for (name, rows, cols, rss) in rss_plans {
+        println!(
+            "| Risk-A* on {name} ({rows} × {cols} DEM), 4 goals (peak reset before) | {rss:.1} |"
+        );
+    }
 }

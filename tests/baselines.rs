@@ -177,10 +177,67 @@ fn rrt_star_is_feasible_and_improves_with_samples() {
         );
         for w in path.points.windows(2) {
             let ((r0, c0, h0), (r1, c1, h1)) = (w[0], w[1]);
-            let d = ((r1 - r0).powi(2) + (c1 - c0).powi(2)).sqrt() * 30.0;
+            let d = ((r1 - r0).powi(2) + (c1 - c0).powi(2)).sqrt() * t.cell_size_m();
             assert!((h1 - h0).abs() <= l.vz_max_mps * d / l.speed_mps + 1e-6);
             let agl = h1 - t.elevation(r1, c1);
             assert!(agl >= l.h_min_agl_m - 1e-6 && agl <= l.h_max_agl_m + 1e-6);
         }
     }
+}
+
+/// On the Baja scenario (real 30 m DEM, a 4.8 % climb limit, 35–250 m AGL) RRT* with the
+/// default parameters finds flyable paths for some seeds (2 of 6 when this was written; on Big
+/// Tujunga its tree gets within 2–4 km of the goal but not to it: docs/RESULTS.md).
+#[test]
+fn rrt_star_finds_flyable_paths_on_real_terrain() {
+    let Some(dir) = common::dem_dir() else { return };
+    let f = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/baja.yaml");
+    let sc = risk_guidance::sim::Scenario::load(&f, Some(&dir), None).unwrap();
+    let t = &sc.terrain;
+    let lim = sc.limits;
+    let start = (sc.start.r, sc.start.c, sc.start.h_asl_m);
+    let goal = (
+        sc.goal.0,
+        sc.goal.1,
+        t.elevation(sc.goal.0, sc.goal.1) + sc.goal_agl_m,
+    );
+    let mut found = 0;
+    for seed in 1..=6 {
+        let p = RrtStarParams {
+            seed,
+            goal_radius_m: sc.goal_radius_m,
+            ..Default::default()
+        };
+        let Some(g) = rrt_star(t, &lim, start, goal, &p) else {
+            continue;
+        };
+        found += 1;
+        assert_eq!(g.points[0], start);
+        let last = *g.points.last().unwrap();
+        let to_goal =
+            ((last.0 - goal.0).powi(2) + (last.1 - goal.1).powi(2)).sqrt() * t.cell_size_m();
+        assert!(
+            to_goal <= sc.goal_radius_m + 1e-6,
+            "ends {to_goal} m from the goal"
+        );
+        for w in g.points.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let d_cells = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+            assert!(
+                (b.2 - a.2).abs()
+                    <= lim.vz_max_mps * d_cells * t.cell_size_m() / lim.speed_mps + 1e-6
+            );
+            let n = d_cells.ceil() as usize;
+            for k in 0..=n {
+                let f = k as f64 / n.max(1) as f64;
+                let agl = a.2 + f * (b.2 - a.2)
+                    - t.elevation(a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1));
+                assert!(
+                    agl >= lim.h_min_agl_m - 1e-6 && agl <= lim.h_max_agl_m + 1e-6,
+                    "agl {agl}"
+                );
+            }
+        }
+    }
+    assert!(found >= 1, "RRT* found no path on Baja for seeds 1..=6");
 }

@@ -133,6 +133,9 @@ fn mpc_fallback_is_identical_with_the_reference_los_and_many_radars() {
     };
     let (n, fallbacks) = compare_with(&sc, 1, 6, 17);
     assert!(n >= 8, "{n} updates compared");
-    assert!(fallbacks >= 1, "no fallback update among {n}: the case is not exercised");
+    assert!(
+        fallbacks >= 1,
+        "no fallback update among {n}: the case is not exercised"
+    );
     eprintln!("{n} updates compared, {fallbacks} fallbacks");
 }

@@ -432,28 +432,31 @@ impl Mpc {
                 // one heading rate, sharing LOS), then every rollout's second segment.
                 self.first_full.clear();
                 self.first_full.resize(np, self.first[0]);
-                self.first_full.par_chunks_mut(n_vz).enumerate().for_each_init(
-                    || vec![LosMemo::default(); memo_len],
-                    |memo, (ia, chunk)| {
-                        memo.fill(LosMemo::default());
-                        for (m, out) in chunk.iter_mut().enumerate().rev() {
-                            if !p.share_los {
-                                memo.fill(LosMemo::default());
+                self.first_full
+                    .par_chunks_mut(n_vz)
+                    .enumerate()
+                    .for_each_init(
+                        || vec![LosMemo::default(); memo_len],
+                        |memo, (ia, chunk)| {
+                            memo.fill(LosMemo::default());
+                            for (m, out) in chunk.iter_mut().enumerate().rev() {
+                                if !p.share_los {
+                                    memo.fill(LosMemo::default());
+                                }
+                                *out = ctx.propagate(
+                                    &state,
+                                    0,
+                                    p.n1,
+                                    controls[ia * n_vz + m],
+                                    u_prev,
+                                    false,
+                                    true,
+                                    None,
+                                    Some(&mut memo[..]),
+                                );
                             }
-                            *out = ctx.propagate(
-                                &state,
-                                0,
-                                p.n1,
-                                controls[ia * n_vz + m],
-                                u_prev,
-                                false,
-                                true,
-                                None,
-                                Some(&mut memo[..]),
-                            );
-                        }
-                    },
-                );
+                        },
+                    );
                 let first_full = &self.first_full;
                 self.grouped[..n_evals]
                     .par_chunks_mut(group)

@@ -293,7 +293,11 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     // (nodes are relaxed from several parents at nearby times).
     let mut node_metric: Vec<(u32, f64)> = vec![(u32::MAX, 0.0); nn];
     // Eager search: best queued cost per node (an entry is queued only when it improves it).
-    let mut best_queued = vec![f64::INFINITY; nn];
+    let mut best_queued = if p.lazy {
+        Vec::new()
+    } else {
+        vec![f64::INFINITY; nn]
+    };
     let mut g = vec![f64::INFINITY; nn];
     let mut time = vec![0f32; nn];
     let mut parent = vec![u32::MAX; nn];

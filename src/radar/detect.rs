@@ -549,6 +549,9 @@ mod tests {
                 }
             }
         }
-        assert!(visible > 100 && masked > 100, "{visible} visible, {masked} masked");
+        assert!(
+            visible > 100 && masked > 100,
+            "{visible} visible, {masked} masked"
+        );
     }
 }

@@ -24,6 +24,10 @@ pub struct RrtStarParams {
     pub goal_bias: f64,
     /// Goal acceptance radius [m].
     pub goal_radius_m: f64,
+    /// Probability of sampling one step around a random tree node instead of the whole map.
+    pub local_bias: f64,
+    /// Nearest tree nodes tried, closest first, until one extends (1 = plain RRT*).
+    pub extend_tries: usize,
     /// Seed.
     pub seed: u64,
 }
@@ -31,11 +35,13 @@ pub struct RrtStarParams {
 impl Default for RrtStarParams {
     fn default() -> Self {
         RrtStarParams {
-            samples: 4000,
+            samples: 20000,
             step_m: 800.0,
             rewire_radius_m: 1600.0,
             goal_bias: 0.05,
             goal_radius_m: 500.0,
+            extend_tries: 16,
+            local_bias: 0.5,
             seed: 1,
         }
     }
@@ -65,6 +71,46 @@ fn feasible(t: &Terrain, lim: &UavLimits, a: (f64, f64, f64), b: (f64, f64, f64)
     })
 }
 
+/// The first flyable extension from `from` towards `target` (see the call site).
+fn extend(
+    t: &Terrain,
+    lim: &UavLimits,
+    from: (f64, f64, f64),
+    target: (f64, f64, f64),
+    climb: Option<f64>,
+    f_max: f64,
+    s: f64,
+) -> Option<(f64, f64, f64)> {
+    let d_h = ((target.0 - from.0).powi(2) + (target.1 - from.1).powi(2)).sqrt() * s;
+    let mut f = f_max;
+    for _ in 0..4 {
+        let (r, c) = (
+            from.0 + f * (target.0 - from.0),
+            from.1 + f * (target.1 - from.1),
+        );
+        if t.contains(r, c) {
+            let reach = lim.vz_max_mps * d_h * f / lim.speed_mps;
+            let z = t.elevation(r, c);
+            let band = |h: f64| {
+                h.clamp(from.2 - reach, from.2 + reach)
+                    .clamp(z + lim.h_min_agl_m, z + lim.h_max_agl_m)
+            };
+            let first = match climb {
+                Some(u) => from.2 + u * reach,
+                None => from.2 + f * (target.2 - from.2),
+            };
+            for h in [first, from.2, from.2 + reach, from.2 - reach] {
+                let new = (r, c, band(h));
+                if feasible(t, lim, from, new) {
+                    return Some(new);
+                }
+            }
+        }
+        f *= 0.5;
+    }
+    None
+}
+
 /// RRT* from `start` to `goal` (`(r, c, h_asl)`, DEM grid). Returns the cheapest path found
 /// that ends within `goal_radius_m` of the goal horizontally, or `None`.
 pub fn rrt_star(
@@ -91,8 +137,22 @@ pub fn rrt_star(
             rng.random::<f64>(),
             rng.random::<f64>(),
         );
+        // Towards the goal: its altitude; towards a random point: a random climb rate within
+        // the limit (the altitude of a far target would barely change the extension's).
+        let climb = (u_goal >= p.goal_bias).then_some(2.0 * uh - 1.0);
         let target = if u_goal < p.goal_bias {
             goal
+        } else if u_goal < p.goal_bias + p.local_bias {
+            // Around a tree node (index from `ur`), one step away in the direction `uc`: keeps
+            // growing the tree where it is instead of pulling its frontier at far targets.
+            let q = tree.pts[((ur * tree.pts.len() as f64) as usize).min(tree.pts.len() - 1)];
+            let a = uc * std::f64::consts::TAU;
+            let d = p.step_m / s;
+            let (r, c) = (
+                (q.0 + d * a.sin()).clamp(0.0, rows),
+                (q.1 + d * a.cos()).clamp(0.0, cols),
+            );
+            (r, c, q.2)
         } else {
             let (r, c) = (ur * rows, uc * cols);
             let z = t.elevation(r, c);
@@ -102,25 +162,35 @@ pub fn rrt_star(
                 z + lim.h_min_agl_m + uh * (lim.h_max_agl_m - lim.h_min_agl_m),
             )
         };
-        let near = (0..tree.pts.len())
-            .min_by(|&a, &b| dist(s, tree.pts[a], target).total_cmp(&dist(s, tree.pts[b], target)))
-            .unwrap();
-        let from = tree.pts[near];
-        let d_h = ((target.0 - from.0).powi(2) + (target.1 - from.1).powi(2)).sqrt() * s;
-        if d_h < 1.0 {
-            continue;
+        // The nearest tree nodes, closest first (ties by index): the first from which an
+        // extension is flyable grows the tree. A single nearest node stalls the tree where
+        // the terrain ahead of it rises faster than the climb limit allows.
+        let mut order: Vec<(f64, usize)> = tree
+            .pts
+            .iter()
+            .enumerate()
+            .map(|(k, &q)| (dist(s, q, target), k))
+            .collect();
+        let k_try = p.extend_tries.max(1).min(order.len());
+        if k_try < order.len() {
+            order.select_nth_unstable_by(k_try, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         }
-        let f = (p.step_m / d_h).min(1.0);
-        let (r, c) = (
-            from.0 + f * (target.0 - from.0),
-            from.1 + f * (target.1 - from.1),
-        );
-        let reach = lim.vz_max_mps * d_h * f / lim.speed_mps;
-        let z = t.elevation(r, c);
-        let h = (from.2 + f * (target.2 - from.2))
-            .clamp(from.2 - reach, from.2 + reach)
-            .clamp(z + lim.h_min_agl_m, z + lim.h_max_agl_m);
-        let new = (r, c, h);
+        order.truncate(k_try);
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let Some((near, new)) = order.iter().find_map(|&(_, k)| {
+            let from = tree.pts[k];
+            let d_h = ((target.0 - from.0).powi(2) + (target.1 - from.1).powi(2)).sqrt() * s;
+            if d_h < 1.0 {
+                return None;
+            }
+            // Extend towards the target by at most `step_m`; when that segment is not
+            // flyable, by a half, a quarter, an eighth of it, each at the drawn climb rate (or
+            // the goal's altitude), then level, then at the steepest climb, then descent.
+            // Deterministic: no random draws here.
+            extend(t, lim, from, target, climb, (p.step_m / d_h).min(1.0), s).map(|n| (k, n))
+        }) else {
+            continue;
+        };
         // Choose the cheapest feasible parent among the neighbours.
         let nbrs: Vec<usize> = (0..tree.pts.len())
             .filter(|&k| dist(s, tree.pts[k], new) <= p.rewire_radius_m)
