@@ -166,29 +166,12 @@ fn forecast_trait_is_object_safe() {
 /// property is really exercised.
 #[test]
 fn risk_astar_paths_satisfy_constraints() {
-    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
     let planned = std::cell::Cell::new(0usize);
-    let mut runner = TestRunner::new_with_rng(
-        Config {
-            cases: 48,
-            ..Config::default()
-        },
-        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
-    );
-    runner
+    deterministic_runner(48)
         .run(
             &(bumps(), 0.0..90.0f64, 0.0..8.0f64),
             |(b, radar_c, radar_r)| {
-                // Random hills plus a 600 m ridge along row 12 that masks the ground south of it
-                // from the radar north of it, so that plans exist but must respect the radar.
-                let h = hills(60, 90, &b);
-                let z: Vec<f32> = (0..60 * 90)
-                    .map(|i| {
-                        h.samples()[i] + 600.0 * (-(((i / 90) as f32 - 12.0) / 3.0).powi(2)).exp()
-                    })
-                    .collect();
-                let t = risk_guidance::terrain::Terrain::new(60, 90, 30.0, z, Georef::synthetic())
-                    .unwrap();
+                let t = ridge_terrain(&b);
                 let det = detection();
                 let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
                 let fc = StaticForecast(vec![site]);

@@ -354,49 +354,43 @@ impl Mpc {
             let (ia, ib) = (gidx / n_omega, gidx % n_omega);
             (ia * n_vz + m / n_vz, ib * n_vz + m % n_vz)
         };
-        self.grouped[..n_evals]
-            .par_chunks_mut(group)
-            .enumerate()
-            .for_each_init(
-                || vec![LosMemo::default(); memo_len],
-                |memo, (gidx, chunk)| {
-                    memo.fill(LosMemo::default());
-                    // Highest climb rates first: a blocked ray at a higher altitude answers
-                    // every lower one (the order changes no result, only the work).
-                    for (m, ev) in chunk.iter_mut().enumerate().rev() {
-                        if !p.share_los {
-                            memo.fill(LosMemo::default());
-                        }
-                        let (a, b) = member(gidx, m);
-                        let fa = &first[a];
-                        *ev = RolloutEval {
-                            first: a,
-                            second: b,
-                            ..RolloutEval::empty()
-                        };
-                        if fa.reject.is_some() {
-                            ev.reject = fa.reject;
-                            ev.cost = fa.cost;
-                            continue;
-                        }
-                        let sb = ctx.propagate(
-                            &fa.end,
-                            p.n1,
-                            p.n2,
-                            controls[b],
-                            controls[a],
-                            true,
-                            false,
-                            None,
-                            Some(&mut memo[..]),
-                        );
-                        ev.cost = fa.cost.add(&sb.cost);
-                        ev.reject = sb.reject;
-                        ev.feasible = sb.reject.is_none();
-                        ev.min_margin = fa.min_margin.min(sb.min_margin);
-                    }
-                },
-            );
+        // Highest climb rates first: a blocked ray at a higher altitude answers every lower
+        // one (the order changes no result, only the work).
+        for_each_member(
+            &mut self.grouped[..n_evals],
+            group,
+            memo_len,
+            p.share_los,
+            |gidx, m, ev, memo| {
+                let (a, b) = member(gidx, m);
+                let fa = &first[a];
+                *ev = RolloutEval {
+                    first: a,
+                    second: b,
+                    ..RolloutEval::empty()
+                };
+                if fa.reject.is_some() {
+                    ev.reject = fa.reject;
+                    ev.cost = fa.cost;
+                    return;
+                }
+                let sb = ctx.propagate(
+                    &fa.end,
+                    p.n1,
+                    p.n2,
+                    controls[b],
+                    controls[a],
+                    true,
+                    false,
+                    None,
+                    Some(memo),
+                );
+                ev.cost = fa.cost.add(&sb.cost);
+                ev.reject = sb.reject;
+                ev.feasible = sb.reject.is_none();
+                ev.min_margin = fa.min_margin.min(sb.min_margin);
+            },
+        );
         for gidx in 0..n_evals / group {
             for m in 0..group {
                 let (a, b) = member(gidx, m);
@@ -432,65 +426,52 @@ impl Mpc {
                 // one heading rate, sharing LOS), then every rollout's second segment.
                 self.first_full.clear();
                 self.first_full.resize(np, self.first[0]);
-                self.first_full
-                    .par_chunks_mut(n_vz)
-                    .enumerate()
-                    .for_each_init(
-                        || vec![LosMemo::default(); memo_len],
-                        |memo, (ia, chunk)| {
-                            memo.fill(LosMemo::default());
-                            for (m, out) in chunk.iter_mut().enumerate().rev() {
-                                if !p.share_los {
-                                    memo.fill(LosMemo::default());
-                                }
-                                *out = ctx.propagate(
-                                    &state,
-                                    0,
-                                    p.n1,
-                                    controls[ia * n_vz + m],
-                                    u_prev,
-                                    false,
-                                    true,
-                                    None,
-                                    Some(&mut memo[..]),
-                                );
-                            }
-                        },
-                    );
+                for_each_member(
+                    &mut self.first_full,
+                    n_vz,
+                    memo_len,
+                    p.share_los,
+                    |ia, m, out, memo| {
+                        *out = ctx.propagate(
+                            &state,
+                            0,
+                            p.n1,
+                            controls[ia * n_vz + m],
+                            u_prev,
+                            false,
+                            true,
+                            None,
+                            Some(memo),
+                        );
+                    },
+                );
                 let first_full = &self.first_full;
-                self.grouped[..n_evals]
-                    .par_chunks_mut(group)
-                    .enumerate()
-                    .for_each_init(
-                        || vec![LosMemo::default(); memo_len],
-                        |memo, (gidx, chunk)| {
-                            memo.fill(LosMemo::default());
-                            for (m, ev) in chunk.iter_mut().enumerate().rev() {
-                                if !p.share_los {
-                                    memo.fill(LosMemo::default());
-                                }
-                                let (a, b) = member(gidx, m);
-                                let fa = &first_full[a];
-                                let sb = ctx.propagate(
-                                    &fa.end,
-                                    p.n1,
-                                    p.n2,
-                                    controls[b],
-                                    controls[a],
-                                    true,
-                                    true,
-                                    None,
-                                    Some(&mut memo[..]),
-                                );
-                                ev.cost = fa.cost.add(&sb.cost);
-                                ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
-                                ev.violations = fa.violations + sb.violations;
-                                ev.terrain_violations =
-                                    fa.terrain_violations + sb.terrain_violations;
-                                ev.min_margin = fa.min_margin.min(sb.min_margin);
-                            }
-                        },
-                    );
+                for_each_member(
+                    &mut self.grouped[..n_evals],
+                    group,
+                    memo_len,
+                    p.share_los,
+                    |gidx, m, ev, memo| {
+                        let (a, b) = member(gidx, m);
+                        let fa = &first_full[a];
+                        let sb = ctx.propagate(
+                            &fa.end,
+                            p.n1,
+                            p.n2,
+                            controls[b],
+                            controls[a],
+                            true,
+                            true,
+                            None,
+                            Some(memo),
+                        );
+                        ev.cost = fa.cost.add(&sb.cost);
+                        ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
+                        ev.violations = fa.violations + sb.violations;
+                        ev.terrain_violations = fa.terrain_violations + sb.terrain_violations;
+                        ev.min_margin = fa.min_margin.min(sb.min_margin);
+                    },
+                );
                 for gidx in 0..n_evals / group {
                     for m in 0..group {
                         let (a, b) = member(gidx, m);
@@ -571,4 +552,30 @@ impl Mpc {
             predicted,
         }
     }
+}
+
+/// Runs `eval(group, member, item, memo)` for every item of `items` in groups of `group`
+/// consecutive items (rollouts that fly one horizontal track): groups in parallel, the members
+/// of a group from the last to the first, sharing one LOS memo of `memo_len` entries (cleared
+/// for each group, and for each member when `share` is false — the oracle). Each item is
+/// written by exactly one call, so the results do not depend on scheduling.
+fn for_each_member<T: Send>(
+    items: &mut [T],
+    group: usize,
+    memo_len: usize,
+    share: bool,
+    eval: impl Fn(usize, usize, &mut T, &mut [LosMemo]) + Sync,
+) {
+    items.par_chunks_mut(group).enumerate().for_each_init(
+        || vec![LosMemo::default(); memo_len],
+        |memo, (gidx, chunk)| {
+            memo.fill(LosMemo::default());
+            for (m, item) in chunk.iter_mut().enumerate().rev() {
+                if !share {
+                    memo.fill(LosMemo::default());
+                }
+                eval(gidx, m, item, &mut memo[..]);
+            }
+        },
+    );
 }
