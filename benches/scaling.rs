@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use risk_guidance::kinematics::UavState;
 use risk_guidance::mpc::{CandidateGrid, Control, Mpc, MpcInput, MpcParams};
-use risk_guidance::radar::{RadarTrack, TrackForecast};
-use risk_guidance::sim::{Scenario, plan_from, radar_truth, tracks_at};
+use risk_guidance::radar::TrackForecast;
+use risk_guidance::sim::{Scenario, lattice_tracks, plan_from, radar_truth, tracks_at};
 
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
@@ -72,7 +72,6 @@ fn mpc_ms_along(
 ) -> (f64, usize, usize) {
     let (reference, states) = (&along.0, &along.1);
     let truth = radar_truth(sc, 1);
-    let (xm, ym) = sc.terrain.geometry().extent_m();
     let mut mpc = Mpc::new(params);
     let mut times = Vec::new();
     let mut candidates = 0;
@@ -81,22 +80,7 @@ fn mpc_ms_along(
         for &(state, t) in states {
             let mut tracks = tracks_at(sc, &truth, t);
             // Extra radars on a deterministic lattice over the map (static).
-            for k in 0..extra {
-                let f = (k as f64 + 0.5) / extra as f64;
-                let g = ((k * 7) % extra) as f64 / extra as f64;
-                tracks.push(RadarTrack {
-                    t_obs_s: t,
-                    position: risk_guidance::geo::MapPoint {
-                        x_m: 0.05 * xm + 0.9 * xm * f,
-                        y_m: 0.05 * ym + 0.9 * ym * g,
-                    },
-                    velocity_mps: (0.0, 0.0),
-                    antenna_agl_m: 15.0,
-                    route: None,
-                    r_max_m: None,
-                    sigma_ref_m2: None,
-                });
-            }
+            tracks.extend(lattice_tracks(sc, extra, t));
             let fc = TrackForecast::new(&sc.terrain, &tracks);
             mpc.reset_tracking();
             let t0 = Instant::now();

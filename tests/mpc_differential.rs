@@ -6,35 +6,12 @@
 mod common;
 
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
-use risk_guidance::radar::{RadarTrack, TrackForecast};
-use risk_guidance::sim::{Scenario, radar_truth, run_trial, tracks_at};
+use risk_guidance::radar::TrackForecast;
+use risk_guidance::sim::{Scenario, lattice_tracks, radar_truth, run_trial, tracks_at};
 use risk_guidance::terrain::LosMode;
 
 fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
     compare_with(sc, seed, stride, 0).0
-}
-
-/// Static radars on a deterministic lattice over the map.
-fn lattice(sc: &Scenario, n: usize, t_s: f64) -> Vec<RadarTrack> {
-    let (xm, ym) = sc.terrain.geometry().extent_m();
-    (0..n)
-        .map(|k| {
-            let f = (k as f64 + 0.5) / n as f64;
-            let g = ((k * 7) % n) as f64 / n as f64;
-            RadarTrack {
-                t_obs_s: t_s,
-                position: risk_guidance::geo::MapPoint {
-                    x_m: 0.05 * xm + 0.9 * xm * f,
-                    y_m: 0.05 * ym + 0.9 * ym * g,
-                },
-                velocity_mps: (0.0, 0.0),
-                antenna_agl_m: 15.0,
-                route: None,
-                r_max_m: None,
-                sigma_ref_m2: None,
-            }
-        })
-        .collect()
 }
 
 /// Compares `(updates, fallback updates)` along the flight, with `extra` lattice radars added
@@ -56,7 +33,7 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
     let mut prev = Control::default();
     for (k, s) in r.samples.iter().enumerate().step_by(per_update * stride) {
         let mut tracks = tracks_at(sc, &truth, s.t_s);
-        tracks.extend(lattice(sc, extra, s.t_s));
+        tracks.extend(lattice_tracks(sc, extra, s.t_s));
         let mut outs = Vec::new();
         for (mpc, terrain) in [(&mut fast, &sc.terrain), (&mut slow, &reference_terrain)] {
             let fc = TrackForecast::new(terrain, &tracks);

@@ -175,24 +175,8 @@ fn risk_astar_paths_satisfy_constraints() {
                 let det = detection();
                 let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
                 let fc = StaticForecast(vec![site]);
-                let lim = slow_limits();
-                let start = UavState {
-                    r: 30.0,
-                    c: 2.0,
-                    psi_rad: 0.0,
-                    h_asl_m: t.elevation(30.0, 2.0) + 80.0,
-                };
-                let req = PlanRequest {
-                    terrain: &t,
-                    detection: &det,
-                    limits: lim,
-                    start,
-                    start_time_s: 0.0,
-                    goal: (30.0, 86.0),
-                    goal_agl_m: 80.0,
-                    forecast: &fc,
-                    cancel: &|| false,
-                };
+                let req = ridge_request(&t, &det, &fc);
+                let lim = req.limits;
                 let params = RiskAstarParams {
                     downsample: 2,
                     start_escape_m: 0.0,
@@ -273,6 +257,34 @@ fn ridge_terrain(b: &[(f64, f64, f64, f64)]) -> Terrain {
     Terrain::new(60, 90, 30.0, z, Georef::synthetic()).unwrap()
 }
 
+fn never() -> bool {
+    false
+}
+
+/// From the west edge (row 30, 80 m AGL) to the east edge of a [`ridge_terrain`] at t = 0.
+fn ridge_request<'a>(
+    t: &'a Terrain,
+    det: &'a DetectionModel,
+    fc: &'a dyn Forecast,
+) -> PlanRequest<'a> {
+    PlanRequest {
+        terrain: t,
+        detection: det,
+        limits: slow_limits(),
+        start: UavState {
+            r: 30.0,
+            c: 2.0,
+            psi_rad: 0.0,
+            h_asl_m: t.elevation(30.0, 2.0) + 80.0,
+        },
+        start_time_s: 0.0,
+        goal: (30.0, 86.0),
+        goal_agl_m: 80.0,
+        forecast: fc,
+        cancel: &never,
+    }
+}
+
 fn deterministic_runner(cases: u32) -> proptest::test_runner::TestRunner {
     use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
     TestRunner::new_with_rng(
@@ -299,25 +311,8 @@ fn risk_astar_with_radars_matches_dijkstra() {
                 let det = detection();
                 let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
                 let fc = StaticForecast(vec![site]);
-                let lim = slow_limits();
-                let start = UavState {
-                    r: 30.0,
-                    c: 2.0,
-                    psi_rad: 0.0,
-                    h_asl_m: t.elevation(30.0, 2.0) + 80.0,
-                };
-                let goal = (30.0, 86.0);
-                let req = PlanRequest {
-                    terrain: &t,
-                    detection: &det,
-                    limits: lim,
-                    start,
-                    start_time_s: 0.0,
-                    goal,
-                    goal_agl_m: 80.0,
-                    forecast: &fc,
-                    cancel: &|| false,
-                };
+                let req = ridge_request(&t, &det, &fc);
+                let (lim, start, goal) = (req.limits, req.start, req.goal);
                 let params = RiskAstarParams {
                     downsample: 2,
                     start_escape_m: 0.0,
@@ -420,22 +415,9 @@ fn lazy_risk_astar_matches_the_eager_oracle() {
                     start: RadarSite::on_terrain(&t, radar_r, radar_c, 15.0),
                     cols_per_s: speed,
                 };
-                let start = UavState {
-                    r: 30.0,
-                    c: 2.0,
-                    psi_rad: 0.0,
-                    h_asl_m: t.elevation(30.0, 2.0) + 80.0,
-                };
                 let req = PlanRequest {
-                    terrain: &t,
-                    detection: &det,
-                    limits: slow_limits(),
-                    start,
                     start_time_s: 5.0,
-                    goal: (30.0, 86.0),
-                    goal_agl_m: 80.0,
-                    forecast: &fc,
-                    cancel: &|| false,
+                    ..ridge_request(&t, &det, &fc)
                 };
                 let lazy = RiskAstarParams {
                     downsample: 2,

@@ -109,6 +109,27 @@ pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<Rada
         .collect()
 }
 
+/// `n` static radars (15 m antennas) observed at `t_s` on a deterministic lattice over the
+/// inner 90 % of the map: `x = 5 % + 90 % · (k + ½)/n`, `y = 5 % + 90 % · ((7k) mod n)/n` of
+/// the extent. For scaling studies and many-radar tests.
+pub fn lattice_tracks(sc: &Scenario, n: usize, t_s: f64) -> Vec<RadarTrack> {
+    let (xm, ym) = sc.terrain.geometry().extent_m();
+    (0..n)
+        .map(|k| RadarTrack {
+            t_obs_s: t_s,
+            position: crate::geo::MapPoint {
+                x_m: 0.05 * xm + 0.9 * xm * (k as f64 + 0.5) / n as f64,
+                y_m: 0.05 * ym + 0.9 * ym * ((k * 7) % n) as f64 / n as f64,
+            },
+            velocity_mps: (0.0, 0.0),
+            antenna_agl_m: 15.0,
+            route: None,
+            r_max_m: None,
+            sigma_ref_m2: None,
+        })
+        .collect()
+}
+
 /// Risk-A* for scenario `sc` from `state` at time `t` [s], with radar knowledge `tracks`.
 pub fn plan_from(
     sc: &Scenario,
