@@ -29,26 +29,29 @@ impl Default for Quaternion {
 impl Quaternion {
     /// A rotation about +z (ENU yaw, counter-clockwise from east) [rad].
     pub fn from_yaw(yaw_rad: f64) -> Self {
+        let q = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw_rad);
         Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: (yaw_rad / 2.0).sin(),
-            w: (yaw_rad / 2.0).cos(),
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
         }
     }
 
-    /// The yaw (rotation about +z) of this orientation [rad], in `(-π, π]`. Roll and pitch are
-    /// ignored. `None` for a zero-length or non-finite quaternion.
+    /// The yaw (rotation about +z, the Z angle of the Z-Y-X Euler decomposition) of this
+    /// orientation [rad], in `(-π, π]`; roll and pitch are ignored. The quaternion is
+    /// normalised first. `None` for a zero-length or non-finite quaternion.
     pub fn yaw(&self) -> Option<f64> {
-        let n2 = self.x * self.x + self.y * self.y + self.z * self.z + self.w * self.w;
-        if !n2.is_finite() || n2 < 1e-12 {
+        let q = nalgebra::Quaternion::new(self.w, self.x, self.y, self.z);
+        let n = q.norm();
+        if !n.is_finite() || n < 1e-6 {
             return None;
         }
-        let n = n2.sqrt();
-        let (x, y, z, w) = (self.x / n, self.y / n, self.z / n, self.w / n);
-        let siny = 2.0 * (w * z + x * y);
-        let cosy = 1.0 - 2.0 * (y * y + z * z);
-        Some(siny.atan2(cosy))
+        Some(
+            nalgebra::UnitQuaternion::from_quaternion(q)
+                .euler_angles()
+                .2,
+        )
     }
 }
 
@@ -273,5 +276,17 @@ mod tests {
             w: 3.0 * q.w,
         };
         assert!((q2.yaw().unwrap() - 1.0).abs() < 1e-12);
+        // Roll and pitch do not leak into the yaw (Z-Y-X: q = q_z(yaw) q_y(pitch) q_x(roll)).
+        let (roll, pitch, yaw) = (0.3f64, -0.2f64, 2.4f64);
+        let (cr, sr) = ((roll / 2.0).cos(), (roll / 2.0).sin());
+        let (cp, sp) = ((pitch / 2.0).cos(), (pitch / 2.0).sin());
+        let (cy, sy) = ((yaw / 2.0).cos(), (yaw / 2.0).sin());
+        let q = Quaternion {
+            w: cr * cp * cy + sr * sp * sy,
+            x: sr * cp * cy - cr * sp * sy,
+            y: cr * sp * cy + sr * cp * sy,
+            z: cr * cp * sy - sr * sp * cy,
+        };
+        assert!((q.yaw().unwrap() - yaw).abs() < 1e-12, "{:?}", q.yaw());
     }
 }
