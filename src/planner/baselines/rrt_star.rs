@@ -129,6 +129,8 @@ pub fn rrt_star(
     };
     let mut best: Option<usize> = None;
     let (rows, cols) = ((t.rows() - 1) as f64, (t.cols() - 1) as f64);
+    // Distances from the tree's nodes to the target (one buffer for every iteration).
+    let mut order: Vec<(f64, usize)> = Vec::new();
     for _ in 0..p.samples {
         // Every iteration draws the same number of values, whatever happens.
         let (u_goal, ur, uc, uh) = (
@@ -165,12 +167,13 @@ pub fn rrt_star(
         // The nearest tree nodes, closest first (ties by index): the first from which an
         // extension is flyable grows the tree. A single nearest node stalls the tree where
         // the terrain ahead of it rises faster than the climb limit allows.
-        let mut order: Vec<(f64, usize)> = tree
-            .pts
-            .iter()
-            .enumerate()
-            .map(|(k, &q)| (dist(s, q, target), k))
-            .collect();
+        order.clear();
+        order.extend(
+            tree.pts
+                .iter()
+                .enumerate()
+                .map(|(k, &q)| (dist(s, q, target), k)),
+        );
         let k_try = p.extend_tries.max(1).min(order.len());
         if k_try < order.len() {
             order.select_nth_unstable_by(k_try, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
