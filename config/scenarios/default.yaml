@@ -49,5 +49,5 @@ patrol_randomization:
   dwell_max_s: 20.0
   start_phase_max_m: 2000.0
 sim:
-  altitude_model: clip
+  altitude_model: strict
   sample_hz: 10.0

@@ -15,6 +15,12 @@ mod stall;
 
 pub use candidates::CandidateGrid;
 pub use cost::{CostBreakdown, CostWeights};
-pub use rollout::{Reject, RejectReason, RolloutEval};
-pub use solver::{Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus, TrackingMode};
+pub use rollout::{
+    Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical,
+};
+pub use solver::{
+    AltitudeReference, ClimbLaw, Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus,
+    PathFollowing,
+    TrackingMode,
+};
 pub use stall::StallParams;

@@ -1,11 +1,18 @@
 //! Propagating one rollout segment with sub-step checks and cost accumulation.
+//!
+//! Under the strict altitude model every step is also checked for the AGL band over the
+//! *continuous* path: the step is cut into pieces no longer than one DEM cell, the terrain
+//! over each piece (the arc's chord box padded by its sagitta) is bounded by
+//! [`Terrain::bounds_along`], and the altitude, linear in time within a step, is compared at
+//! the piece's ends with those bounds. A rollout that passes is inside
+//! `[h_min + m, h_max − m]` at every point of its predicted path, not only at the checks.
 
 use serde::Serialize;
 
 use super::cost::{CostBreakdown, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
 use crate::radar::{DetectionModel, LosMemo, RadarSite};
-use crate::terrain::{GridPoint3, Terrain};
+use crate::terrain::{GridPoint3, Terrain, TerrainBounds, arc_pad_cells};
 
 /// Why a rollout was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -32,6 +39,41 @@ pub struct Reject {
     pub substep: usize,
 }
 
+/// The vertical part of a candidate control (one per segment).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Vertical {
+    /// A constant climb rate [m/s] for the whole segment (the paper).
+    Rate(f64),
+    /// Terrain following: each step climbs (within `±v_z,max`) towards this height [m] above
+    /// the highest terrain within the look-ahead along the step's track.
+    Agl(f64),
+    /// Follows the reference path's altitude profile, never below the terrain-following
+    /// floor (`terrain_follow.min_agl_m` above the look-ahead terrain).
+    Path,
+}
+
+/// The horizontal part of a candidate control (one per segment).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Horizontal {
+    /// A constant heading rate [rad/s] for the whole segment (the paper).
+    Rate(f64),
+    /// Pure pursuit of the reference path: each step turns (within `±ω_max`) towards the
+    /// path point `pursuit_distance_m` ahead of the closest one.
+    Pursuit,
+}
+
+impl Horizontal {
+    /// The constant rate, or `None` for a law.
+    pub fn rate(&self) -> Option<f64> {
+        match self {
+            Horizontal::Rate(w) => Some(*w),
+            Horizontal::Pursuit => None,
+        }
+    }
+}
+
 /// Evaluation of one candidate rollout.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RolloutEval {
@@ -53,6 +95,12 @@ pub struct RolloutEval {
     pub violations: usize,
     /// Of those, terrain (map or AGL) violations.
     pub terrain_violations: usize,
+    /// Lower bound of the AGL over the evaluated path [m] (strict; `+∞` under clip).
+    pub min_agl_bound_m: f64,
+    /// Climb rate of the first step [m/s] (the command when this rollout is chosen).
+    pub first_climb_m_s: f64,
+    /// Heading rate of the first step [rad/s] (the command when this rollout is chosen).
+    pub first_heading_rate_rad_s: f64,
 }
 
 impl RolloutEval {
@@ -68,7 +116,50 @@ impl RolloutEval {
             peak_ratio: 0.0,
             violations: 0,
             terrain_violations: 0,
+            min_agl_bound_m: f64::INFINITY,
+            first_climb_m_s: 0.0,
+            first_heading_rate_rad_s: 0.0,
         }
+    }
+}
+
+/// Terrain-following law parameters (used under the strict model).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerrainFollowParams {
+    /// Lowest terrain-following target and the floor of the path-following law [m AGL].
+    pub min_agl_m: f64,
+    /// Highest terrain-following target [m AGL].
+    pub max_agl_m: f64,
+    /// Look-ahead of the terrain bound along the step's track [s] (the law climbs before
+    /// terrain this far ahead).
+    pub lookahead_s: f64,
+}
+
+impl Default for TerrainFollowParams {
+    fn default() -> Self {
+        TerrainFollowParams {
+            min_agl_m: 60.0,
+            max_agl_m: 200.0,
+            lookahead_s: 9.0,
+        }
+    }
+}
+
+/// Terrain bounds along one horizontal track (a segment flown from one pose with one heading
+/// rate, continued for the look-ahead), shared by the rollouts that fly it.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct TerrainTrack {
+    /// Heading rate of each step [rad/s].
+    omega: Vec<f64>,
+    bounds: Vec<TerrainBounds>,
+    ready: bool,
+}
+
+impl TerrainTrack {
+    /// Forgets the track (a new group).
+    pub fn clear(&mut self) {
+        self.ready = false;
     }
 }
 
@@ -83,21 +174,35 @@ pub(crate) struct UpdateCtx<'a> {
     pub n_sub: usize,
     /// Radar sites per check: index `(step − 1) · n_sub + (substep − 1)`.
     pub sites: &'a [Vec<RadarSite>],
-    /// Tracking reference `(r, c)` per step (index `step − 1`).
-    pub refs: &'a [(f64, f64)],
+    /// Tracking reference `(r, c, h_asl)` per step (index `step − 1`).
+    pub refs: &'a [(f64, f64, f64)],
     pub lookahead: (f64, f64),
     pub p0: (f64, f64),
     pub h_ref_agl_m: f64,
+    /// The altitude term tracks the reference path's altitude (`refs[..].2`) instead of
+    /// `h_ref_agl_m` above the terrain.
+    pub track_path_altitude: bool,
     pub weights: CostWeights,
     pub kappa: f64,
     pub eta: f64,
     /// Hard threshold (`hard_fraction · η`).
     pub hard: f64,
     pub stall_radius_m: f64,
-    /// Margin inside `[h_min, h_max]` required at checks under `strict` [m].
+    /// Margin inside `[h_min, h_max]` required under `strict` [m].
     pub agl_margin_m: f64,
     /// LOS memo entries per check (the most sites at any check).
     pub memo_stride: usize,
+    /// Terrain pieces per step (strict band check), each at most one DEM cell long.
+    pub pieces_per_step: usize,
+    /// Terrain pieces of the look-ahead.
+    pub lookahead_pieces: usize,
+    /// Terrain-following parameters.
+    pub tf: TerrainFollowParams,
+    /// The reference path (pursuit law) and the arc length closest to the UAV [m].
+    pub path: &'a crate::planner::ReferencePath,
+    pub s0_m: f64,
+    /// Pursuit look-ahead distance [m].
+    pub pursuit_distance_m: f64,
 }
 
 /// Result of propagating one segment.
@@ -110,33 +215,20 @@ pub(crate) struct SegOut {
     pub peak_ratio: f64,
     pub violations: usize,
     pub terrain_violations: usize,
+    /// Lower bound of the AGL over the segment's evaluated path [m].
+    pub min_agl_bound_m: f64,
+    /// Climb rate of the first / last step [m/s].
+    pub first_vz: f64,
+    pub last_vz: f64,
+    /// Heading rate of the first / last step [rad/s].
+    pub first_omega: f64,
+    pub last_omega: f64,
 }
 
-impl UpdateCtx<'_> {
-    /// Propagates `n_steps` steps of control `u` from `start` (steps `first_step+1 ..`),
-    /// with `u_prev` the control before the segment. With `full == false` it stops at the
-    /// first violation; with `full == true` it evaluates every check (fallback ranking).
-    /// `states`, when given, receives the state at every control instant. `memo`, when given,
-    /// shares LOS answers between calls that fly the same horizontal track (same start
-    /// position and heading, same heading rates): `memo_stride` entries per check, indexed like
-    /// `sites`; it changes no answer.
-    #[allow(clippy::too_many_arguments)]
-    pub fn propagate(
-        &self,
-        start: &UavState,
-        first_step: usize,
-        n_steps: usize,
-        u: (f64, f64),
-        u_prev: (f64, f64),
-        terminal: bool,
-        full: bool,
-        mut states: Option<&mut Vec<UavState>>,
-        mut memo: Option<&mut [LosMemo]>,
-    ) -> SegOut {
-        let s = self.terrain.cell_size_m();
-        let speed_px = self.limits.speed_mps / s;
-        let w = &self.weights;
-        let mut out = SegOut {
+impl SegOut {
+    /// A placeholder (workspace initialisation) at `start`.
+    pub fn placeholder(start: &UavState) -> SegOut {
+        SegOut {
             end: *start,
             reject: None,
             cost: CostBreakdown::default(),
@@ -144,11 +236,208 @@ impl UpdateCtx<'_> {
             peak_ratio: 0.0,
             violations: 0,
             terrain_violations: 0,
-        };
+            min_agl_bound_m: f64::INFINITY,
+            first_vz: 0.0,
+            last_vz: 0.0,
+            first_omega: 0.0,
+            last_omega: 0.0,
+        }
+    }
+}
+
+impl UpdateCtx<'_> {
+    fn strict(&self) -> bool {
+        self.altitude_model == AltitudeModel::Strict
+    }
+
+    /// The heading rate of the pursuit law at pose `st` in step `step` (1-based, global).
+    fn pursuit_rate(&self, st: &UavState, step: usize) -> f64 {
+        let step_m = self.limits.speed_mps * self.dt;
+        let sq = self.path.closest_s(
+            st.r,
+            st.c,
+            self.s0_m - 1000.0,
+            self.s0_m + (step as f64 + 1.0) * step_m,
+        );
+        let (tr, tc, _) = self.path.at(sq + self.pursuit_distance_m);
+        let want = (tr - st.r).atan2(tc - st.c);
+        let err = crate::kinematics::wrap_angle(want - st.psi_rad);
+        // Turn so that the heading error is taken out within the step.
+        (err / self.dt).clamp(-self.limits.omega_max_rad_s, self.limits.omega_max_rad_s)
+    }
+
+    /// Fills `track` with the heading rate of every step of `n_steps` steps of the horizontal
+    /// law `h` from `start` (steps `first_step+1 ..`) and the terrain bounds of every piece,
+    /// plus the look-ahead pieces (flown on at the last step's rate).
+    fn fill_track(
+        &self,
+        start: &UavState,
+        h: Horizontal,
+        first_step: usize,
+        n_steps: usize,
+        track: &mut TerrainTrack,
+    ) {
+        let speed_px = self.limits.speed_mps / self.terrain.cell_size_m();
+        let n_tp = self.pieces_per_step;
+        let dtau = self.dt / n_tp as f64;
+        track.bounds.clear();
+        track.omega.clear();
         let mut st = *start;
-        let (omega, vz) = u;
+        let mut omega = 0.0;
+        let total = n_steps * n_tp + self.lookahead_pieces;
+        let mut q = 0;
+        while q < total {
+            let k = q / n_tp;
+            if q % n_tp == 0 && k < n_steps {
+                omega = match h {
+                    Horizontal::Rate(w) => w,
+                    Horizontal::Pursuit => self.pursuit_rate(&st, first_step + k + 1),
+                };
+                track.omega.push(omega);
+            }
+            let radius = if omega.abs() < 1e-9 {
+                f64::INFINITY
+            } else {
+                speed_px / omega.abs()
+            };
+            let pad = arc_pad_cells(speed_px * dtau, radius);
+            // The pieces of one step at one rate, from the step's start pose.
+            let step_start = st;
+            let pieces = (n_tp).min(total - q);
+            let mut prev = (st.r, st.c);
+            for p in 1..=pieces {
+                let (r, c, psi) =
+                    advance_horizontal(&step_start, omega, speed_px, dtau * p as f64, self.integration);
+                track
+                    .bounds
+                    .push(self.terrain.bounds_along(prev.0, prev.1, r, c, pad));
+                prev = (r, c);
+                st = UavState {
+                    r,
+                    c,
+                    psi_rad: psi,
+                    h_asl_m: st.h_asl_m,
+                };
+            }
+            q += pieces;
+        }
+        track.ready = true;
+    }
+
+    /// Propagates `n_steps` steps of control `u` from `start` (steps `first_step+1 ..`),
+    /// with `u_prev` the (heading rate, climb rate) before the segment. With `full == false` it
+    /// stops at the first violation; with `full == true` it evaluates every check (fallback
+    /// ranking). `states`, when given, receives the state at every control instant. `memo`,
+    /// when given, shares LOS answers between calls that fly the same horizontal track (same
+    /// start position and heading, same heading rates): `memo_stride` entries per check,
+    /// indexed like `sites`; it changes no answer. `track` likewise shares the terrain bounds
+    /// of that horizontal track (strict model); it changes no answer either.
+    #[allow(clippy::too_many_arguments)]
+    pub fn propagate(
+        &self,
+        start: &UavState,
+        first_step: usize,
+        n_steps: usize,
+        u: (Horizontal, Vertical),
+        u_prev: (f64, f64),
+        terminal: bool,
+        full: bool,
+        mut states: Option<&mut Vec<UavState>>,
+        mut memo: Option<&mut [LosMemo]>,
+        track: Option<&mut TerrainTrack>,
+    ) -> SegOut {
+        let s = self.terrain.cell_size_m();
+        let speed_px = self.limits.speed_mps / s;
+        let w = &self.weights;
+        let mut out = SegOut::placeholder(start);
+        let strict = self.strict();
+        let mut local = TerrainTrack::default();
+        let need_track =
+            strict || !matches!(u.1, Vertical::Rate(_)) || u.0 == Horizontal::Pursuit;
+        let track: Option<&TerrainTrack> = if need_track {
+            let t = track.unwrap_or(&mut local);
+            if !t.ready {
+                self.fill_track(start, u.0, first_step, n_steps, t);
+            }
+            Some(&*t)
+        } else {
+            None
+        };
+        let band = if strict { track } else { None };
+        let vz_max = self.limits.vz_max_mps;
+        let (h_lo, h_hi) = (
+            self.limits.h_min_agl_m + self.agl_margin_m,
+            self.limits.h_max_agl_m - self.agl_margin_m,
+        );
+        let mut st = *start;
         for k in 0..n_steps {
             let step = first_step + k + 1;
+            let omega = match (u.0, track) {
+                (Horizontal::Rate(w), _) => w,
+                (Horizontal::Pursuit, Some(t)) => t.omega[k],
+                (Horizontal::Pursuit, None) => unreachable!("pursuit always has a track"),
+            };
+            // The step's climb rate.
+            let vz = match u.1 {
+                Vertical::Rate(v) => v,
+                law => {
+                    let t = track.expect("terrain-following laws need the strict model");
+                    let q0 = k * self.pieces_per_step;
+                    let ahead = t.bounds[q0..q0 + self.lookahead_pieces.max(1)]
+                        .iter()
+                        .fold(f64::NEG_INFINITY, |m, b| m.max(b.hi_m));
+                    let target = match law {
+                        Vertical::Agl(a) => ahead + a,
+                        _ => self.refs[step - 1].2.max(ahead + self.tf.min_agl_m),
+                    };
+                    ((target - st.h_asl_m) / self.dt).clamp(-vz_max, vz_max)
+                }
+            };
+            if k == 0 {
+                out.first_vz = vz;
+                out.first_omega = omega;
+            }
+            out.last_omega = omega;
+            out.last_vz = vz;
+            let violation_at = |out: &mut SegOut, reason: RejectReason, sub: usize| {
+                out.violations += 1;
+                if reason != RejectReason::Detected {
+                    out.terrain_violations += 1;
+                }
+                if out.reject.is_none() {
+                    out.reject = Some(Reject {
+                        reason,
+                        step,
+                        substep: sub,
+                    });
+                }
+            };
+            // Strict: the AGL band over the continuous path of this step.
+            if let Some(t) = band {
+                let n_tp = self.pieces_per_step;
+                for q in 0..n_tp {
+                    let b = t.bounds[k * n_tp + q];
+                    let ha = st.h_asl_m + vz * self.dt * q as f64 / n_tp as f64;
+                    let hb = st.h_asl_m + vz * self.dt * (q + 1) as f64 / n_tp as f64;
+                    let agl_lo = ha.min(hb) - b.hi_m;
+                    let agl_hi = ha.max(hb) - b.lo_m;
+                    out.min_agl_bound_m = out.min_agl_bound_m.min(agl_lo);
+                    let reason = if agl_lo < h_lo {
+                        Some(RejectReason::AglBelowMin)
+                    } else if agl_hi > h_hi {
+                        Some(RejectReason::AglAboveMax)
+                    } else {
+                        None
+                    };
+                    if let Some(reason) = reason {
+                        let sub = ((q + 1) * self.n_sub).div_ceil(n_tp).max(1);
+                        violation_at(&mut out, reason, sub);
+                        if !full {
+                            return out;
+                        }
+                    }
+                }
+            }
             let mut agl_end = 0.0;
             let mut metric_end = 0.0;
             // Under `clip` the altitude is clipped sub-step by sub-step, as the plant does.
@@ -161,7 +450,6 @@ impl UpdateCtx<'_> {
                     violation = Some(RejectReason::OutOfMap);
                 }
                 let z = self.terrain.elevation(r, c);
-                let raw = st.h_asl_m + vz * tau;
                 let (h, agl) = match self.altitude_model {
                     AltitudeModel::Clip => {
                         let agl = (h_seq + vz * self.dt / self.n_sub as f64 - z)
@@ -169,17 +457,10 @@ impl UpdateCtx<'_> {
                         h_seq = z + agl;
                         (z + agl, agl)
                     }
+                    // The band was checked over the pieces above.
                     AltitudeModel::Strict => {
-                        let agl = raw - z;
-                        if violation.is_none() && agl < self.limits.h_min_agl_m + self.agl_margin_m
-                        {
-                            violation = Some(RejectReason::AglBelowMin);
-                        } else if violation.is_none()
-                            && agl > self.limits.h_max_agl_m - self.agl_margin_m
-                        {
-                            violation = Some(RejectReason::AglAboveMax);
-                        }
-                        (raw, agl)
+                        let raw = st.h_asl_m + vz * tau;
+                        (raw, raw - z)
                     }
                 };
                 let check = (step - 1) * self.n_sub + (sub - 1);
@@ -212,17 +493,7 @@ impl UpdateCtx<'_> {
                     violation = Some(RejectReason::Detected);
                 }
                 if let Some(reason) = violation {
-                    out.violations += 1;
-                    if reason != RejectReason::Detected {
-                        out.terrain_violations += 1;
-                    }
-                    if out.reject.is_none() {
-                        out.reject = Some(Reject {
-                            reason,
-                            step,
-                            substep: sub,
-                        });
-                    }
+                    violation_at(&mut out, reason, sub);
                     if !full {
                         return out;
                     }
@@ -238,10 +509,14 @@ impl UpdateCtx<'_> {
                 }
             }
             // Cost at the control instant.
-            let (rr, rc) = self.refs[step - 1];
+            let (rr, rc, rh) = self.refs[step - 1];
             let d2 = ((st.r - rr).powi(2) + (st.c - rc).powi(2)) * s * s;
             out.cost.tracking += w.tracking * d2;
-            out.cost.altitude += w.altitude * (agl_end - self.h_ref_agl_m).powi(2);
+            out.cost.altitude += if self.track_path_altitude {
+                w.altitude * (st.h_asl_m - rh).powi(2)
+            } else {
+                w.altitude * (agl_end - self.h_ref_agl_m).powi(2)
+            };
             out.cost.smoothing += w.omega * omega * omega + w.climb * vz * vz;
             if k == 0 {
                 out.cost.smoothing += w.delta_omega * (omega - u_prev.0).powi(2)

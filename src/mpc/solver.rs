@@ -5,7 +5,9 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::rollout::{RolloutEval, SegOut, UpdateCtx};
+use super::rollout::{
+    Horizontal, RolloutEval, SegOut, TerrainFollowParams, TerrainTrack, UpdateCtx, Vertical,
+};
 use super::stall::{StallDetector, StallParams};
 use super::{CandidateGrid, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
@@ -21,6 +23,48 @@ pub enum TrackingMode {
     PerStep,
     /// Every step tracks the single look-ahead point `p_la` (the paper's formula read literally).
     Lookahead,
+}
+
+/// How the vertical candidates of a segment are built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClimbLaw {
+    /// `rates` under the clip model (the paper), `terrain_follow` under strict.
+    Auto,
+    /// `n_vz` constant climb rates uniform in `[−v_z,max, v_z,max]` per segment (the paper).
+    Rates,
+    /// Per segment one of `n_vz` vertical laws: the reference path's altitude profile
+    /// (floored at `terrain_follow.min_agl_m` above the look-ahead terrain) and `n_vz − 1`
+    /// terrain-following heights uniform in `[min_agl_m, max_agl_m]`; each step's climb rate
+    /// (within `±v_z,max`) comes from the law, so a rollout can follow terrain for 36 s.
+    TerrainFollow,
+}
+
+/// Whether each segment may also follow the reference path (pure pursuit) besides the
+/// constant heading rates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PathFollowing {
+    /// `off` under the clip model (the paper), `on` under strict.
+    Auto,
+    /// `n_omega` constant rates and the pursuit law per segment (`(n_omega + 1) · n_vz`
+    /// pairs): a rollout can follow a meandering valley for the whole horizon.
+    On,
+    /// The `n_omega` constant rates only (the paper).
+    Off,
+}
+
+/// What the altitude cost term tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AltitudeReference {
+    /// `agl` under the clip model (the paper), `path` under strict.
+    Auto,
+    /// `h_ref_agl_m` above the terrain under the aircraft (the paper).
+    Agl,
+    /// The reference path's altitude at each step's tracking point (a climb-feasible profile
+    /// that starts climbing before ridges beyond the horizon).
+    Path,
 }
 
 /// MPC parameters (MODEL §7; inferred values marked in `docs/MODEL_DEFAULTS.md`).
@@ -66,6 +110,91 @@ pub struct MpcParams {
     /// Share LOS answers between rollouts that fly the same horizontal track (exact: the
     /// decisions are identical; `false` is the oracle of `tests/mpc_differential.rs`).
     pub share_los: bool,
+    /// Vertical candidates.
+    pub climb_law: ClimbLaw,
+    /// Terrain-following law parameters.
+    pub terrain_follow: TerrainFollowParams,
+    /// What the altitude cost term tracks.
+    pub altitude_reference: AltitudeReference,
+    /// Path following (pursuit law) among the horizontal candidates.
+    pub path_following: PathFollowing,
+    /// Look-ahead of the pursuit law along the reference [m].
+    pub pursuit_distance_m: f64,
+}
+
+impl MpcParams {
+    /// The climb law in force under `model` (`auto` resolved).
+    pub fn climb_law_for(&self, model: AltitudeModel) -> ClimbLaw {
+        match (self.climb_law, model) {
+            (ClimbLaw::Auto, AltitudeModel::Clip) => ClimbLaw::Rates,
+            (ClimbLaw::Auto, AltitudeModel::Strict) => ClimbLaw::TerrainFollow,
+            (l, _) => l,
+        }
+    }
+
+    /// The altitude reference in force under `model` (`auto` resolved).
+    pub fn altitude_reference_for(&self, model: AltitudeModel) -> AltitudeReference {
+        match (self.altitude_reference, model) {
+            (AltitudeReference::Auto, AltitudeModel::Clip) => AltitudeReference::Agl,
+            (AltitudeReference::Auto, AltitudeModel::Strict) => AltitudeReference::Path,
+            (r, _) => r,
+        }
+    }
+
+    /// Whether the pursuit law is a candidate under `model`.
+    pub fn path_following_for(&self, model: AltitudeModel) -> bool {
+        match self.path_following {
+            PathFollowing::Auto => model == AltitudeModel::Strict,
+            PathFollowing::On => true,
+            PathFollowing::Off => false,
+        }
+    }
+
+    /// The horizontal candidates of one segment: `n_omega` rates in `[−ω_max, ω_max]`, then
+    /// the pursuit law when `pursuit`.
+    pub fn horizontals(&self, n_omega: usize, omega_max: f64, pursuit: bool) -> Vec<Horizontal> {
+        let mut v: Vec<Horizontal> = (0..n_omega)
+            .map(|i| {
+                Horizontal::Rate(if n_omega == 1 {
+                    0.0
+                } else {
+                    -omega_max + 2.0 * omega_max * i as f64 / (n_omega - 1) as f64
+                })
+            })
+            .collect();
+        if pursuit {
+            v.push(Horizontal::Pursuit);
+        }
+        v
+    }
+
+    /// The vertical candidates of one segment under `law` (resolved), in candidate order.
+    pub fn verticals(&self, law: ClimbLaw, n_vz: usize, vz_max: f64) -> Vec<Vertical> {
+        let lin = |n: usize, lo: f64, hi: f64, i: usize| {
+            if n <= 1 {
+                lo
+            } else {
+                lo + (hi - lo) * i as f64 / (n - 1) as f64
+            }
+        };
+        match law {
+            ClimbLaw::TerrainFollow => {
+                let tf = &self.terrain_follow;
+                (0..n_vz)
+                    .map(|k| {
+                        if k == 0 {
+                            Vertical::Path
+                        } else {
+                            Vertical::Agl(lin(n_vz - 1, tf.min_agl_m, tf.max_agl_m, k - 1))
+                        }
+                    })
+                    .collect()
+            }
+            _ => (0..n_vz)
+                .map(|k| Vertical::Rate(lin(n_vz, -vz_max, vz_max, k)))
+                .collect(),
+        }
+    }
 }
 
 impl Default for MpcParams {
@@ -95,6 +224,11 @@ impl Default for MpcParams {
             agl_margin_m: 10.0,
             stall: StallParams::default(),
             share_los: true,
+            climb_law: ClimbLaw::Auto,
+            terrain_follow: TerrainFollowParams::default(),
+            altitude_reference: AltitudeReference::Auto,
+            path_following: PathFollowing::Auto,
+            pursuit_distance_m: 600.0,
         }
     }
 }
@@ -139,6 +273,12 @@ pub struct MpcStatus {
     pub reason: Option<String>,
     /// Arc length of the reference point closest to the UAV [m].
     pub progress_m: f64,
+    /// Lower bound of the AGL along the chosen rollout's predicted path [m] (strict model;
+    /// `+∞` under clip).
+    pub min_agl_bound_m: f64,
+    /// The chosen rollout keeps the terrain floor `h_min` along its whole predicted path
+    /// (always true under clip).
+    pub terrain_safe: bool,
 }
 
 /// Everything an update returns.
@@ -190,14 +330,15 @@ pub struct Mpc {
     last_s: Option<f64>,
     n_evals: usize,
     last_n_sub: usize,
-    refs: Vec<(f64, f64)>,
-    controls: Vec<(f64, f64)>,
+    refs: Vec<(f64, f64, f64)>,
+    controls: Vec<(Horizontal, Vertical)>,
 }
 
 impl Mpc {
     /// An MPC with `params`; the workspace is sized for the larger grid.
     pub fn new(params: MpcParams) -> Self {
-        let max_pairs = params.grid.pairs().max(params.stall_grid.pairs());
+        let max_pairs = (params.grid.n_omega + 1).max(params.stall_grid.n_omega + 1)
+            * params.grid.n_vz.max(params.stall_grid.n_vz);
         let steps = params.n1 + params.n2;
         Mpc {
             params,
@@ -271,14 +412,11 @@ impl Mpc {
         } else {
             steps as f64 * step_m
         };
-        let (lr, lc, _) = path.at(s0 + la_m);
+        let (lr, lc, lh) = path.at(s0 + la_m);
         self.refs.clear();
         self.refs.extend((1..=steps).map(|j| match p.tracking {
-            TrackingMode::PerStep => {
-                let (r, c, _) = path.at(s0 + j as f64 * step_m);
-                (r, c)
-            }
-            TrackingMode::Lookahead => (lr, lc),
+            TrackingMode::PerStep => path.at(s0 + j as f64 * step_m),
+            TrackingMode::Lookahead => (lr, lc, lh),
         }));
 
         // Radar sites at every check time.
@@ -290,7 +428,18 @@ impl Mpc {
         }
 
         let grid = if stalled { p.stall_grid } else { p.grid };
-        self.controls = grid.controls(lim.omega_max_rad_s, lim.vz_max_mps);
+        let law = p.climb_law_for(inp.altitude_model);
+        let verticals = p.verticals(law, grid.n_vz, lim.vz_max_mps);
+        let horizontals = p.horizontals(
+            grid.n_omega,
+            lim.omega_max_rad_s,
+            p.path_following_for(inp.altitude_model),
+        );
+        let n_h = horizontals.len();
+        self.controls.clear();
+        for &h in &horizontals {
+            self.controls.extend(verticals.iter().map(|&v| (h, v)));
+        }
         let controls = &self.controls;
         let np = controls.len();
         let eta = inp.detection.eta();
@@ -308,6 +457,8 @@ impl Mpc {
             lookahead: (lr, lc),
             p0: (inp.state.r, inp.state.c),
             h_ref_agl_m: p.h_ref_agl_m,
+            track_path_altitude: p.altitude_reference_for(inp.altitude_model)
+                == AltitudeReference::Path,
             weights: p.weights,
             kappa: p.kappa_fraction * eta,
             eta,
@@ -319,6 +470,15 @@ impl Mpc {
                 .map(Vec::len)
                 .max()
                 .unwrap_or(0),
+            pieces_per_step: ((step_m / s).ceil() as usize).clamp(1, 4096),
+            lookahead_pieces: ((p.terrain_follow.lookahead_s / p.dt_s
+                * (step_m / s).ceil().max(1.0))
+            .ceil() as usize)
+                .clamp(1, 65_536),
+            tf: p.terrain_follow,
+            path,
+            s0_m: s0,
+            pursuit_distance_m: p.pursuit_distance_m,
         };
         let memo_len = steps * n_sub * ctx.memo_stride;
         let u_prev = (
@@ -327,46 +487,59 @@ impl Mpc {
         );
         let state = inp.state;
 
-        // First segments (shared by every rollout that starts with them).
+        // First segments (shared by every rollout that starts with them), in groups of one
+        // heading rate (the same horizontal track: terrain bounds shared).
+        let (n_omega, n_vz) = (n_h, grid.n_vz);
         self.first.clear();
-        self.first.par_extend((0..np).into_par_iter().map(|a| {
-            ctx.propagate(
-                &state,
-                0,
-                p.n1,
-                controls[a],
-                u_prev,
-                false,
-                false,
-                None,
-                None,
-            )
-        }));
+        self.first.resize(np, SegOut::placeholder(&state));
+        for_each_member(
+            &mut self.first,
+            n_vz,
+            0,
+            p.share_los,
+            |ia, m, out, _memo, track| {
+                *out = ctx.propagate(
+                    &state,
+                    0,
+                    p.n1,
+                    controls[ia * n_vz + m],
+                    u_prev,
+                    false,
+                    false,
+                    None,
+                    None,
+                    Some(track),
+                );
+            },
+        );
         let first = &self.first;
         let n_evals = np * np;
         // Rollouts with the same two heading rates fly the same horizontal track (the climb
-        // rates change only the altitude), so they are evaluated together, sharing what is
-        // known of each check's LOS (`LosMemo`: visibility is monotone in altitude). Groups run
-        // in parallel; results land in candidate order, so nothing depends on scheduling.
-        let (n_omega, n_vz) = (grid.n_omega, grid.n_vz);
+        // laws change only the altitude), so they are evaluated together, sharing what is
+        // known of each check's LOS (`LosMemo`: visibility is monotone in altitude) and the
+        // terrain bounds of the track. Groups run in parallel; results land in candidate
+        // order, so nothing depends on scheduling.
         let group = n_vz * n_vz;
         let member = |gidx: usize, m: usize| {
             let (ia, ib) = (gidx / n_omega, gidx % n_omega);
             (ia * n_vz + m / n_vz, ib * n_vz + m % n_vz)
         };
-        // Highest climb rates first: a blocked ray at a higher altitude answers every lower
-        // one (the order changes no result, only the work).
+        // Members from the last (highest climb) to the first: a blocked ray at a higher
+        // altitude answers every lower one (the order changes no result, only the work).
         for_each_member(
             &mut self.grouped[..n_evals],
             group,
             memo_len,
             p.share_los,
-            |gidx, m, ev, memo| {
+            |gidx, m, ev, memo, track| {
                 let (a, b) = member(gidx, m);
                 let fa = &first[a];
                 *ev = RolloutEval {
                     first: a,
                     second: b,
+                    first_climb_m_s: fa.first_vz,
+                    first_heading_rate_rad_s: fa.first_omega,
+                    min_agl_bound_m: fa.min_agl_bound_m,
                     ..RolloutEval::empty()
                 };
                 if fa.reject.is_some() {
@@ -379,16 +552,18 @@ impl Mpc {
                     p.n1,
                     p.n2,
                     controls[b],
-                    controls[a],
+                    (fa.last_omega, fa.last_vz),
                     true,
                     false,
                     None,
                     Some(memo),
+                    Some(track),
                 );
                 ev.cost = fa.cost.add(&sb.cost);
                 ev.reject = sb.reject;
                 ev.feasible = sb.reject.is_none();
                 ev.min_margin = fa.min_margin.min(sb.min_margin);
+                ev.min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
             },
         );
         for gidx in 0..n_evals / group {
@@ -409,6 +584,7 @@ impl Mpc {
             .min_by(|(i, x), (j, y)| x.cost.total().total_cmp(&y.cost.total()).then(i.cmp(j)))
             .map(|(i, _)| i);
 
+        let h_min = lim.h_min_agl_m;
         let (chosen, mode, reason) = match best {
             Some(i) => (
                 i,
@@ -420,18 +596,21 @@ impl Mpc {
                 None,
             ),
             None => {
-                // Fallback: evaluate every rollout fully; fewest terrain violations (never trade
-                // the ground for stealth), then fewest violating checks, then lowest peak M/η,
-                // then cost, then index. First segments are evaluated once each (in groups of
-                // one heading rate, sharing LOS), then every rollout's second segment.
+                // Fallback: evaluate every rollout fully and rank them, terrain first: never
+                // trade the ground for stealth. A rollout is terrain-safe when the AGL bound of
+                // its whole predicted path stays at or above h_min. Terrain-safe rollouts come
+                // first, ranked by fewest detection violations, lowest peak M/η, fewest other
+                // band/map violations, cost, index; if none is terrain-safe, the one with the
+                // highest clearance bound (the climb-out). First segments are evaluated once
+                // each (in groups of one heading rate), then every rollout's second segment.
                 self.first_full.clear();
-                self.first_full.resize(np, self.first[0]);
+                self.first_full.resize(np, SegOut::placeholder(&state));
                 for_each_member(
                     &mut self.first_full,
                     n_vz,
                     memo_len,
                     p.share_los,
-                    |ia, m, out, memo| {
+                    |ia, m, out, memo, track| {
                         *out = ctx.propagate(
                             &state,
                             0,
@@ -442,6 +621,7 @@ impl Mpc {
                             true,
                             None,
                             Some(memo),
+                            Some(track),
                         );
                     },
                 );
@@ -451,7 +631,7 @@ impl Mpc {
                     group,
                     memo_len,
                     p.share_los,
-                    |gidx, m, ev, memo| {
+                    |gidx, m, ev, memo, track| {
                         let (a, b) = member(gidx, m);
                         let fa = &first_full[a];
                         let sb = ctx.propagate(
@@ -459,17 +639,19 @@ impl Mpc {
                             p.n1,
                             p.n2,
                             controls[b],
-                            controls[a],
+                            (fa.last_omega, fa.last_vz),
                             true,
                             true,
                             None,
                             Some(memo),
+                            Some(track),
                         );
                         ev.cost = fa.cost.add(&sb.cost);
                         ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
                         ev.violations = fa.violations + sb.violations;
                         ev.terrain_violations = fa.terrain_violations + sb.terrain_violations;
                         ev.min_margin = fa.min_margin.min(sb.min_margin);
+                        ev.min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
                     },
                 );
                 for gidx in 0..n_evals / group {
@@ -482,27 +664,28 @@ impl Mpc {
                         ev.violations = g.violations;
                         ev.terrain_violations = g.terrain_violations;
                         ev.min_margin = g.min_margin;
+                        ev.min_agl_bound_m = g.min_agl_bound_m;
                     }
                 }
                 let evals = &self.evals[..n_evals];
                 let i = (0..n_evals)
-                    .min_by(|&i, &j| {
-                        let (x, y) = (&evals[i], &evals[j]);
-                        x.terrain_violations
-                            .cmp(&y.terrain_violations)
-                            .then(x.violations.cmp(&y.violations))
-                            .then(x.peak_ratio.total_cmp(&y.peak_ratio))
-                            .then(x.cost.total().total_cmp(&y.cost.total()))
-                            .then(i.cmp(&j))
-                    })
+                    .min_by(|&i, &j| fallback_order(&evals[i], &evals[j], h_min).then(i.cmp(&j)))
                     .unwrap_or(0);
                 let e = &evals[i];
-                let why = match e.reject {
-                    Some(r) => format!(
-                        "no feasible rollout of {n_evals}; least-detectable has {} violating checks (first {:?} at step {}), peak M/eta {:.3}",
-                        e.violations, r.reason, r.step, e.peak_ratio
-                    ),
-                    None => format!("no feasible rollout of {n_evals}"),
+                let first_reject = match e.reject {
+                    Some(r) => format!(" (first {:?} at step {})", r.reason, r.step),
+                    None => String::new(),
+                };
+                let why = if e.min_agl_bound_m >= h_min {
+                    format!(
+                        "no feasible rollout of {n_evals}; flying the least-detectable terrain-safe one: {} violating checks{first_reject}, peak M/eta {:.3}, AGL bound {:.1} m",
+                        e.violations, e.peak_ratio, e.min_agl_bound_m
+                    )
+                } else {
+                    format!(
+                        "no feasible rollout of {n_evals} and none keeps h_min = {h_min} m: climbing out on the rollout with the most terrain clearance (AGL bound {:.1} m){first_reject}, peak M/eta {:.3}",
+                        e.min_agl_bound_m, e.peak_ratio
+                    )
                 };
                 (i, MpcMode::Fallback, Some(why))
             }
@@ -520,23 +703,25 @@ impl Mpc {
             true,
             Some(&mut predicted),
             None,
+            None,
         );
-        ctx.propagate(
+        let sb = ctx.propagate(
             &fa.end,
             p.n1,
             p.n2,
             controls[b],
-            controls[a],
+            (fa.last_omega, fa.last_vz),
             true,
             true,
             Some(&mut predicted),
             None,
+            None,
         );
-        let (w, vz) = controls[a];
+        let min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
         MpcOutput {
             control: Control {
-                heading_rate_rad_s: w,
-                climb_rate_m_s: vz,
+                heading_rate_rad_s: fa.first_omega,
+                climb_rate_m_s: fa.first_vz,
             },
             feasible: mode != MpcMode::Fallback,
             status: MpcStatus {
@@ -548,33 +733,58 @@ impl Mpc {
                 solve_time_s: t0.elapsed().as_secs_f64(),
                 reason,
                 progress_m: s0,
+                min_agl_bound_m,
+                terrain_safe: min_agl_bound_m >= h_min,
             },
             predicted,
         }
     }
 }
 
-/// Runs `eval(group, member, item, memo)` for every item of `items` in groups of `group`
-/// consecutive items (rollouts that fly one horizontal track): groups in parallel, the members
-/// of a group from the last to the first, sharing one LOS memo of `memo_len` entries (cleared
-/// for each group, and for each member when `share` is false — the oracle). Each item is
-/// written by exactly one call, so the results do not depend on scheduling.
+/// The fallback ranking of two fully evaluated rollouts (terrain first; see `Mpc::update`).
+fn fallback_order(x: &RolloutEval, y: &RolloutEval, h_min: f64) -> std::cmp::Ordering {
+    let (sx, sy) = (x.min_agl_bound_m >= h_min, y.min_agl_bound_m >= h_min);
+    sy.cmp(&sx).then_with(|| {
+        if !sx {
+            // Neither is terrain-safe: the most clearance first.
+            return y.min_agl_bound_m.total_cmp(&x.min_agl_bound_m);
+        }
+        let det = |e: &RolloutEval| e.violations - e.terrain_violations;
+        det(x)
+            .cmp(&det(y))
+            .then(x.peak_ratio.total_cmp(&y.peak_ratio))
+            .then(x.terrain_violations.cmp(&y.terrain_violations))
+            .then(x.cost.total().total_cmp(&y.cost.total()))
+    })
+}
+
+/// Per-thread scratch of [`for_each_member`]: a LOS memo and the terrain bounds of a track.
+type Scratch = (Vec<LosMemo>, TerrainTrack);
+
+/// Runs `eval(group, member, item, memo, track)` for every item of `items` in groups of
+/// `group` consecutive items (rollouts that fly one horizontal track): groups in parallel, the
+/// members of a group from the last to the first, sharing one LOS memo of `memo_len` entries
+/// and one terrain track (cleared for each group, and for each member when `share` is false —
+/// the oracle). Each item is written by exactly one call, so the results do not depend on
+/// scheduling.
 fn for_each_member<T: Send>(
     items: &mut [T],
     group: usize,
     memo_len: usize,
     share: bool,
-    eval: impl Fn(usize, usize, &mut T, &mut [LosMemo]) + Sync,
+    eval: impl Fn(usize, usize, &mut T, &mut [LosMemo], &mut TerrainTrack) + Sync,
 ) {
     items.par_chunks_mut(group).enumerate().for_each_init(
-        || vec![LosMemo::default(); memo_len],
-        |memo, (gidx, chunk)| {
+        || -> Scratch { (vec![LosMemo::default(); memo_len], TerrainTrack::default()) },
+        |(memo, track), (gidx, chunk)| {
             memo.fill(LosMemo::default());
+            track.clear();
             for (m, item) in chunk.iter_mut().enumerate().rev() {
                 if !share {
                     memo.fill(LosMemo::default());
+                    track.clear();
                 }
-                eval(gidx, m, item, &mut memo[..]);
+                eval(gidx, m, item, &mut memo[..], track);
             }
         },
     );

@@ -17,10 +17,29 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use super::flyable::{
+    DIRS, FlightLeg, TurnGeometry, band_ok_turn, band_ok_with, fillet_legs, piece_bounds,
+    sample_legs,
+};
 use super::{LayeredGrid, NodeId, ReferencePath};
-use crate::kinematics::{UavLimits, UavState};
+use crate::kinematics::{AltitudeModel, UavLimits, UavState};
 use crate::radar::{DetectionModel, Forecast, RadarSite};
 use crate::terrain::{GridPoint3, Terrain};
+
+/// Whether Risk-A* plans a reference the aircraft can fly without help (see
+/// [`super::flyable`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Flyable {
+    /// `on` under the strict altitude model, `off` under clip (the paper).
+    Auto,
+    /// Heading-aware search: ±45° turns with a turn radius, climb within
+    /// `climb_fraction · v_z,max`, the AGL band (floor and ceiling) proven over every piece
+    /// and every turn arc, a filleted reference.
+    On,
+    /// The paper's graph: 8-connected moves, climb per edge, clearance sampled along edges.
+    Off,
+}
 
 /// Risk-A* parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -64,6 +83,14 @@ pub struct RiskAstarParams {
     /// successor tested when generated), kept as the oracle: both return an optimal path of
     /// the same cost.
     pub lazy: bool,
+    /// Flyable references.
+    pub flyable: Flyable,
+    /// Flyable search: the planned climb gradient uses at most this fraction of `v_z,max`
+    /// (room for the arcs' steeper gradient, ×1.055 at 45°, and for the MPC to correct).
+    pub climb_fraction: f64,
+    /// Flyable search: turns are planned at this fraction of `ω_max` (radius
+    /// `v / (fraction · ω_max)`: 477 m at 600 km/h and 25°/s with 0.8).
+    pub turn_rate_fraction: f64,
 }
 
 impl Default for RiskAstarParams {
@@ -84,11 +111,36 @@ impl Default for RiskAstarParams {
             resample_step_m: 100.0,
             forecast_step_s: 1.0,
             lazy: true,
+            flyable: Flyable::Auto,
+            climb_fraction: 0.9,
+            turn_rate_fraction: 0.8,
         }
     }
 }
 
 impl RiskAstarParams {
+    /// Whether the flyable search runs under `model`.
+    pub fn flyable_for(&self, model: AltitudeModel) -> bool {
+        match self.flyable {
+            Flyable::Auto => model == AltitudeModel::Strict,
+            Flyable::On => true,
+            Flyable::Off => false,
+        }
+    }
+
+    /// Down-sampling factor of the search under `model`: [`Self::factor_for`] for the paper's
+    /// graph; for the flyable search `downsample`, or when 0 the smallest factor whose
+    /// straight edge allows a one-layer climb at `climb_fraction · v_z,max` and holds a 45°
+    /// turn's tangent.
+    pub fn factor_for_model(&self, cell_size_m: f64, lim: &UavLimits, model: AltitudeModel) -> usize {
+        if !self.flyable_for(model) || self.downsample != 0 {
+            return self.factor_for(cell_size_m, lim);
+        }
+        let climb = self.layer_spacing_m * lim.speed_mps / (lim.vz_max_mps * self.climb_fraction);
+        let turn = TurnGeometry::new(lim, self.turn_rate_fraction).tangent_45_m;
+        (climb.max(turn) / cell_size_m).ceil().max(1.0) as usize
+    }
+
     /// Down-sampling factor for DEM cells of `cell_size_m`: `downsample`, or when 0 the
     /// smallest factor whose straight edge allows a one-layer climb (`f·s ≥ Δh·v_xy / v_z,max`).
     pub fn factor_for(&self, cell_size_m: f64, lim: &UavLimits) -> usize {
@@ -122,6 +174,8 @@ pub struct PlanRequest<'a> {
     pub forecast: &'a dyn Forecast,
     /// Returns true when the request should stop (superseded).
     pub cancel: &'a (dyn Fn() -> bool + Sync),
+    /// The altitude model the reference is planned for (`planner.flyable: auto`).
+    pub altitude_model: AltitudeModel,
 }
 
 /// A successful plan.
@@ -139,6 +193,11 @@ pub struct PlanOutcome {
     pub downsample: usize,
     /// The searched nodes of the path: `(r, c, h_asl_m, eta_s)` in DEM grid coordinates.
     pub nodes: Vec<(f64, f64, f64, f64)>,
+    /// Flyable search: the filleted reference from the first to the last searched node as
+    /// constant-rate legs (the AGL band is proven over them); empty for the paper's graph.
+    pub legs: Vec<FlightLeg>,
+    /// Whether the flyable search ran.
+    pub flyable: bool,
 }
 
 /// Why planning failed (maps 1:1 to wire error codes).
@@ -258,7 +317,8 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         });
     }
     let s = terrain.cell_size_m();
-    let factor = p.factor_for(s, &lim);
+    let flyable = p.flyable_for(req.altitude_model);
+    let factor = p.factor_for_model(s, &lim, req.altitude_model);
     let grid = LayeredGrid::new(terrain, factor, p.layer_spacing_m, lim, p.check_edges);
     let det = req.detection.with_masking_margin(p.masking_margin_m);
     let eta = det.eta();
@@ -270,29 +330,53 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         step: p.forecast_step_s.max(1e-3),
         slots: Vec::new(),
     };
+    let turns = TurnGeometry::new(&lim, p.turn_rate_fraction);
+    let fs = s * factor as f64;
+    // Flyable search: a state is (node, incoming direction); direction slot 8 = the start
+    // (any direction out). A ±45° turn is a macro of `macro_len[d]` collinear edges.
+    let slots = if flyable { 9 } else { 1 };
+    let macro_len = |d: usize| -> usize {
+        let l = grid.move_length_m(d % 2 == 1);
+        ((2.0 * turns.tangent_45_m / l - 1e-9).ceil() as usize).max(1)
+    };
+    let m_max = if flyable {
+        macro_len(0).max(macro_len(1))
+    } else {
+        1
+    };
+    let node_of = |st: NodeId| st / slots as u32;
 
     let (si, sj) = grid.cell_of(sr, sc);
     let (lo, hi) = grid.layer_range(si, sj);
     let sl = (((req.start.h_asl_m - grid.h0_m) / p.layer_spacing_m).round() as i32).clamp(lo, hi);
-    let start = grid.node(si, sj, sl).expect("clamped layer is valid");
+    let start_node = grid.node(si, sj, sl).expect("clamped layer is valid");
+    let start = start_node * slots as u32 + if flyable { 8 } else { 0 };
     let (gi, gj) = grid.cell_of(req.goal.0, req.goal.1);
-    let fs = s * factor as f64;
-    // The risk term's floor (at M = 0; the metric is never negative) times the fewest moves.
+    // The risk term's floor (at M = 0; the metric is never negative) times the fewest moves
+    // (a move covers at most `m_max` cells).
     let risk_floor = (p.risk_weight * (-(eta - 0.0) / kappa).min(50.0).exp()).max(0.0);
     let heur = |n: NodeId| {
-        let (i, j, _) = grid.decode(n);
+        let (i, j, _) = grid.decode(node_of(n));
         let di = (i as f64 - gi as f64).abs();
         let dj = (j as f64 - gj as f64).abs();
         let (short, long) = (di.min(dj), di.max(dj));
         p.distance_weight * fs * ((long - short) + short * std::f64::consts::SQRT_2)
-            + risk_floor * long
+            + risk_floor * long / m_max as f64
+    };
+    // Horizontal length of the move between two states [m].
+    let move_len = |a: NodeId, b: NodeId| -> f64 {
+        if flyable {
+            grid.horizontal_m(node_of(a), node_of(b))
+        } else {
+            grid.move_length_between_m(a, b)
+        }
     };
 
-    let nn = grid.node_count();
+    let nn = grid.node_count() * slots;
     // The node metric depends only on (node, time quantum): the last one is remembered per node
     // (nodes are relaxed from several parents at nearby times).
-    let mut node_metric: Vec<(u32, f64)> = vec![(u32::MAX, 0.0); nn];
-    // Eager search: best queued cost per node (an entry is queued only when it improves it).
+    let mut node_metric: Vec<(u32, f64)> = vec![(u32::MAX, 0.0); grid.node_count()];
+    // Eager search: best queued cost per state (an entry is queued only when it improves it).
     let mut best_queued = if p.lazy {
         Vec::new()
     } else {
@@ -302,7 +386,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let mut time = vec![0f32; nn];
     let mut parent = vec![u32::MAX; nn];
     let mut closed = vec![false; nn];
-    // Queued entries: key (f bits, node, entry index); ties resolve to the entry queued first.
+    // Queued entries: key (f bits, state, entry index); ties resolve to the entry queued first.
     let mut entries: Vec<Entry> = Vec::new();
     let mut heap: BinaryHeap<Reverse<(u64, NodeId, u32)>> = BinaryHeap::new();
     let snap_d = ((si as f64 * factor as f64 - sr).powi(2)
@@ -317,17 +401,17 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     });
     heap.push(Reverse((heur(start).to_bits(), start, 0)));
 
-    // The radar tests of the move `n → m` arriving at `tm` (relative seconds): the risk term,
-    // or None when the move is pruned.
+    // The radar tests of the move `n → m` (states) arriving at `tm` (relative seconds): the
+    // risk term, or None when the move is pruned.
     let mut radar_test = |n: NodeId, m: NodeId, tn: f64, tm: f64| -> Option<f64> {
-        let (r, c, h) = grid.position(m);
+        let (r, c, h) = grid.position(node_of(m));
         let slot = sites.slot(req.start_time_s + tm) as u32;
-        let metric = match node_metric[m as usize] {
+        let metric = match node_metric[node_of(m) as usize] {
             (k, v) if k == slot => v,
             _ => {
                 let here = sites.at(req.start_time_s + tm);
                 let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
-                node_metric[m as usize] = (slot, v);
+                node_metric[node_of(m) as usize] = (slot, v);
                 v
             }
         };
@@ -336,8 +420,8 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
             return None;
         }
         if p.edge_radar_spacing_m > 0.0 && !escaping {
-            let (nr, nc, nh) = grid.position(n);
-            let d_xy = grid.move_length_between_m(n, m);
+            let (nr, nc, nh) = grid.position(node_of(n));
+            let d_xy = move_len(n, m);
             let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
             for q in 1..k {
                 let a = q as f64 / k as f64;
@@ -360,6 +444,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         Some(p.risk_weight * (-(eta - metric) / kappa).min(50.0).exp())
     };
 
+    let mut bounds_buf = Vec::new();
     let mut expansions = 0usize;
     let mut goal_node = None;
     while let Some(Reverse((_, n, e))) = heap.pop() {
@@ -396,7 +481,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         time[n as usize] = entry.time_s as f32;
         parent[n as usize] = entry.parent;
         expansions += 1;
-        let (i, j, _) = grid.decode(n);
+        let (i, j, _) = grid.decode(node_of(n));
         if (i, j) == (gi, gj) {
             goal_node = Some(n);
             break;
@@ -418,7 +503,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         }
         let gn = g[n as usize];
         let tn = time[n as usize] as f64;
-        grid.for_each_successor(n, |m, d_xy, d3| {
+        let mut relax = |m: NodeId, d_xy: f64, d3: f64| {
             if closed[m as usize] {
                 return;
             }
@@ -453,31 +538,59 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
                 tested,
             });
             heap.push(Reverse((key.to_bits(), m, (entries.len() - 1) as u32)));
-        });
+        };
+        if flyable {
+            let par = parent[n as usize];
+            let from = (par != u32::MAX).then(|| grid.position(node_of(par)));
+            flyable_successors(
+                &grid,
+                terrain,
+                &lim,
+                p,
+                &turns,
+                &macro_len,
+                n,
+                from,
+                &mut bounds_buf,
+                &mut relax,
+            );
+        } else {
+            grid.for_each_successor(n, relax);
+        }
     }
     let Some(goal) = goal_node else {
         return Err(PlanError::NoValidPath { expansions });
     };
 
     // Reconstruct: actual start, grid nodes, actual goal.
-    let mut nodes = vec![goal];
-    while let Some(&last) = nodes.last() {
+    let mut states = vec![goal];
+    while let Some(&last) = states.last() {
         let par = parent[last as usize];
         if par == u32::MAX {
             break;
         }
-        nodes.push(par);
+        states.push(par);
     }
-    nodes.reverse();
-    let mut poly: Vec<(f64, f64, f64)> = Vec::with_capacity(nodes.len() + 2);
-    poly.push((sr, sc, req.start.h_asl_m));
-    poly.extend(nodes.iter().map(|&n| grid.position(n)));
+    states.reverse();
+    let grid_poly: Vec<(f64, f64, f64)> = states.iter().map(|&n| grid.position(node_of(n))).collect();
+    let last = *grid_poly.last().unwrap();
     // The goal altitude, limited to what the climb rate allows from the last node.
-    let last = *poly.last().unwrap();
     let d_last = ((req.goal.0 - last.0).powi(2) + (req.goal.1 - last.1).powi(2)).sqrt() * s;
     let reach = lim.vz_max_mps * d_last / lim.speed_mps;
     let goal_h = (terrain.elevation(req.goal.0, req.goal.1) + req.goal_agl_m)
         .clamp(last.2 - reach, last.2 + reach);
+    let legs = if flyable {
+        fillet_legs(&grid_poly, s, lim.speed_mps, turns.radius_m)
+    } else {
+        Vec::new()
+    };
+    let mut poly: Vec<(f64, f64, f64)> = Vec::with_capacity(grid_poly.len() + 2);
+    poly.push((sr, sc, req.start.h_asl_m));
+    if flyable && !legs.is_empty() {
+        poly.extend(sample_legs(&legs, s, lim.speed_mps, 0.25 * p.resample_step_m));
+    } else {
+        poly.extend(grid_poly.iter().copied());
+    }
     poly.push((req.goal.0, req.goal.1, goal_h));
     poly.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
     let mut buf = Vec::new();
@@ -494,10 +607,10 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
                 .metric
         },
     );
-    let node_list = nodes
+    let node_list = states
         .iter()
         .map(|&n| {
-            let (r, c, h) = grid.position(n);
+            let (r, c, h) = grid.position(node_of(n));
             (r, c, h, req.start_time_s + time[n as usize] as f64)
         })
         .collect();
@@ -508,5 +621,95 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         cost: g[goal as usize],
         downsample: factor,
         nodes: node_list,
+        legs,
+        flyable,
     })
+}
+
+/// The successors of flyable state `n` (node × incoming direction; slot 8 = the start):
+/// straight on by one edge, or a ±45° turn into a macro of `macro_len(d)` collinear edges
+/// (from the start: one edge in any direction). Every move keeps the climb within
+/// `climb_fraction · v_z,max`, the AGL band over the whole straight piece, and, for a turn,
+/// the AGL band over its arc (`from` is the position of the state's parent, the start of the
+/// incoming piece). Calls `visit(state, d_xy_m, d_3d_m)`.
+#[allow(clippy::too_many_arguments)]
+fn flyable_successors(
+    grid: &LayeredGrid,
+    terrain: &Terrain,
+    lim: &UavLimits,
+    p: &RiskAstarParams,
+    turns: &TurnGeometry,
+    macro_len: &dyn Fn(usize) -> usize,
+    n: NodeId,
+    from: Option<(f64, f64, f64)>,
+    bounds: &mut Vec<crate::terrain::TerrainBounds>,
+    visit: &mut dyn FnMut(NodeId, f64, f64),
+) {
+    let node = n / 9;
+    let dir = (n % 9) as usize;
+    let (i, j, l) = grid.decode(node);
+    let here = grid.position(node);
+    let mut options: [(usize, usize, bool); 8] = [(0, 0, false); 8];
+    let count = if dir == 8 {
+        for (d, o) in options.iter_mut().enumerate() {
+            *o = (d, 1, false);
+        }
+        8
+    } else {
+        let (left, right) = ((dir + 7) % 8, (dir + 1) % 8);
+        options[0] = (dir, 1, false);
+        options[1] = (left, macro_len(left), true);
+        options[2] = (right, macro_len(right), true);
+        3
+    };
+    let f = grid.factor as f64;
+    for &(nd, m, turning) in &options[..count] {
+        let (di, dj) = DIRS[nd];
+        let (ni, nj) = (i as i64 + m as i64 * di as i64, j as i64 + m as i64 * dj as i64);
+        if ni < 0 || nj < 0 || ni >= grid.rows as i64 || nj >= grid.cols as i64 {
+            continue;
+        }
+        let (ni, nj) = (ni as usize, nj as usize);
+        let d_xy = m as f64 * grid.move_length_m(nd % 2 == 1);
+        let max_dh = p.climb_fraction * lim.vz_max_mps * d_xy / lim.speed_mps;
+        let k = (max_dh / p.layer_spacing_m + 1e-9).floor() as i32;
+        let (lo, hi) = grid.layer_range(ni, nj);
+        let to_rc = (ni as f64 * f, nj as f64 * f);
+        piece_bounds(terrain, (here.0, here.1), to_rc, bounds);
+        for nl in (l - k).max(lo)..=(l + k).min(hi) {
+            let Some(next) = grid.node(ni, nj, nl) else {
+                continue;
+            };
+            let nh = grid.position(next).2;
+            if !band_ok_with(bounds, here.2, nh, lim) {
+                continue;
+            }
+            if turning {
+                let Some(fr) = from else { continue };
+                let t = turns.tangent_45_m;
+                let s = terrain.cell_size_m();
+                let l_in = ((here.0 - fr.0).powi(2) + (here.1 - fr.1).powi(2)).sqrt() * s;
+                if l_in + 1e-9 < t {
+                    continue;
+                }
+                let a_in = t / l_in;
+                let t_in = (
+                    here.0 + a_in * (fr.0 - here.0),
+                    here.1 + a_in * (fr.1 - here.1),
+                    here.2 + a_in * (fr.2 - here.2),
+                );
+                let a_out = t / d_xy;
+                let t_out = (
+                    here.0 + a_out * (to_rc.0 - here.0),
+                    here.1 + a_out * (to_rc.1 - here.1),
+                    here.2 + a_out * (nh - here.2),
+                );
+                if !band_ok_turn(terrain, lim, t_in, here, t_out) {
+                    continue;
+                }
+            }
+            let dh = nh - here.2;
+            visit(next * 9 + nd as u32, d_xy, (d_xy * d_xy + dh * dh).sqrt());
+        }
+    }
 }

@@ -150,6 +150,7 @@ impl PlanJob {
             goal_agl_m: self.goal_agl_m,
             forecast: &fc,
             cancel,
+            altitude_model: model.sim.altitude_model,
         };
         plan_risk_astar(&req, &model.planner)
     }

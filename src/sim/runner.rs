@@ -148,6 +148,7 @@ pub fn plan_from(
         goal_agl_m: sc.goal_agl_m,
         forecast: &fc,
         cancel: &|| false,
+        altitude_model: sc.sim.altitude_model,
     };
     plan_risk_astar(&req, &sc.planner)
 }

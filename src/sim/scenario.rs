@@ -169,7 +169,7 @@ pub struct SimParams {
 impl Default for SimParams {
     fn default() -> Self {
         SimParams {
-            altitude_model: AltitudeModel::Clip,
+            altitude_model: AltitudeModel::Strict,
             sample_hz: 10.0,
             max_time_s: 0.0,
             on_infeasible: OnInfeasible::Fallback,

@@ -2,6 +2,7 @@
 //!
 //! Elevations are metres above the geoid, stored row-major with row 0 at the north edge.
 
+mod bounds;
 mod geotiff;
 mod nodata;
 mod synthetic;
@@ -9,6 +10,7 @@ mod synthetic;
 pub use geotiff::{
     DemError, DemSampleFormat, NodataPolicy, WriteCompression, read_geotiff, write_geotiff,
 };
+pub use bounds::{TerrainBounds, arc_pad_cells};
 pub use synthetic::{SyntheticTerrain, SyntheticTerrainError};
 
 use crate::geo::{Georef, GridGeometry};
