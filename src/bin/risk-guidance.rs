@@ -690,12 +690,7 @@ fn mpc_step(
         reference: &plan.path,
         forecast: &fc,
     });
-    let grid = if out.status.mode == risk_guidance::mpc::MpcMode::Stall {
-        sc.mpc.stall_grid
-    } else {
-        sc.mpc.grid
-    };
-    let controls = grid.controls(sc.limits.omega_max_rad_s, sc.limits.vz_max_mps);
+    let controls = mpc.last_controls().to_vec();
     let g = sc.terrain.geometry();
     let radar_steps: Vec<_> = mpc
         .last_instant_sites()
@@ -720,8 +715,9 @@ fn mpc_step(
             let (a, b) = (controls[e.first], controls[e.second]);
             serde_json::json!({
                 "index": i,
-                "segment1": {"heading_rate_rad_s": a.0, "climb_rate_m_s": a.1},
-                "segment2": {"heading_rate_rad_s": b.0, "climb_rate_m_s": b.1},
+                "segment1": {"horizontal": a.0, "vertical": a.1},
+                "segment2": {"horizontal": b.0, "vertical": b.1},
+                "first_step": {"heading_rate_rad_s": e.first_heading_rate_rad_s, "climb_rate_m_s": e.first_climb_m_s},
                 "feasible": e.feasible,
                 "reject_reason": e.reject.map(|r| r.reason),
                 "reject_step": e.reject.map(|r| r.step),

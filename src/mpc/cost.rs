@@ -24,6 +24,9 @@ pub struct CostWeights {
     pub terminal: f64,
     /// `w_stall` on `1[‖p_end − p_0‖ < θ]`.
     pub stall: f64,
+    /// Strict model with a soft ceiling: on `(h_AGL − (h_max − margin))²` above the ceiling,
+    /// averaged over each step's checks [1/m²] (added to the altitude term).
+    pub ceiling: f64,
 }
 
 impl Default for CostWeights {
@@ -38,6 +41,7 @@ impl Default for CostWeights {
             risk: 30.0,
             terminal: 5e-5,
             stall: 1000.0,
+            ceiling: 0.05,
         }
     }
 }

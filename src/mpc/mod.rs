@@ -19,7 +19,7 @@ pub use rollout::{
     Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical,
 };
 pub use solver::{
-    AltitudeReference, ClimbLaw, Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus,
+    AltitudeReference, Ceiling, ClimbLaw, Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus,
     PathFollowing,
     TrackingMode,
 };

@@ -48,8 +48,8 @@ pub enum Vertical {
     /// Terrain following: each step climbs (within `±v_z,max`) towards this height [m] above
     /// the highest terrain within the look-ahead along the step's track.
     Agl(f64),
-    /// Follows the reference path's altitude profile, never below the terrain-following
-    /// floor (`terrain_follow.min_agl_m` above the look-ahead terrain).
+    /// Follows the reference path's altitude profile, never below the band's floor
+    /// (`h_min + agl_margin_m + 2 m` above the terrain bound of the step).
     Path,
 }
 
@@ -127,7 +127,7 @@ impl RolloutEval {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TerrainFollowParams {
-    /// Lowest terrain-following target and the floor of the path-following law [m AGL].
+    /// Lowest terrain-following target [m AGL].
     pub min_agl_m: f64,
     /// Highest terrain-following target [m AGL].
     pub max_agl_m: f64,
@@ -153,6 +153,8 @@ pub(crate) struct TerrainTrack {
     /// Heading rate of each step [rad/s].
     omega: Vec<f64>,
     bounds: Vec<TerrainBounds>,
+    /// Terrain `Ẑ` at each piece's end [m] (the ceiling check).
+    z_end: Vec<f64>,
     ready: bool,
 }
 
@@ -190,13 +192,17 @@ pub(crate) struct UpdateCtx<'a> {
     pub stall_radius_m: f64,
     /// Margin inside `[h_min, h_max]` required under `strict` [m].
     pub agl_margin_m: f64,
+    /// The ceiling `h_max − margin` rejects a rollout (else it is a cost, `weights.ceiling`).
+    pub ceiling_hard: bool,
     /// LOS memo entries per check (the most sites at any check).
     pub memo_stride: usize,
-    /// Terrain pieces per step (strict band check), each at most one DEM cell long.
+    /// Terrain pieces per step (strict band check), each at most one DEM cell long and at
+    /// least `band_check_hz · Δt` of them.
     pub pieces_per_step: usize,
     /// Terrain pieces of the look-ahead.
     pub lookahead_pieces: usize,
     /// Terrain-following parameters.
+    #[allow(dead_code)]
     pub tf: TerrainFollowParams,
     /// The reference path (pursuit law) and the arc length closest to the UAV [m].
     pub path: &'a crate::planner::ReferencePath,
@@ -282,6 +288,7 @@ impl UpdateCtx<'_> {
         let dtau = self.dt / n_tp as f64;
         track.bounds.clear();
         track.omega.clear();
+        track.z_end.clear();
         let mut st = *start;
         let mut omega = 0.0;
         let total = n_steps * n_tp + self.lookahead_pieces;
@@ -311,6 +318,7 @@ impl UpdateCtx<'_> {
                 track
                     .bounds
                     .push(self.terrain.bounds_along(prev.0, prev.1, r, c, pad));
+                track.z_end.push(self.terrain.elevation(r, c));
                 prev = (r, c);
                 st = UavState {
                     r,
@@ -381,14 +389,18 @@ impl UpdateCtx<'_> {
             let vz = match u.1 {
                 Vertical::Rate(v) => v,
                 law => {
-                    let t = track.expect("terrain-following laws need the strict model");
+                    let t = track.expect("terrain-following laws have a track");
                     let q0 = k * self.pieces_per_step;
-                    let ahead = t.bounds[q0..q0 + self.lookahead_pieces.max(1)]
-                        .iter()
-                        .fold(f64::NEG_INFINITY, |m, b| m.max(b.hi_m));
+                    let highest = |n: usize| {
+                        t.bounds[q0..q0 + n]
+                            .iter()
+                            .fold(f64::NEG_INFINITY, |m, b| m.max(b.hi_m))
+                    };
                     let target = match law {
-                        Vertical::Agl(a) => ahead + a,
-                        _ => self.refs[step - 1].2.max(ahead + self.tf.min_agl_m),
+                        Vertical::Agl(a) => highest(self.lookahead_pieces.max(1)) + a,
+                        // The path's altitude, but never below the band's floor (with its
+                        // margin and 2 m) over this step.
+                        _ => self.refs[step - 1].2.max(highest(self.pieces_per_step) + h_lo + 2.0),
                     };
                     ((target - st.h_asl_m) / self.dt).clamp(-vz_max, vz_max)
                 }
@@ -420,12 +432,20 @@ impl UpdateCtx<'_> {
                     let ha = st.h_asl_m + vz * self.dt * q as f64 / n_tp as f64;
                     let hb = st.h_asl_m + vz * self.dt * (q + 1) as f64 / n_tp as f64;
                     let agl_lo = ha.min(hb) - b.hi_m;
-                    let agl_hi = ha.max(hb) - b.lo_m;
+                    // The ceiling (a stay-low limit, not a safety one) is checked at the
+                    // piece ends, the plant's sample instants when `band_check_hz` matches.
+                    let agl_hi = hb - t.z_end[k * n_tp + q];
                     out.min_agl_bound_m = out.min_agl_bound_m.min(agl_lo);
                     let reason = if agl_lo < h_lo {
                         Some(RejectReason::AglBelowMin)
                     } else if agl_hi > h_hi {
-                        Some(RejectReason::AglAboveMax)
+                        if self.ceiling_hard {
+                            Some(RejectReason::AglAboveMax)
+                        } else {
+                            out.cost.altitude +=
+                                w.ceiling * (agl_hi - h_hi).powi(2) / n_tp as f64;
+                            None
+                        }
                     } else {
                         None
                     };

@@ -54,6 +54,16 @@ pub enum PathFollowing {
     Off,
 }
 
+/// How the MPC treats the AGL ceiling under the strict model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ceiling {
+    /// A constraint: a rollout above `h_max − agl_margin_m` is infeasible.
+    Hard,
+    /// A cost (`weights.ceiling`).
+    Soft,
+}
+
 /// What the altitude cost term tracks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -120,6 +130,14 @@ pub struct MpcParams {
     pub path_following: PathFollowing,
     /// Look-ahead of the pursuit law along the reference [m].
     pub pursuit_distance_m: f64,
+    /// Strict model: whether leaving the ceiling `h_max − agl_margin_m` rejects a rollout
+    /// (`hard`) or costs `weights.ceiling` per m² (`soft`, default: the ceiling is a stay-low
+    /// limit, and a hard one makes every rollout infeasible over deep gorges; the floor is
+    /// always hard).
+    pub ceiling: Ceiling,
+    /// Strict model: the AGL ceiling is checked at this rate along each predicted step (10 =
+    /// the plant's sample instants); the floor is proven over the continuous path [Hz].
+    pub band_check_hz: f64,
 }
 
 impl MpcParams {
@@ -229,6 +247,8 @@ impl Default for MpcParams {
             altitude_reference: AltitudeReference::Auto,
             path_following: PathFollowing::Auto,
             pursuit_distance_m: 600.0,
+            band_check_hz: 10.0,
+            ceiling: Ceiling::Soft,
         }
     }
 }
@@ -372,6 +392,12 @@ impl Mpc {
         &self.evals[..self.n_evals]
     }
 
+    /// The candidate controls `(horizontal law, vertical law)` per segment of the last update,
+    /// indexed by [`RolloutEval::first`] / [`RolloutEval::second`].
+    pub fn last_controls(&self) -> &[(Horizontal, Vertical)] {
+        &self.controls
+    }
+
     /// The radar sites used at each control instant of the last update.
     pub fn last_instant_sites(&self) -> Vec<Vec<RadarSite>> {
         let n_sub = self.last_n_sub.max(1);
@@ -465,15 +491,16 @@ impl Mpc {
             hard: p.hard_fraction * eta,
             stall_radius_m: p.stall_radius_m,
             agl_margin_m: p.agl_margin_m,
+            ceiling_hard: p.ceiling == Ceiling::Hard,
             memo_stride: self.sites[..steps * n_sub]
                 .iter()
                 .map(Vec::len)
                 .max()
                 .unwrap_or(0),
-            pieces_per_step: ((step_m / s).ceil() as usize).clamp(1, 4096),
+            pieces_per_step: pieces_per_step(step_m, s, p.dt_s, p.band_check_hz),
             lookahead_pieces: ((p.terrain_follow.lookahead_s / p.dt_s
-                * (step_m / s).ceil().max(1.0))
-            .ceil() as usize)
+                * pieces_per_step(step_m, s, p.dt_s, p.band_check_hz) as f64)
+                .ceil() as usize)
                 .clamp(1, 65_536),
             tf: p.terrain_follow,
             path,
@@ -739,6 +766,12 @@ impl Mpc {
             predicted,
         }
     }
+}
+
+/// Terrain pieces per control step: at most one DEM cell long (the floor's proof) and at
+/// least `hz · Δt` (the ceiling's checks at the plant's sample instants).
+fn pieces_per_step(step_m: f64, cell_m: f64, dt_s: f64, hz: f64) -> usize {
+    ((step_m / cell_m).ceil().max((dt_s * hz).round()) as usize).clamp(1, 4096)
 }
 
 /// The fallback ranking of two fully evaluated rollouts (terrain first; see `Mpc::update`).

@@ -64,9 +64,18 @@ pub fn band_ok_straight(
     band_ok_with(&bounds, a.2, b.2, lim)
 }
 
+/// The terrain bounds of one piece and `Ẑ` at its end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PieceBounds {
+    /// Bounds over the piece.
+    pub bounds: TerrainBounds,
+    /// `Ẑ` at the piece's end [m].
+    pub z_end_m: f64,
+}
+
 /// Terrain bounds of the `n = ⌈d_cells⌉` equal pieces of the straight segment `a → b` (grid
 /// coordinates) into `out` (cleared first).
-pub fn piece_bounds(terrain: &Terrain, a: (f64, f64), b: (f64, f64), out: &mut Vec<TerrainBounds>) {
+pub fn piece_bounds(terrain: &Terrain, a: (f64, f64), b: (f64, f64), out: &mut Vec<PieceBounds>) {
     out.clear();
     let d = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
     let n = (d.ceil() as usize).max(1);
@@ -74,20 +83,26 @@ pub fn piece_bounds(terrain: &Terrain, a: (f64, f64), b: (f64, f64), out: &mut V
     for k in 1..=n {
         let f = k as f64 / n as f64;
         let p = (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1));
-        out.push(terrain.bounds_along(prev.0, prev.1, p.0, p.1, 0.0));
+        out.push(PieceBounds {
+            bounds: terrain.bounds_along(prev.0, prev.1, p.0, p.1, 0.0),
+            z_end_m: terrain.elevation(p.0, p.1),
+        });
         prev = p;
     }
 }
 
 /// The band test of [`band_ok_straight`] on pre-computed piece bounds, for the altitude
-/// linear from `ha` to `hb` along the segment.
-pub fn band_ok_with(bounds: &[TerrainBounds], ha: f64, hb: f64, lim: &UavLimits) -> bool {
+/// linear from `ha` to `hb` along the segment: the floor `h_min` over the whole continuous
+/// segment (terrain upper bounds), the ceiling `h_max` at every piece end (`Ẑ` there: the
+/// ceiling is a stay-low limit, not a safety one; a lower bound over a gorge's box would ban
+/// flying over it at all).
+pub fn band_ok_with(bounds: &[PieceBounds], ha: f64, hb: f64, lim: &UavLimits) -> bool {
     let n = bounds.len();
-    bounds.iter().enumerate().all(|(k, bd)| {
+    bounds.iter().enumerate().all(|(k, pb)| {
         let h0 = ha + (hb - ha) * k as f64 / n as f64;
         let h1 = ha + (hb - ha) * (k + 1) as f64 / n as f64;
-        h0.min(h1) - bd.hi_m >= lim.h_min_agl_m - 1e-9
-            && h0.max(h1) - bd.lo_m <= lim.h_max_agl_m + 1e-9
+        h0.min(h1) - pb.bounds.hi_m >= lim.h_min_agl_m - 1e-9
+            && h1 - pb.z_end_m <= lim.h_max_agl_m + 1e-9
     })
 }
 
@@ -116,8 +131,13 @@ pub fn band_ok_turn(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
             (lo.min(p.2), hi.max(p.2))
         });
+    let _ = h1;
     let bd = terrain.bounds_in_box(r0, r1, c0, c1);
-    h0 - bd.hi_m >= lim.h_min_agl_m - 1e-9 && h1 - bd.lo_m <= lim.h_max_agl_m + 1e-9
+    // The floor over the arc; the ceiling at the three points (see `band_ok_with`).
+    h0 - bd.hi_m >= lim.h_min_agl_m - 1e-9
+        && pts
+            .iter()
+            .all(|p| p.2 - terrain.elevation(p.0, p.1) <= lim.h_max_agl_m + 1e-9)
 }
 
 /// One leg of a flyable reference: a constant heading rate and climb rate for a duration.

@@ -130,15 +130,26 @@ impl RiskAstarParams {
 
     /// Down-sampling factor of the search under `model`: [`Self::factor_for`] for the paper's
     /// graph; for the flyable search `downsample`, or when 0 the smallest factor whose
-    /// straight edge allows a one-layer climb at `climb_fraction · v_z,max` and holds a 45°
-    /// turn's tangent.
+    /// straight edge holds a 45° turn's tangent (the layer spacing then adapts, see
+    /// [`Self::layer_spacing_for_model`]).
     pub fn factor_for_model(&self, cell_size_m: f64, lim: &UavLimits, model: AltitudeModel) -> usize {
         if !self.flyable_for(model) || self.downsample != 0 {
             return self.factor_for(cell_size_m, lim);
         }
-        let climb = self.layer_spacing_m * lim.speed_mps / (lim.vz_max_mps * self.climb_fraction);
         let turn = TurnGeometry::new(lim, self.turn_rate_fraction).tangent_45_m;
-        (climb.max(turn) / cell_size_m).ceil().max(1.0) as usize
+        (turn / cell_size_m).ceil().max(1.0) as usize
+    }
+
+    /// Altitude layer spacing of the search under `model` [m]: `layer_spacing_m`, and for the
+    /// flyable search at most the climb a straight edge allows at `climb_fraction · v_z,max`
+    /// (so that every straight edge can change one layer).
+    pub fn layer_spacing_for_model(&self, cell_size_m: f64, lim: &UavLimits, model: AltitudeModel) -> f64 {
+        if !self.flyable_for(model) {
+            return self.layer_spacing_m;
+        }
+        let edge_m = self.factor_for_model(cell_size_m, lim, model) as f64 * cell_size_m;
+        let one_edge = self.climb_fraction * lim.vz_max_mps * edge_m / lim.speed_mps;
+        self.layer_spacing_m.min(one_edge)
     }
 
     /// Down-sampling factor for DEM cells of `cell_size_m`: `downsample`, or when 0 the
@@ -319,7 +330,8 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let s = terrain.cell_size_m();
     let flyable = p.flyable_for(req.altitude_model);
     let factor = p.factor_for_model(s, &lim, req.altitude_model);
-    let grid = LayeredGrid::new(terrain, factor, p.layer_spacing_m, lim, p.check_edges);
+    let dz = p.layer_spacing_for_model(s, &lim, req.altitude_model);
+    let grid = LayeredGrid::new(terrain, factor, dz, lim, p.check_edges);
     let det = req.detection.with_masking_margin(p.masking_margin_m);
     let eta = det.eta();
     let kappa = p.kappa_fraction * eta;
@@ -348,7 +360,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
 
     let (si, sj) = grid.cell_of(sr, sc);
     let (lo, hi) = grid.layer_range(si, sj);
-    let sl = (((req.start.h_asl_m - grid.h0_m) / p.layer_spacing_m).round() as i32).clamp(lo, hi);
+    let sl = (((req.start.h_asl_m - grid.h0_m) / dz).round() as i32).clamp(lo, hi);
     let start_node = grid.node(si, sj, sl).expect("clamped layer is valid");
     let start = start_node * slots as u32 + if flyable { 8 } else { 0 };
     let (gi, gj) = grid.cell_of(req.goal.0, req.goal.1);
@@ -642,7 +654,7 @@ fn flyable_successors(
     macro_len: &dyn Fn(usize) -> usize,
     n: NodeId,
     from: Option<(f64, f64, f64)>,
-    bounds: &mut Vec<crate::terrain::TerrainBounds>,
+    bounds: &mut Vec<super::flyable::PieceBounds>,
     visit: &mut dyn FnMut(NodeId, f64, f64),
 ) {
     let node = n / 9;
@@ -672,7 +684,7 @@ fn flyable_successors(
         let (ni, nj) = (ni as usize, nj as usize);
         let d_xy = m as f64 * grid.move_length_m(nd % 2 == 1);
         let max_dh = p.climb_fraction * lim.vz_max_mps * d_xy / lim.speed_mps;
-        let k = (max_dh / p.layer_spacing_m + 1e-9).floor() as i32;
+        let k = (max_dh / grid.layer_spacing_m + 1e-9).floor() as i32;
         let (lo, hi) = grid.layer_range(ni, nj);
         let to_rc = (ni as f64 * f, nj as f64 * f);
         piece_bounds(terrain, (here.0, here.1), to_rc, bounds);
