@@ -41,7 +41,7 @@ impl Default for CostWeights {
             risk: 30.0,
             terminal: 5e-5,
             stall: 1000.0,
-            ceiling: 0.05,
+            ceiling: 1.0,
         }
     }
 }

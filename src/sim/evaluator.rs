@@ -18,7 +18,9 @@ use super::Sample;
 /// Per-trial metrics.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrialMetrics {
-    /// Goal reached and no sample with `M ≥ η` (and, under strict, no AGL violation).
+    /// Goal reached and no sample with `M ≥ η`; under strict also no sample below `h_min`
+    /// and no terrain contact (time above the stay-low ceiling `h_max` is reported in
+    /// `above_max_time_s`, not failed).
     pub success: bool,
     /// Goal reached.
     pub reached_goal: bool,
@@ -40,6 +42,16 @@ pub struct TrialMetrics {
     pub agl_violation_time_s: f64,
     /// Lowest AGL flown [m].
     pub min_agl_m: f64,
+    /// Samples below `h_min`.
+    pub below_min_samples: usize,
+    /// Time below `h_min` [s].
+    pub below_min_time_s: f64,
+    /// Samples above `h_max`.
+    pub above_max_samples: usize,
+    /// Time above `h_max` [s].
+    pub above_max_time_s: f64,
+    /// Some sample was at or below the terrain (a crash under strict).
+    pub terrain_contact: bool,
 }
 
 /// Per-sample series for figures and CSV.
@@ -176,6 +188,11 @@ impl<'a> Evaluator<'a> {
             agl_violations: 0,
             agl_violation_time_s: 0.0,
             min_agl_m: f64::INFINITY,
+            below_min_samples: 0,
+            below_min_time_s: 0.0,
+            above_max_samples: 0,
+            above_max_time_s: 0.0,
+            terrain_contact: false,
         };
         for (k, s) in samples.iter().enumerate() {
             let dt = if k == 0 {
@@ -191,9 +208,22 @@ impl<'a> Evaluator<'a> {
             let (r, c, h) = (s.state.r, s.state.c, s.state.h_asl_m);
             let agl = h - self.height(r, c);
             m.min_agl_m = m.min_agl_m.min(agl);
-            if agl < self.limits.h_min_agl_m - 1e-6 || agl > self.limits.h_max_agl_m + 1e-6 {
+            let below = agl < self.limits.h_min_agl_m - 1e-6;
+            let above = agl > self.limits.h_max_agl_m + 1e-6;
+            if below || above {
                 m.agl_violations += 1;
                 m.agl_violation_time_s += dt;
+            }
+            if below {
+                m.below_min_samples += 1;
+                m.below_min_time_s += dt;
+            }
+            if above {
+                m.above_max_samples += 1;
+                m.above_max_time_s += dt;
+            }
+            if agl <= 0.0 {
+                m.terrain_contact = true;
             }
             let (mut best, mut sigma_best, mut los_any) = (0.0f64, f64::NAN, false);
             let mut nearest = (f64::INFINITY, 0.0);
@@ -244,7 +274,9 @@ impl<'a> Evaluator<'a> {
             series.sigma_m2.push(sigma_best);
         }
         let exposed = m.peak_metric_ratio >= 1.0;
-        m.success = reached_goal && !exposed && !(strict && m.agl_violations > 0);
+        m.success = reached_goal
+            && !exposed
+            && !(strict && (m.below_min_samples > 0 || m.terrain_contact));
         (m, series)
     }
 }

@@ -85,6 +85,14 @@ pub struct ExperimentRow {
     pub min_margin: f64,
     /// MPC updates without a feasible rollout.
     pub infeasible_updates: usize,
+    /// Time below `h_min` [s].
+    pub below_min_time_s: f64,
+    /// Time above `h_max` [s].
+    pub above_max_time_s: f64,
+    /// Lowest AGL flown [m].
+    pub min_agl_m: f64,
+    /// Reached the terrain (the trial ended there).
+    pub crashed: bool,
     /// MPC solve times [ms].
     #[serde(skip)]
     pub solve_ms: Vec<f64>,
@@ -132,6 +140,10 @@ pub fn run_experiment(
                                 los_visible_s: r.metrics.los_visible_s,
                                 min_margin: r.metrics.min_margin,
                                 infeasible_updates: r.infeasible_updates,
+                                below_min_time_s: r.metrics.below_min_time_s,
+                                above_max_time_s: r.metrics.above_max_time_s,
+                                min_agl_m: r.metrics.min_agl_m,
+                                crashed: r.crashed,
                                 solve_ms: r.mpc_solve_ms,
                                 truth_fingerprint: r.truth_fingerprint,
                                 error: None,
@@ -149,6 +161,10 @@ pub fn run_experiment(
                                 los_visible_s: f64::NAN,
                                 min_margin: f64::NAN,
                                 infeasible_updates: 0,
+                                below_min_time_s: f64::NAN,
+                                above_max_time_s: f64::NAN,
+                                min_agl_m: f64::NAN,
+                                crashed: false,
                                 solve_ms: Vec::new(),
                                 truth_fingerprint: super::runner::truth_fingerprint(
                                     &super::radar_truth(vsc, s),
@@ -277,6 +293,25 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 ));
             }
         }
+        md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout |\n|---|---|---|---|---|---|---|\n");
+        for &m in &methods {
+            let flown: Vec<&&ExperimentRow> =
+                vr.iter().filter(|r| r.method == m && r.error.is_none()).collect();
+            let below = flown.iter().filter(|r| r.below_min_time_s > 0.0).count();
+            let crashes = flown.iter().filter(|r| r.crashed).count();
+            let min_agl = flown
+                .iter()
+                .map(|r| r.min_agl_m)
+                .fold(f64::INFINITY, f64::min);
+            let infeasible: usize = flown.iter().map(|r| r.infeasible_updates).sum();
+            md.push_str(&format!(
+                "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} |\n",
+                flown.len(),
+                fmt_stat(&col(m, &|r| r.below_min_time_s), 1),
+                if min_agl.is_finite() { format!("{min_agl:.1}") } else { "N/A".into() },
+                fmt_stat(&col(m, &|r| r.above_max_time_s), 1),
+            ));
+        }
         md.push_str("\nMPC solve time per update [ms]:\n\n| Method | mean ± SD | p95 | max | updates |\n|---|---|---|---|---|\n");
         for &m in &methods {
             let mut all: Vec<f64> = vr
@@ -321,11 +356,11 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
 /// Per-trial CSV.
 pub fn rows_csv(rows: &[ExperimentRow]) -> String {
     let mut s = String::from(
-        "variant,method,trial,seed,success,reached_goal,total_time_s,path_length_m,exposure_time_s,los_visible_s,min_margin,infeasible_updates,truth_fingerprint,error\n",
+        "variant,method,trial,seed,success,reached_goal,total_time_s,path_length_m,exposure_time_s,los_visible_s,min_margin,infeasible_updates,below_min_time_s,above_max_time_s,min_agl_m,crashed,truth_fingerprint,error\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{:.2},{:.1},{:.2},{:.2},{:.1},{},{:016x},{}\n",
+            "{},{},{},{},{},{},{:.2},{:.1},{:.2},{:.2},{:.1},{},{:.2},{:.2},{:.2},{},{:016x},{}\n",
             r.variant,
             r.method,
             r.trial,
@@ -338,6 +373,10 @@ pub fn rows_csv(rows: &[ExperimentRow]) -> String {
             r.los_visible_s,
             r.min_margin,
             r.infeasible_updates,
+            r.below_min_time_s,
+            r.above_max_time_s,
+            r.min_agl_m,
+            r.crashed,
             r.truth_fingerprint,
             r.error.as_deref().unwrap_or("").replace(',', ";")
         ));

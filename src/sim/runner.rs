@@ -50,6 +50,8 @@ pub struct TrialResult {
     pub stopped_infeasible: bool,
     /// Fingerprint of the radar truth this trial flew against (equal for every method of a trial).
     pub truth_fingerprint: u64,
+    /// The aircraft reached the terrain (strict model): the trial ended there.
+    pub crashed: bool,
 }
 
 /// A fingerprint of a radar truth: its positions sampled every 10 s over an hour.
@@ -190,6 +192,8 @@ pub fn run_method_trial(
     let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
     let mut reached = false;
     let mut stopped = false;
+    let mut crashed = false;
+    let strict = sc.sim.altitude_model == AltitudeModel::Strict;
     let t_max = sc.max_time_s();
     let dt_sample = 1.0 / sc.sim.sample_hz;
     while plant.t_s < t_max && !reached {
@@ -219,9 +223,11 @@ pub fn run_method_trial(
         if !method.uses_mpc() {
             let u = pure_pursuit(sc, &reference, &plant.state, &mut pp_s, 1500.0);
             prev = u;
-            let (goal, off_map) = fly_and_check(sc, &mut plant, u, dt_sample, &mut samples);
+            let (goal, off_map, crash) =
+                fly_and_check(sc, &mut plant, u, dt_sample, &mut samples, strict);
             reached = goal;
-            if off_map {
+            crashed = crash;
+            if off_map || crash {
                 break;
             }
             progress((plant.t_s / t_max).min(1.0));
@@ -250,9 +256,11 @@ pub fn run_method_trial(
             break;
         }
         prev = out.control;
-        let (goal, off_map) = fly_and_check(sc, &mut plant, out.control, dt_sample, &mut samples);
+        let (goal, off_map, crash) =
+            fly_and_check(sc, &mut plant, out.control, dt_sample, &mut samples, strict);
         reached = goal;
-        if off_map {
+        crashed = crash;
+        if off_map || crash {
             break;
         }
         progress((plant.t_s / t_max).min(1.0));
@@ -278,6 +286,7 @@ pub fn run_method_trial(
         stall_updates: stalls,
         stopped_infeasible: stopped,
         truth_fingerprint: truth_fingerprint(&truth),
+        crashed,
     })
 }
 
@@ -341,18 +350,24 @@ pub fn evaluate(
     ev.score(samples, &radars_at, reached_goal, strict)
 }
 
-/// Flies `u` for one control period; truncates at the first sample inside the goal radius.
-/// Returns (goal reached, left the map).
+/// Flies `u` for one control period; truncates at the first sample inside the goal radius
+/// and, when `crash_ends` (strict), at the first sample at or below the terrain.
+/// Returns (goal reached, left the map, crashed).
 fn fly_and_check(
     sc: &Scenario,
     plant: &mut Plant,
     u: Control,
     dt_sample: f64,
     samples: &mut Vec<Sample>,
-) -> (bool, bool) {
+    crash_ends: bool,
+) -> (bool, bool, bool) {
     let s = sc.terrain.cell_size_m();
     let n0 = samples.len();
     plant.fly(u, sc.mpc.dt_s, dt_sample, samples);
+    if crash_ends && let Some(k) = samples[n0..].iter().position(|x| x.h_agl_m <= 0.0) {
+        samples.truncate(n0 + k + 1);
+        return (false, false, true);
+    }
     let reached = samples[n0..].iter().position(|x| {
         ((x.state.r - sc.goal.0).powi(2) + (x.state.c - sc.goal.1).powi(2)).sqrt() * s
             <= sc.goal_radius_m
@@ -363,5 +378,5 @@ fn fly_and_check(
     let off_map = samples
         .last()
         .is_some_and(|x| !sc.terrain.contains(x.state.r, x.state.c));
-    (reached.is_some(), off_map)
+    (reached.is_some(), off_map, false)
 }
