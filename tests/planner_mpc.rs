@@ -41,6 +41,7 @@ fn planner_typed_errors() {
         goal_agl_m: 80.0,
         forecast: &fc,
         cancel: &|| false,
+        altitude_model: AltitudeModel::Clip,
     };
     let p = RiskAstarParams::default();
     assert!(matches!(

@@ -51,7 +51,7 @@ proptest! {
         let fc = StaticForecast(vec![]);
         let lim = slow_limits();
         let start = UavState { r: 20.0, c: 2.0, psi_rad: 0.0, h_asl_m: t.elevation(20.0, 2.0) + 80.0 };
-        let req = PlanRequest { terrain: &t, detection: &det, limits: lim, start, start_time_s: 0.0, goal: (20.0, 46.0), goal_agl_m: 80.0, forecast: &fc, cancel: &|| false };
+        let req = PlanRequest { terrain: &t, detection: &det, limits: lim, start, start_time_s: 0.0, goal: (20.0, 46.0), goal_agl_m: 80.0, forecast: &fc, cancel: &|| false, altitude_model: AltitudeModel::Clip };
         let params = RiskAstarParams { downsample: 2, risk_weight: 0.0, ..Default::default() };
         let astar = plan_risk_astar(&req, &params);
         // Plain Dijkstra over the same graph.
@@ -282,6 +282,232 @@ fn ridge_request<'a>(
         goal_agl_m: 80.0,
         forecast: fc,
         cancel: &never,
+        altitude_model: AltitudeModel::Clip,
+    }
+}
+
+fn deterministic_runner(cases: u32) -> proptest::test_runner::TestRunner {
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    TestRunner::new_with_rng(
+        Config {
+            cases,
+            ..Config::default()
+        },
+        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+    )
+}
+
+/// With radars, the risk term and pruning, Risk-A* (lazy, octile + risk-floor heuristic)
+/// returns the cost of a plain Dijkstra search written here from MODEL §6 over the same graph
+/// (static radars, so the graph does not depend on arrival times). `prune_fraction = 2`
+/// makes the risk term vary (visible nodes with η ≤ M < 2η are allowed, at a price).
+#[test]
+fn risk_astar_with_radars_matches_dijkstra() {
+    let compared = std::cell::Cell::new(0usize);
+    deterministic_runner(32)
+        .run(
+            &(bumps(), 0.0..90.0f64, 0.0..8.0f64, any::<bool>()),
+            |(b, radar_c, radar_r, soft)| {
+                let t = ridge_terrain(&b);
+                let det = detection();
+                let site = RadarSite::on_terrain(&t, radar_r, radar_c, 15.0);
+                let fc = StaticForecast(vec![site]);
+                let req = ridge_request(&t, &det, &fc);
+                let (lim, start, goal) = (req.limits, req.start, req.goal);
+                let params = RiskAstarParams {
+                    downsample: 2,
+                    start_escape_m: 0.0,
+                    edge_radar_spacing_m: 0.0,
+                    prune_fraction: if soft { 2.0 } else { 1.0 },
+                    ..Default::default()
+                };
+                let astar = plan_risk_astar(&req, &params);
+                // Dijkstra: move cost = w_d·d3 + λ·exp(−(η − M)/κ), nodes with M ≥ prune removed.
+                let dm = det.with_masking_margin(params.masking_margin_m);
+                let (eta, kappa) = (dm.eta(), params.kappa_fraction * dm.eta());
+                let grid = LayeredGrid::new(&t, 2, params.layer_spacing_m, lim, true);
+                let node_cost = |m: NodeId| -> Option<f64> {
+                    let (r, c, h) = grid.position(m);
+                    let metric = dm
+                        .fused(
+                            &t,
+                            risk_guidance::terrain::GridPoint3 { r, c, h_asl_m: h },
+                            None,
+                            &[site],
+                        )
+                        .metric;
+                    (metric < params.prune_fraction * eta)
+                        .then(|| params.risk_weight * (-(eta - metric) / kappa).min(50.0).exp())
+                };
+                let (si, sj) = grid.cell_of(start.r, start.c);
+                let (lo, hi) = grid.layer_range(si, sj);
+                let sl = (((start.h_asl_m - grid.h0_m) / params.layer_spacing_m).round() as i32)
+                    .clamp(lo, hi);
+                let s0 = grid.node(si, sj, sl).unwrap();
+                let (gi, gj) = grid.cell_of(goal.0, goal.1);
+                let mut dist = vec![f64::INFINITY; grid.node_count()];
+                let mut heap = std::collections::BinaryHeap::new();
+                dist[s0 as usize] = 0.0;
+                heap.push(std::cmp::Reverse((0u64, s0)));
+                let mut best = None;
+                while let Some(std::cmp::Reverse((d_bits, n))) = heap.pop() {
+                    let d = f64::from_bits(d_bits);
+                    if d > dist[n as usize] {
+                        continue;
+                    }
+                    let (i, j, _) = grid.decode(n);
+                    if (i, j) == (gi, gj) {
+                        best = Some(d);
+                        break;
+                    }
+                    grid.for_each_successor(n, |m: NodeId, _dxy, d3| {
+                        let Some(risk) = node_cost(m) else { return };
+                        let nd = d + params.distance_weight * d3 + risk;
+                        if nd < dist[m as usize] {
+                            dist[m as usize] = nd;
+                            heap.push(std::cmp::Reverse((nd.to_bits(), m)));
+                        }
+                    });
+                }
+                match (astar, best) {
+                    (Ok(o), Some(d)) => {
+                        compared.set(compared.get() + 1);
+                        prop_assert!(
+                            (o.cost - d).abs() <= 1e-9 * d.max(1.0),
+                            "Risk-A* {} vs Dijkstra {}",
+                            o.cost,
+                            d
+                        );
+                    }
+                    (Err(_), None) => {}
+                    (a, d) => {
+                        prop_assert!(false, "Risk-A* {:?} vs Dijkstra {:?}", a.map(|o| o.cost), d)
+                    }
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+    assert!(
+        compared.get() >= 16,
+        "only {} of 32 cases had a path",
+        compared.get()
+    );
+}
+
+/// The lazy search and the eager oracle (`lazy: false`) return the same path node for node,
+/// with a moving radar (time-dependent pruning), edge checks and the start escape zone: on the
+/// paper's graph (clip) and on the flyable heading-aware search (strict).
+#[test]
+fn lazy_risk_astar_matches_the_eager_oracle() {
+    lazy_matches_eager(AltitudeModel::Clip, 2, 16);
+}
+
+/// The same on the flyable search of the strict model (automatic down-sampling).
+#[test]
+fn lazy_flyable_risk_astar_matches_the_eager_oracle() {
+    lazy_matches_eager(AltitudeModel::Strict, 0, 8);
+}
+
+fn lazy_matches_eager(model: AltitudeModel, downsample: usize, min_planned: usize) {
+    let planned = std::cell::Cell::new(0usize);
+    deterministic_runner(32)
+        .run(
+            &(
+                bumps(),
+                0.0..90.0f64,
+                0.0..8.0f64,
+                -0.5..0.5f64,
+                any::<bool>(),
+            ),
+            |(b, radar_c, radar_r, speed, soft)| {
+                let t = ridge_terrain(&b);
+                let det = detection();
+                let fc = MovingRadar {
+                    start: RadarSite::on_terrain(&t, radar_r, radar_c, 15.0),
+                    cols_per_s: speed,
+                };
+                let req = PlanRequest {
+                    start_time_s: 5.0,
+                    altitude_model: model,
+                    ..ridge_request(&t, &det, &fc)
+                };
+                let lazy = RiskAstarParams {
+                    downsample,
+                    edge_radar_spacing_m: 25.0,
+                    start_escape_m: 200.0,
+                    prune_fraction: if soft { 2.0 } else { 1.0 },
+                    ..Default::default()
+                };
+                let eager = RiskAstarParams {
+                    lazy: false,
+                    ..lazy
+                };
+                match (plan_risk_astar(&req, &lazy), plan_risk_astar(&req, &eager)) {
+                    (Ok(a), Ok(b)) => {
+                        planned.set(planned.get() + 1);
+                        prop_assert_eq!(a.flyable, model == AltitudeModel::Strict);
+                        prop_assert_eq!(a.cost, b.cost);
+                        prop_assert_eq!(a.nodes, b.nodes);
+                        prop_assert_eq!(a.expansions, b.expansions);
+                    }
+                    (Err(a), Err(b)) => {
+                        prop_assert_eq!(std::mem::discriminant(&a), std::mem::discriminant(&b))
+                    }
+                    (a, b) => prop_assert!(
+                        false,
+                        "lazy {:?} vs eager {:?}",
+                        a.map(|o| o.cost),
+                        b.map(|o| o.cost)
+                    ),
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+    assert!(
+        planned.get() >= min_planned,
+        "only {} of 32 cases had a path ({model:?})",
+        planned.get()
+    );
+}
+
+/// Random hills with a ridge along row 12 that masks the ground south of it from radars north
+/// of it (so plans exist but must respect the radars).
+fn ridge_terrain(b: &[(f64, f64, f64, f64)]) -> Terrain {
+    let h = hills(60, 90, b);
+    let z: Vec<f32> = (0..60 * 90)
+        .map(|i| h.samples()[i] + 600.0 * (-(((i / 90) as f32 - 12.0) / 3.0).powi(2)).exp())
+        .collect();
+    Terrain::new(60, 90, 30.0, z, Georef::synthetic()).unwrap()
+}
+
+fn never() -> bool {
+    false
+}
+
+/// From the west edge (row 30, 80 m AGL) to the east edge of a [`ridge_terrain`] at t = 0.
+fn ridge_request<'a>(
+    t: &'a Terrain,
+    det: &'a DetectionModel,
+    fc: &'a dyn Forecast,
+) -> PlanRequest<'a> {
+    PlanRequest {
+        terrain: t,
+        detection: det,
+        limits: slow_limits(),
+        start: UavState {
+            r: 30.0,
+            c: 2.0,
+            psi_rad: 0.0,
+            h_asl_m: t.elevation(30.0, 2.0) + 80.0,
+        },
+        start_time_s: 0.0,
+        goal: (30.0, 86.0),
+        goal_agl_m: 80.0,
+        forecast: fc,
+        cancel: &never,
+        altitude_model: AltitudeModel::Clip,
     }
 }
 

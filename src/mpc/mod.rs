@@ -10,17 +10,16 @@
 mod candidates;
 mod cost;
 mod rollout;
+mod safe;
 mod solver;
 mod stall;
 
 pub use candidates::CandidateGrid;
 pub use cost::{CostBreakdown, CostWeights};
-pub use rollout::{
-    Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical,
-};
+pub use rollout::{Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical};
+pub use safe::{CLIMB_OUT_HORIZON_S, SafeKind, SafeManoeuvre, safe_manoeuvre};
 pub use solver::{
-    AltitudeReference, Ceiling, ClimbLaw, Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus,
-    PathFollowing,
-    TrackingMode,
+    AltitudeReference, Ceiling, ClimbLaw, Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams,
+    MpcStatus, PathFollowing, TrackingMode,
 };
 pub use stall::StallParams;

@@ -313,8 +313,13 @@ impl UpdateCtx<'_> {
             let pieces = (n_tp).min(total - q);
             let mut prev = (st.r, st.c);
             for p in 1..=pieces {
-                let (r, c, psi) =
-                    advance_horizontal(&step_start, omega, speed_px, dtau * p as f64, self.integration);
+                let (r, c, psi) = advance_horizontal(
+                    &step_start,
+                    omega,
+                    speed_px,
+                    dtau * p as f64,
+                    self.integration,
+                );
                 track
                     .bounds
                     .push(self.terrain.bounds_along(prev.0, prev.1, r, c, pad));
@@ -360,8 +365,7 @@ impl UpdateCtx<'_> {
         let mut out = SegOut::placeholder(start);
         let strict = self.strict();
         let mut local = TerrainTrack::default();
-        let need_track =
-            strict || !matches!(u.1, Vertical::Rate(_)) || u.0 == Horizontal::Pursuit;
+        let need_track = strict || !matches!(u.1, Vertical::Rate(_)) || u.0 == Horizontal::Pursuit;
         let track: Option<&TerrainTrack> = if need_track {
             let t = track.unwrap_or(&mut local);
             if !t.ready {
@@ -400,7 +404,9 @@ impl UpdateCtx<'_> {
                         Vertical::Agl(a) => highest(self.lookahead_pieces.max(1)) + a,
                         // The path's altitude, but never below the band's floor (with its
                         // margin and 2 m) over this step.
-                        _ => self.refs[step - 1].2.max(highest(self.pieces_per_step) + h_lo + 2.0),
+                        _ => self.refs[step - 1]
+                            .2
+                            .max(highest(self.pieces_per_step) + h_lo + 2.0),
                     };
                     ((target - st.h_asl_m) / self.dt).clamp(-vz_max, vz_max)
                 }
@@ -442,8 +448,7 @@ impl UpdateCtx<'_> {
                         if self.ceiling_hard {
                             Some(RejectReason::AglAboveMax)
                         } else {
-                            out.cost.altitude +=
-                                w.ceiling * (agl_hi - h_hi).powi(2) / n_tp as f64;
+                            out.cost.altitude += w.ceiling * (agl_hi - h_hi).powi(2) / n_tp as f64;
                             None
                         }
                     } else {

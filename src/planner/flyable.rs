@@ -168,7 +168,9 @@ pub fn fillet_legs(
         return Vec::new();
     }
     let s = cell_size_m;
-    let len = |a: (f64, f64, f64), b: (f64, f64, f64)| ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt() * s;
+    let len = |a: (f64, f64, f64), b: (f64, f64, f64)| {
+        ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt() * s
+    };
     let heading = |a: (f64, f64, f64), b: (f64, f64, f64)| (b.0 - a.0).atan2(b.1 - a.1);
     // Tangent length at each vertex [m] (0 at the ends and where the heading does not change).
     let mut tan = vec![0.0; n];
@@ -281,7 +283,12 @@ pub fn fillet_legs(
 
 /// Points `(r, c, h_asl)` along `legs` at most `spacing_m` apart (the first leg's start and
 /// every leg's end included), for resampling into a reference path.
-pub fn sample_legs(legs: &[FlightLeg], cell_size_m: f64, speed_mps: f64, spacing_m: f64) -> Vec<(f64, f64, f64)> {
+pub fn sample_legs(
+    legs: &[FlightLeg],
+    cell_size_m: f64,
+    speed_mps: f64,
+    spacing_m: f64,
+) -> Vec<(f64, f64, f64)> {
     let mut out = Vec::new();
     if let Some(l) = legs.first() {
         out.push((l.start.r, l.start.c, l.start.h_asl_m));
@@ -317,13 +324,26 @@ mod tests {
         // Each leg ends where the next begins (position, heading and altitude).
         for w in legs.windows(2) {
             let (a, b) = (w[0], w[1]);
-            let (r, c, psi) = advance_horizontal(&a.start, a.heading_rate_rad_s, 5.0, a.duration_s, Integration::Arc);
+            let (r, c, psi) = advance_horizontal(
+                &a.start,
+                a.heading_rate_rad_s,
+                5.0,
+                a.duration_s,
+                Integration::Arc,
+            );
             let h = a.start.h_asl_m + a.climb_rate_m_s * a.duration_s;
-            assert!((r - b.start.r).abs() < 1e-9 && (c - b.start.c).abs() < 1e-9, "{a:?} -> {b:?}");
-            assert!(wrap_angle(psi - b.start.psi_rad).abs() < 1e-9 && (h - b.start.h_asl_m).abs() < 1e-9);
+            assert!(
+                (r - b.start.r).abs() < 1e-9 && (c - b.start.c).abs() < 1e-9,
+                "{a:?} -> {b:?}"
+            );
+            assert!(
+                wrap_angle(psi - b.start.psi_rad).abs() < 1e-9
+                    && (h - b.start.h_asl_m).abs() < 1e-9
+            );
         }
         let last = legs[3];
-        let (r, c, psi) = advance_horizontal(&last.start, 0.0, 5.0, last.duration_s, Integration::Arc);
+        let (r, c, psi) =
+            advance_horizontal(&last.start, 0.0, 5.0, last.duration_s, Integration::Arc);
         assert!((r - 20.0).abs() < 1e-9 && (c - 40.0).abs() < 1e-9);
         assert!((psi - std::f64::consts::FRAC_PI_4).abs() < 1e-9);
         // The arc turns at v / R.

@@ -7,8 +7,8 @@ mod reference;
 mod risk_astar;
 
 pub use flyable::{
-    DIRS, FlightLeg, TurnGeometry, band_ok_straight, band_ok_turn, band_ok_with, fillet_legs,
-    PieceBounds, piece_bounds, sample_legs,
+    DIRS, FlightLeg, PieceBounds, TurnGeometry, band_ok_straight, band_ok_turn, band_ok_with,
+    fillet_legs, piece_bounds, sample_legs,
 };
 pub use grid::{LayeredGrid, NodeId};
 pub use reference::{RefPoint, ReferencePath};

@@ -132,7 +132,12 @@ impl RiskAstarParams {
     /// graph; for the flyable search `downsample`, or when 0 the smallest factor whose
     /// straight edge holds a 45° turn's tangent (the layer spacing then adapts, see
     /// [`Self::layer_spacing_for_model`]).
-    pub fn factor_for_model(&self, cell_size_m: f64, lim: &UavLimits, model: AltitudeModel) -> usize {
+    pub fn factor_for_model(
+        &self,
+        cell_size_m: f64,
+        lim: &UavLimits,
+        model: AltitudeModel,
+    ) -> usize {
         if !self.flyable_for(model) || self.downsample != 0 {
             return self.factor_for(cell_size_m, lim);
         }
@@ -143,7 +148,12 @@ impl RiskAstarParams {
     /// Altitude layer spacing of the search under `model` [m]: `layer_spacing_m`, and for the
     /// flyable search at most the climb a straight edge allows at `climb_fraction · v_z,max`
     /// (so that every straight edge can change one layer).
-    pub fn layer_spacing_for_model(&self, cell_size_m: f64, lim: &UavLimits, model: AltitudeModel) -> f64 {
+    pub fn layer_spacing_for_model(
+        &self,
+        cell_size_m: f64,
+        lim: &UavLimits,
+        model: AltitudeModel,
+    ) -> f64 {
         if !self.flyable_for(model) {
             return self.layer_spacing_m;
         }
@@ -584,7 +594,8 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         states.push(par);
     }
     states.reverse();
-    let grid_poly: Vec<(f64, f64, f64)> = states.iter().map(|&n| grid.position(node_of(n))).collect();
+    let grid_poly: Vec<(f64, f64, f64)> =
+        states.iter().map(|&n| grid.position(node_of(n))).collect();
     let last = *grid_poly.last().unwrap();
     // The goal altitude, limited to what the climb rate allows from the last node.
     let d_last = ((req.goal.0 - last.0).powi(2) + (req.goal.1 - last.1).powi(2)).sqrt() * s;
@@ -599,7 +610,12 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let mut poly: Vec<(f64, f64, f64)> = Vec::with_capacity(grid_poly.len() + 2);
     poly.push((sr, sc, req.start.h_asl_m));
     if flyable && !legs.is_empty() {
-        poly.extend(sample_legs(&legs, s, lim.speed_mps, 0.25 * p.resample_step_m));
+        poly.extend(sample_legs(
+            &legs,
+            s,
+            lim.speed_mps,
+            0.25 * p.resample_step_m,
+        ));
     } else {
         poly.extend(grid_poly.iter().copied());
     }
@@ -677,7 +693,10 @@ fn flyable_successors(
     let f = grid.factor as f64;
     for &(nd, m, turning) in &options[..count] {
         let (di, dj) = DIRS[nd];
-        let (ni, nj) = (i as i64 + m as i64 * di as i64, j as i64 + m as i64 * dj as i64);
+        let (ni, nj) = (
+            i as i64 + m as i64 * di as i64,
+            j as i64 + m as i64 * dj as i64,
+        );
         if ni < 0 || nj < 0 || ni >= grid.rows as i64 || nj >= grid.cols as i64 {
             continue;
         }

@@ -10,7 +10,7 @@
 
 use crate::geo::grid_heading_to_enu_yaw;
 use crate::kinematics::{AltitudeModel, Integration, UavState, step};
-use crate::mpc::{Control, Mpc, MpcInput, MpcMode};
+use crate::mpc::{Control, Mpc, MpcInput, MpcMode, SafeKind, safe_manoeuvre};
 use crate::planner::ReferencePath as RefPath;
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
@@ -113,6 +113,8 @@ pub struct MpcCore {
     reference: Option<RefPath>,
     prev: Control,
     rejections: Vec<String>,
+    /// Node time of the last odometry-band warning logged [s].
+    last_odom_warning_s: f64,
 }
 
 fn mode_code(m: MpcMode) -> u8 {
@@ -135,6 +137,7 @@ impl MpcCore {
             reference: None,
             prev: Control::default(),
             rejections: Vec::new(),
+            last_odom_warning_s: f64::NEG_INFINITY,
         }
     }
 
@@ -181,24 +184,52 @@ impl MpcCore {
         }
     }
 
-    fn safe(&self, now_s: f64, state: Option<UavState>, reason: String) -> StepOutput {
-        let lim = &self.model.limits;
-        let u = Control {
-            heading_rate_rad_s: self.params.loiter_turn_fraction * lim.omega_max_rad_s,
-            climb_rate_m_s: 0.0,
+    /// The safe behaviour, checked against the terrain: from a known (or propagated) state a
+    /// holding circle only where the whole circle keeps `h_min`, else a climb-out at
+    /// `v_z,max` on the heading with the most clearance; without any state a climbing
+    /// holding turn (the terrain cannot be checked). The reason says which.
+    fn safe(&mut self, now_s: f64, state: Option<UavState>, reason: String) -> StepOutput {
+        let lim = self.model.limits;
+        let p = self.model.mpc;
+        let frac = self.params.loiter_turn_fraction;
+        let (u, what) = match state {
+            Some(s) => {
+                let m = safe_manoeuvre(&self.model.terrain, &lim, &s, frac, p.dt_s);
+                let what = match m.kind {
+                    SafeKind::Hold { .. } => format!(
+                        "holding circle clear of the terrain (AGL bound {:.0} m)",
+                        m.min_agl_bound_m
+                    ),
+                    SafeKind::ClimbOut { heading_rad } => format!(
+                        "no holding circle clears the terrain: climbing out at {:.1} m/s towards ENU yaw {:.0} deg (AGL bound {:.0} m over {:.0} s)",
+                        m.control.climb_rate_m_s,
+                        grid_heading_to_enu_yaw(heading_rad).to_degrees(),
+                        m.min_agl_bound_m,
+                        crate::mpc::CLIMB_OUT_HORIZON_S
+                    ),
+                };
+                (m.control, what)
+            }
+            None => (
+                Control {
+                    heading_rate_rad_s: frac * lim.omega_max_rad_s,
+                    climb_rate_m_s: lim.vz_max_mps,
+                },
+                "terrain cannot be checked without a state: climbing holding turn".to_string(),
+            ),
         };
+        self.prev = u;
         let mut predicted = Vec::new();
         if let Some(mut s) = state {
-            let p = self.model.mpc;
             for _ in 0..p.n1 + p.n2 {
                 s = step(
                     &s,
                     u.heading_rate_rad_s,
-                    0.0,
+                    u.climb_rate_m_s,
                     p.dt_s,
                     &self.model.terrain,
-                    lim,
-                    AltitudeModel::Clip,
+                    &lim,
+                    AltitudeModel::Strict,
                     Integration::Arc,
                 )
                 .0;
@@ -214,7 +245,7 @@ impl MpcCore {
             min_margin: f64::NAN,
             mode: GuidanceCommand::MODE_FALLBACK,
             solve_time_s: 0.0,
-            reason,
+            reason: format!("{reason}: {what}"),
         };
         let twist = self.twist(now_s, &command);
         StepOutput {
@@ -223,6 +254,31 @@ impl MpcCore {
             predicted,
             twist,
         }
+    }
+
+    /// Checks a (propagated) state against the terrain and the AGL band: a note for the
+    /// status, and a warning logged at most once per second.
+    fn check_band(&mut self, now_s: f64, s: &UavState) -> Option<String> {
+        let lim = &self.model.limits;
+        if !self.model.terrain.contains(s.r, s.c) {
+            return None;
+        }
+        let agl = s.h_asl_m - self.model.terrain.elevation(s.r, s.c);
+        let note = if agl < 0.0 {
+            format!("odometry is {:.1} m below the terrain", -agl)
+        } else if agl < lim.h_min_agl_m || agl > lim.h_max_agl_m {
+            format!(
+                "odometry AGL {agl:.1} m is outside [{}, {}] m",
+                lim.h_min_agl_m, lim.h_max_agl_m
+            )
+        } else {
+            return None;
+        };
+        if now_s - self.last_odom_warning_s >= 1.0 {
+            log::warn!("{note}");
+            self.last_odom_warning_s = now_s;
+        }
+        Some(note)
     }
 
     fn command(
@@ -274,26 +330,9 @@ impl MpcCore {
             notes.join("; ")
         };
         let Some((s, t)) = self.state else {
-            return self.safe(
-                now_s,
-                None,
-                join(notes, "no UAV state yet: holding turn".into()),
-            );
+            return self.safe(now_s, None, join(notes, "no UAV state yet".into()));
         };
         let age = now_s - t;
-        if age > self.params.state_timeout_s {
-            return self.safe(
-                now_s,
-                None,
-                join(
-                    notes,
-                    format!(
-                        "UAV state is {age:.2} s old (state_timeout_s = {}): holding turn",
-                        self.params.state_timeout_s
-                    ),
-                ),
-            );
-        }
         // The state now: flown on with the command in force for the state's age.
         let lim = self.model.limits;
         let model_alt = self.model.sim.altitude_model;
@@ -312,11 +351,27 @@ impl MpcCore {
         } else {
             s
         };
+        if let Some(n) = self.check_band(now_s, &state) {
+            notes.insert(0, n);
+        }
+        if age > self.params.state_timeout_s {
+            return self.safe(
+                now_s,
+                Some(state),
+                join(
+                    notes,
+                    format!(
+                        "UAV state is {age:.2} s old (state_timeout_s = {}), flown on with the last command",
+                        self.params.state_timeout_s
+                    ),
+                ),
+            );
+        }
         let Some(reference) = &self.reference else {
             return self.safe(
                 now_s,
                 Some(state),
-                join(notes, "no reference path yet: holding turn".into()),
+                join(notes, "no reference path yet".into()),
             );
         };
         let last = reference.points.last().unwrap();
@@ -328,7 +383,7 @@ impl MpcCore {
                 Some(state),
                 join(
                     notes,
-                    format!("goal reached ({to_goal:.0} m from the path's end): holding turn"),
+                    format!("goal reached ({to_goal:.0} m from the path's end)"),
                 ),
             );
         }

@@ -274,9 +274,8 @@ impl<'a> Evaluator<'a> {
             series.sigma_m2.push(sigma_best);
         }
         let exposed = m.peak_metric_ratio >= 1.0;
-        m.success = reached_goal
-            && !exposed
-            && !(strict && (m.below_min_samples > 0 || m.terrain_contact));
+        m.success =
+            reached_goal && !exposed && !(strict && (m.below_min_samples > 0 || m.terrain_contact));
         (m, series)
     }
 }

@@ -295,8 +295,10 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
         }
         md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout |\n|---|---|---|---|---|---|---|\n");
         for &m in &methods {
-            let flown: Vec<&&ExperimentRow> =
-                vr.iter().filter(|r| r.method == m && r.error.is_none()).collect();
+            let flown: Vec<&&ExperimentRow> = vr
+                .iter()
+                .filter(|r| r.method == m && r.error.is_none())
+                .collect();
             let below = flown.iter().filter(|r| r.below_min_time_s > 0.0).count();
             let crashes = flown.iter().filter(|r| r.crashed).count();
             let min_agl = flown
@@ -308,7 +310,11 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} |\n",
                 flown.len(),
                 fmt_stat(&col(m, &|r| r.below_min_time_s), 1),
-                if min_agl.is_finite() { format!("{min_agl:.1}") } else { "N/A".into() },
+                if min_agl.is_finite() {
+                    format!("{min_agl:.1}")
+                } else {
+                    "N/A".into()
+                },
                 fmt_stat(&col(m, &|r| r.above_max_time_s), 1),
             ));
         }

@@ -59,7 +59,14 @@ impl Terrain {
 
     /// Bounds of `Ẑ` along the path piece from `(ra, ca)` to `(rb, cb)` that stays within
     /// `pad_cells` of the chord (0 for a straight piece; the sagitta for an arc).
-    pub fn bounds_along(&self, ra: f64, ca: f64, rb: f64, cb: f64, pad_cells: f64) -> TerrainBounds {
+    pub fn bounds_along(
+        &self,
+        ra: f64,
+        ca: f64,
+        rb: f64,
+        cb: f64,
+        pad_cells: f64,
+    ) -> TerrainBounds {
         self.bounds_in_box(
             ra.min(rb) - pad_cells,
             ra.max(rb) + pad_cells,
@@ -95,7 +102,9 @@ mod tests {
         // White-noise terrain: the worst case for a sampled check.
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let (rows, cols) = (40, 50);
-        let z: Vec<f32> = (0..rows * cols).map(|_| rng.random_range(0.0..500.0)).collect();
+        let z: Vec<f32> = (0..rows * cols)
+            .map(|_| rng.random_range(0.0..500.0))
+            .collect();
         let t = Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap();
         for _ in 0..2000 {
             let (ra, ca) = (rng.random_range(-2.0..42.0), rng.random_range(-2.0..52.0));
@@ -107,7 +116,12 @@ mod tests {
             for k in 0..=200 {
                 let f = k as f64 / 200.0;
                 let e = t.elevation(ra + f * (rb - ra), ca + f * (cb - ca));
-                assert!(e >= b.lo_m && e <= b.hi_m, "{e} outside [{}, {}]", b.lo_m, b.hi_m);
+                assert!(
+                    e >= b.lo_m && e <= b.hi_m,
+                    "{e} outside [{}, {}]",
+                    b.lo_m,
+                    b.hi_m
+                );
             }
         }
     }

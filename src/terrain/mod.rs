@@ -7,10 +7,10 @@ mod geotiff;
 mod nodata;
 mod synthetic;
 
+pub use bounds::{TerrainBounds, arc_pad_cells};
 pub use geotiff::{
     DemError, DemSampleFormat, NodataPolicy, WriteCompression, read_geotiff, write_geotiff,
 };
-pub use bounds::{TerrainBounds, arc_pad_cells};
 pub use synthetic::{SyntheticTerrain, SyntheticTerrainError};
 
 use crate::geo::{Georef, GridGeometry};
