@@ -228,9 +228,11 @@ fn mpc_step_explains_its_command() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&j).unwrap()).unwrap();
-    assert_eq!(v["candidate_count"], 2025);
+    // Strict (the default): (9 rates + the pursuit law) x 5 vertical laws per segment.
+    assert_eq!(v["altitude_model"], "strict");
+    assert_eq!(v["candidate_count"], 2500);
     let rollouts = v["rollouts"].as_array().unwrap();
-    assert_eq!(rollouts.len(), 2025);
+    assert_eq!(rollouts.len(), 2500);
     let feasible: Vec<&serde_json::Value> =
         rollouts.iter().filter(|r| r["feasible"] == true).collect();
     assert_eq!(
@@ -238,7 +240,7 @@ fn mpc_step_explains_its_command() {
         feasible.len()
     );
     assert!(!feasible.is_empty());
-    // The command is the first control of the cheapest feasible rollout (ties: lowest index).
+    // The command is the first step of the cheapest feasible rollout (ties: lowest index).
     let best = feasible
         .iter()
         .min_by(|a, b| {
@@ -250,11 +252,11 @@ fn mpc_step_explains_its_command() {
         .unwrap();
     assert_eq!(
         v["control"]["heading_rate_rad_s"],
-        best["segment1"]["heading_rate_rad_s"]
+        best["first_step"]["heading_rate_rad_s"]
     );
     assert_eq!(
         v["control"]["climb_rate_m_s"],
-        best["segment1"]["climb_rate_m_s"]
+        best["first_step"]["climb_rate_m_s"]
     );
     // Infeasible rollouts say why and where.
     for r in rollouts.iter().filter(|r| r["feasible"] == false) {

@@ -67,6 +67,9 @@ enum Cmd {
         /// Seed of the radar realization whose t = 0 positions the planner observes.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Override the altitude model (strict: flyable references; clip: the paper's graph).
+        #[arg(long, value_parser = parse_altitude_model)]
+        altitude_model: Option<AltitudeModel>,
         /// Output directory.
         #[arg(long, default_value = "out/plan")]
         out: PathBuf,
@@ -125,6 +128,9 @@ enum Cmd {
         /// Seed of the radar realization (0 = nominal patrols).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Override the altitude model (clip | strict).
+        #[arg(long, value_parser = parse_altitude_model)]
+        altitude_model: Option<AltitudeModel>,
         /// Output JSON file.
         #[arg(long)]
         json: PathBuf,
@@ -251,9 +257,13 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Plan {
             scenario,
             seed,
+            altitude_model,
             out,
         } => {
-            let sc = load(scenario.as_deref(), data_dir, None)?;
+            let mut sc = load(scenario.as_deref(), data_dir, None)?;
+            if let Some(m) = altitude_model {
+                sc.sim.altitude_model = m;
+            }
             plan(&sc, seed, &out)
         }
         Cmd::Export { scenario, dem, out } => {
@@ -266,9 +276,13 @@ fn run(cli: Cli) -> Result<()> {
             state,
             prev_control,
             seed,
+            altitude_model,
             json,
         } => {
-            let sc = load(scenario.as_deref(), data_dir, None)?;
+            let mut sc = load(scenario.as_deref(), data_dir, None)?;
+            if let Some(m) = altitude_model {
+                sc.sim.altitude_model = m;
+            }
             mpc_step(&sc, time, state, prev_control, seed, &json)
         }
     }
@@ -593,7 +607,9 @@ fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
     let tracks = tracks_at(sc, &truth, 0.0);
     let o = plan_from(sc, &tracks, sc.start, 0.0)?;
     println!(
-        "Risk-A*: {} expansions, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
+        "Risk-A* ({:?} altitude model, {} search): {} expansions, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
+        sc.sim.altitude_model,
+        if o.flyable { "flyable" } else { "paper's" },
         o.expansions,
         o.planning_time_s,
         o.downsample,
@@ -602,9 +618,11 @@ fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<()> {
         o.path.min_margin(),
         sc.detection.eta()
     );
+    let mut doc = serde_json::to_value(&o)?;
+    doc["altitude_model"] = serde_json::to_value(sc.sim.altitude_model)?;
     std::fs::write(
         out.join("reference.json"),
-        serde_json::to_string_pretty(&o)?,
+        serde_json::to_string_pretty(&doc)?,
     )?;
     std::fs::write(
         out.join("reference.csv"),
@@ -730,6 +748,7 @@ fn mpc_step(
         .collect();
     let doc = serde_json::json!({
         "scenario": sc.name,
+        "altitude_model": sc.sim.altitude_model,
         "time_s": time,
         "state": {"row": state.r, "col": state.c, "heading_rad": state.psi_rad, "h_asl_m": state.h_asl_m},
         "eta": sc.detection.eta(),
@@ -751,7 +770,8 @@ fn mpc_step(
     }
     std::fs::write(json, serde_json::to_string_pretty(&doc)?)?;
     println!(
-        "command: heading rate {:.4} rad/s, climb {:.2} m/s | feasible {}/{} | min margin {:.1} | {:.1} ms | mode {:?}",
+        "command ({:?} altitude model): heading rate {:.4} rad/s, climb {:.2} m/s | feasible {}/{} | min margin {:.1} | {:.1} ms | mode {:?}",
+        sc.sim.altitude_model,
         out.control.heading_rate_rad_s,
         out.control.climb_rate_m_s,
         out.status.feasible_count,

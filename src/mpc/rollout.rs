@@ -51,6 +51,9 @@ pub enum Vertical {
     /// Follows the reference path's altitude profile, never below the band's floor
     /// (`h_min + agl_margin_m + 2 m` above the terrain bound of the step).
     Path,
+    /// The previous update's chosen rollout, shifted by one step: each step's climb rate
+    /// from it.
+    Replay,
 }
 
 /// The horizontal part of a candidate control (one per segment).
@@ -62,6 +65,9 @@ pub enum Horizontal {
     /// Pure pursuit of the reference path: each step turns (within `±ω_max`) towards the
     /// path point `pursuit_distance_m` ahead of the closest one.
     Pursuit,
+    /// The previous update's chosen rollout, shifted by one step (its last step repeated):
+    /// the heading rate of each step from it.
+    Replay,
 }
 
 impl Horizontal {
@@ -69,7 +75,7 @@ impl Horizontal {
     pub fn rate(&self) -> Option<f64> {
         match self {
             Horizontal::Rate(w) => Some(*w),
-            Horizontal::Pursuit => None,
+            _ => None,
         }
     }
 }
@@ -209,6 +215,8 @@ pub(crate) struct UpdateCtx<'a> {
     pub s0_m: f64,
     /// Pursuit look-ahead distance [m].
     pub pursuit_distance_m: f64,
+    /// `(ω, v_z)` per step of the shifted previous plan (empty: no replay candidate).
+    pub replay: &'a [(f64, f64)],
 }
 
 /// Result of propagating one segment.
@@ -299,6 +307,7 @@ impl UpdateCtx<'_> {
                 omega = match h {
                     Horizontal::Rate(w) => w,
                     Horizontal::Pursuit => self.pursuit_rate(&st, first_step + k + 1),
+                    Horizontal::Replay => self.replay[first_step + k].0,
                 };
                 track.omega.push(omega);
             }
@@ -322,7 +331,7 @@ impl UpdateCtx<'_> {
                 );
                 track
                     .bounds
-                    .push(self.terrain.bounds_along(prev.0, prev.1, r, c, pad));
+                    .push(self.terrain.bounds_on_segment(prev.0, prev.1, r, c, pad));
                 track.z_end.push(self.terrain.elevation(r, c));
                 prev = (r, c);
                 st = UavState {
@@ -358,6 +367,7 @@ impl UpdateCtx<'_> {
         mut states: Option<&mut Vec<UavState>>,
         mut memo: Option<&mut [LosMemo]>,
         track: Option<&mut TerrainTrack>,
+        mut controls: Option<&mut Vec<(f64, f64)>>,
     ) -> SegOut {
         let s = self.terrain.cell_size_m();
         let speed_px = self.limits.speed_mps / s;
@@ -386,12 +396,14 @@ impl UpdateCtx<'_> {
             let step = first_step + k + 1;
             let omega = match (u.0, track) {
                 (Horizontal::Rate(w), _) => w,
+                (Horizontal::Replay, _) => self.replay[step - 1].0,
                 (Horizontal::Pursuit, Some(t)) => t.omega[k],
                 (Horizontal::Pursuit, None) => unreachable!("pursuit always has a track"),
             };
             // The step's climb rate.
             let vz = match u.1 {
                 Vertical::Rate(v) => v,
+                Vertical::Replay => self.replay[step - 1].1,
                 law => {
                     let t = track.expect("terrain-following laws have a track");
                     let q0 = k * self.pieces_per_step;
@@ -552,6 +564,9 @@ impl UpdateCtx<'_> {
             out.cost.risk += w.risk * (-(margin.max(0.0)) / self.kappa).exp();
             if let Some(v) = states.as_deref_mut() {
                 v.push(st);
+            }
+            if let Some(v) = controls.as_deref_mut() {
+                v.push((omega, vz));
             }
         }
         if terminal {

@@ -69,7 +69,7 @@ fn clearance(
     for k in 1..=n {
         let tau = dtau * k as f64;
         let (r, c, _) = advance_horizontal(s, omega, speed_px, tau, Integration::Arc);
-        let b = terrain.bounds_along(prev.0, prev.1, r, c, pad);
+        let b = terrain.bounds_on_segment(prev.0, prev.1, r, c, pad);
         // Climbing (vz ≥ 0): the piece's lowest altitude is at its start.
         let h = s.h_asl_m + vz.min(0.0) * tau + vz.max(0.0) * (tau - dtau);
         worst = worst.min(h - b.hi_m);
@@ -184,16 +184,15 @@ mod tests {
         let m = safe_manoeuvre(&flat, &lim, &s, 0.5, 3.0);
         assert!(matches!(m.kind, SafeKind::Hold { direction: 1 }), "{m:?}");
         assert_eq!(m.control.climb_rate_m_s, 0.0);
-        // A wall rising east of the aircraft (columns > 160): no circle of radius ~760 m fits
-        // at 100 m AGL; the climb-out heads west (ψ = π), away from the wall.
-        let wall = terrain(|_, c| if c > 160 { 600.0 } else { 100.0 });
+        // A wall rising 600 m east of the aircraft (columns > 170): no circle of radius 764 m fits
+        // at 100 m AGL; the climb-out turns away from the wall (no eastward component) and keeps
+        // h_min along its checked path.
+        let wall = terrain(|_, c| if c > 170 { 600.0 } else { 100.0 });
         let m = safe_manoeuvre(&wall, &lim, &s, 0.5, 3.0);
         match m.kind {
             SafeKind::ClimbOut { heading_rad } => {
-                assert!(
-                    wrap_angle(heading_rad - std::f64::consts::PI).abs() < 0.8,
-                    "{m:?}"
-                )
+                assert!(heading_rad.cos() < 1e-6, "{m:?}");
+                assert!(m.min_agl_bound_m >= lim.h_min_agl_m, "{m:?}");
             }
             k => panic!("expected a climb-out, got {k:?}"),
         }

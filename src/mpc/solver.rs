@@ -135,6 +135,10 @@ pub struct MpcParams {
     /// limit, and a hard one makes every rollout infeasible over deep gorges; the floor is
     /// always hard).
     pub ceiling: Ceiling,
+    /// Strict model: offer the previous update's chosen rollout, shifted by one step, as a
+    /// candidate (when this update comes `Δt` after the last): a plan that was feasible stays
+    /// available, so the MPC does not lose a terrain-safe path between updates.
+    pub replay_previous: bool,
     /// Strict model: the AGL ceiling is checked at this rate along each predicted step (10 =
     /// the plant's sample instants); the floor is proven over the continuous path [Hz].
     pub band_check_hz: f64,
@@ -248,6 +252,7 @@ impl Default for MpcParams {
             path_following: PathFollowing::Auto,
             pursuit_distance_m: 600.0,
             band_check_hz: 10.0,
+            replay_previous: true,
             ceiling: Ceiling::Soft,
         }
     }
@@ -352,6 +357,13 @@ pub struct Mpc {
     last_n_sub: usize,
     refs: Vec<(f64, f64, f64)>,
     controls: Vec<(Horizontal, Vertical)>,
+    /// `(ω, v_z)` per step of the last chosen rollout and the update time [s].
+    last_plan: Vec<(f64, f64)>,
+    last_plan_t: f64,
+    /// The shifted last plan offered as a candidate in this update.
+    replay: Vec<(f64, f64)>,
+    /// Whether the last update flew the shifted previous plan.
+    last_replayed: bool,
 }
 
 impl Mpc {
@@ -373,6 +385,10 @@ impl Mpc {
             last_n_sub: 1,
             refs: Vec::with_capacity(steps),
             controls: Vec::with_capacity(max_pairs),
+            last_plan: Vec::with_capacity(steps),
+            last_plan_t: f64::NAN,
+            replay: Vec::with_capacity(steps),
+            last_replayed: false,
         }
     }
 
@@ -385,6 +401,13 @@ impl Mpc {
     pub fn reset_tracking(&mut self) {
         self.last_s = None;
         self.stall.reset();
+    }
+
+    /// Whether the last update flew the previous update's plan shifted by one step (the
+    /// replay candidate, offered when this update comes exactly `Δt` after the last one under
+    /// `replay_previous`) instead of a grid rollout.
+    pub fn last_replayed(&self) -> bool {
+        self.last_replayed
     }
 
     /// Every candidate of the last update, in candidate order.
@@ -453,6 +476,19 @@ impl Mpc {
             }
         }
 
+        // The previous plan shifted by one step (its last step repeated): with the strict
+        // model a rollout that was feasible stays a candidate (recursive feasibility of the
+        // terrain floor when the state evolved as predicted).
+        self.replay.clear();
+        if p.replay_previous
+            && inp.altitude_model == AltitudeModel::Strict
+            && self.last_plan.len() == steps
+            && (inp.time_s - self.last_plan_t - p.dt_s).abs() < 1e-6
+        {
+            self.replay.extend_from_slice(&self.last_plan[1..]);
+            let last = self.last_plan[steps - 1];
+            self.replay.push(last);
+        }
         let grid = if stalled { p.stall_grid } else { p.grid };
         let law = p.climb_law_for(inp.altitude_model);
         let verticals = p.verticals(law, grid.n_vz, lim.vz_max_mps);
@@ -506,8 +542,10 @@ impl Mpc {
             path,
             s0_m: s0,
             pursuit_distance_m: p.pursuit_distance_m,
+            replay: &self.replay,
         };
         let memo_len = steps * n_sub * ctx.memo_stride;
+        let replay_on = !ctx.replay.is_empty();
         let u_prev = (
             inp.prev_control.heading_rate_rad_s,
             inp.prev_control.climb_rate_m_s,
@@ -536,6 +574,7 @@ impl Mpc {
                     None,
                     None,
                     Some(track),
+                    None,
                 );
             },
         );
@@ -585,6 +624,7 @@ impl Mpc {
                     None,
                     Some(memo),
                     Some(track),
+                    None,
                 );
                 ev.cost = fa.cost.add(&sb.cost);
                 ev.reject = sb.reject;
@@ -611,8 +651,67 @@ impl Mpc {
             .min_by(|(i, x), (j, y)| x.cost.total().total_cmp(&y.cost.total()).then(i.cmp(j)))
             .map(|(i, _)| i);
 
+        // The replay candidate (normal evaluation).
+        const REPLAY: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
+        let eval_replay = |full: bool| -> RolloutEval {
+            let fa = ctx.propagate(
+                &state, 0, p.n1, REPLAY, u_prev, false, full, None, None, None, None,
+            );
+            let mut ev = RolloutEval {
+                first: usize::MAX,
+                second: usize::MAX,
+                first_climb_m_s: fa.first_vz,
+                first_heading_rate_rad_s: fa.first_omega,
+                reject: fa.reject,
+                cost: fa.cost,
+                min_agl_bound_m: fa.min_agl_bound_m,
+                min_margin: fa.min_margin,
+                peak_ratio: fa.peak_ratio,
+                violations: fa.violations,
+                terrain_violations: fa.terrain_violations,
+                ..RolloutEval::empty()
+            };
+            if fa.reject.is_some() && !full {
+                return ev;
+            }
+            let sb = ctx.propagate(
+                &fa.end,
+                p.n1,
+                p.n2,
+                REPLAY,
+                (fa.last_omega, fa.last_vz),
+                true,
+                full,
+                None,
+                None,
+                None,
+                None,
+            );
+            ev.cost = fa.cost.add(&sb.cost);
+            ev.reject = fa.reject.or(sb.reject);
+            ev.feasible = ev.reject.is_none();
+            ev.min_margin = fa.min_margin.min(sb.min_margin);
+            ev.min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
+            ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
+            ev.violations = fa.violations + sb.violations;
+            ev.terrain_violations = fa.terrain_violations + sb.terrain_violations;
+            ev
+        };
+        let replay_ev = replay_on.then(|| eval_replay(false));
+        let replay_wins = replay_ev.is_some_and(|r| {
+            r.feasible && best.is_none_or(|i| r.cost.total() < self.evals[i].cost.total())
+        });
         let h_min = lim.h_min_agl_m;
         let (chosen, mode, reason) = match best {
+            _ if replay_wins => (
+                usize::MAX,
+                if stalled {
+                    MpcMode::Stall
+                } else {
+                    MpcMode::Normal
+                },
+                None,
+            ),
             Some(i) => (
                 i,
                 if stalled {
@@ -649,6 +748,7 @@ impl Mpc {
                             None,
                             Some(memo),
                             Some(track),
+                            None,
                         );
                     },
                 );
@@ -672,6 +772,7 @@ impl Mpc {
                             None,
                             Some(memo),
                             Some(track),
+                            None,
                         );
                         ev.cost = fa.cost.add(&sb.cost);
                         ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
@@ -695,10 +796,17 @@ impl Mpc {
                     }
                 }
                 let evals = &self.evals[..n_evals];
-                let i = (0..n_evals)
+                let mut i = (0..n_evals)
                     .min_by(|&i, &j| fallback_order(&evals[i], &evals[j], h_min).then(i.cmp(&j)))
                     .unwrap_or(0);
-                let e = &evals[i];
+                let replay_full = replay_on.then(|| eval_replay(true));
+                let mut e = &evals[i];
+                if let Some(r) = &replay_full
+                    && fallback_order(r, e, h_min) == std::cmp::Ordering::Less
+                {
+                    i = usize::MAX;
+                    e = r;
+                }
                 let first_reject = match e.reject {
                     Some(r) => format!(" (first {:?} at step {})", r.reason, r.step),
                     None => String::new(),
@@ -714,36 +822,61 @@ impl Mpc {
                         e.min_agl_bound_m, e.peak_ratio
                     )
                 };
+                let why = if i == usize::MAX {
+                    format!("{why} (the previous plan, shifted)")
+                } else {
+                    why
+                };
                 (i, MpcMode::Fallback, Some(why))
             }
         };
-        let e = self.evals[chosen];
-        let (a, b) = (e.first, e.second);
+        let replayed = chosen == usize::MAX;
+        let e = if replayed {
+            replay_ev.expect("replay evaluated")
+        } else {
+            self.evals[chosen]
+        };
+        let (ua, ub) = if replayed {
+            (REPLAY, REPLAY)
+        } else {
+            (controls[e.first], controls[e.second])
+        };
         let mut predicted = Vec::with_capacity(steps);
+        let mut plan = Vec::with_capacity(steps);
         let fa = ctx.propagate(
             &state,
             0,
             p.n1,
-            controls[a],
+            ua,
             u_prev,
             false,
             true,
             Some(&mut predicted),
             None,
             None,
+            Some(&mut plan),
         );
         let sb = ctx.propagate(
             &fa.end,
             p.n1,
             p.n2,
-            controls[b],
+            ub,
             (fa.last_omega, fa.last_vz),
             true,
             true,
             Some(&mut predicted),
             None,
             None,
+            Some(&mut plan),
         );
+        let e = RolloutEval {
+            min_margin: fa.min_margin.min(sb.min_margin),
+            cost: fa.cost.add(&sb.cost),
+            ..e
+        };
+        self.last_replayed = replayed;
+        self.last_plan = plan;
+        self.last_plan_t = inp.time_s;
         let min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
         MpcOutput {
             control: Control {

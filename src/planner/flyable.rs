@@ -84,7 +84,7 @@ pub fn piece_bounds(terrain: &Terrain, a: (f64, f64), b: (f64, f64), out: &mut V
         let f = k as f64 / n as f64;
         let p = (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1));
         out.push(PieceBounds {
-            bounds: terrain.bounds_along(prev.0, prev.1, p.0, p.1, 0.0),
+            bounds: terrain.bounds_on_segment(prev.0, prev.1, p.0, p.1, 0.0),
             z_end_m: terrain.elevation(p.0, p.1),
         });
         prev = p;

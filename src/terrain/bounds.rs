@@ -76,6 +76,104 @@ impl Terrain {
     }
 }
 
+impl Terrain {
+    /// Bounds of `Ẑ` along a path piece within `pad_cells` of the straight segment
+    /// `(ra, ca) → (rb, cb)`: the upper bound from [`Terrain::max_on_segment`] (exact along the
+    /// segment), the lower bound from the box of [`Terrain::bounds_along`].
+    pub fn bounds_on_segment(
+        &self,
+        ra: f64,
+        ca: f64,
+        rb: f64,
+        cb: f64,
+        pad_cells: f64,
+    ) -> TerrainBounds {
+        TerrainBounds {
+            lo_m: self.bounds_along(ra, ca, rb, cb, pad_cells).lo_m,
+            hi_m: self.max_on_segment(ra, ca, rb, cb, pad_cells),
+        }
+    }
+
+    /// The largest `Ẑ` on the straight segment `(ra, ca) → (rb, cb)` (grid coordinates), plus
+    /// `pad_cells` times a bound of the terrain's slope there (for a path that stays within
+    /// `pad_cells` of the segment, e.g. an arc and its chord). Exact for `pad_cells = 0`
+    /// (up to a 1e-6 m rounding pad): in every cell the segment crosses, `Ẑ` along it is a
+    /// quadratic in the segment parameter whose maximum is at an end or at its vertex.
+    pub fn max_on_segment(&self, ra: f64, ca: f64, rb: f64, cb: f64, pad_cells: f64) -> f64 {
+        let rows = self.rows();
+        let cols = self.cols();
+        let (rmax, cmax) = ((rows - 1) as f64, (cols - 1) as f64);
+        let (ra, rb) = (ra.clamp(0.0, rmax), rb.clamp(0.0, rmax));
+        let (ca, cb) = (ca.clamp(0.0, cmax), cb.clamp(0.0, cmax));
+        let (dr, dc) = (rb - ra, cb - ca);
+        // Parameters where the segment crosses grid lines, in order.
+        let mut cuts: [f64; 64] = [0.0; 64];
+        let mut n = 0;
+        let mut push = |t: f64, n: &mut usize| {
+            if t > 0.0 && t < 1.0 && *n < 62 {
+                cuts[*n] = t;
+                *n += 1;
+            }
+        };
+        for (x0, dx) in [(ra, dr), (ca, dc)] {
+            if dx.abs() > 1e-12 {
+                let (lo, hi) = (x0.min(x0 + dx), x0.max(x0 + dx));
+                let mut g = lo.floor() + 1.0;
+                while g < hi {
+                    push((g - x0) / dx, &mut n);
+                    g += 1.0;
+                }
+            }
+        }
+        let wide = n >= 62;
+        if wide {
+            // A long segment: fall back to the box bound (still an upper bound).
+            return self.bounds_along(ra, ca, rb, cb, pad_cells).hi_m;
+        }
+        let ts = &mut cuts[..n];
+        ts.sort_by(f64::total_cmp);
+        let z = self.samples();
+        let mut best = f64::NEG_INFINITY;
+        let mut slope = 0.0f64;
+        let mut t0 = 0.0;
+        for k in 0..=n {
+            let t1 = if k < n { ts[k] } else { 1.0 };
+            let tm = 0.5 * (t0 + t1);
+            let (rm, cm) = (ra + tm * dr, ca + tm * dc);
+            let i = (rm.floor() as usize).min(rows - 2);
+            let j = (cm.floor() as usize).min(cols - 2);
+            let idx = i * cols + j;
+            let (z00, z01) = (z[idx] as f64, z[idx + 1] as f64);
+            let (z10, z11) = (z[idx + cols] as f64, z[idx + cols + 1] as f64);
+            // Ẑ(a, b) = z00 + (z10 − z00) a + (z01 − z00) b + (z00 − z01 − z10 + z11) a b with
+            // a = r − i = a0 + t dr, b = c − j = b0 + t dc.
+            let (a0, b0) = (ra - i as f64, ca - j as f64);
+            let (p, q, w) = (z10 - z00, z01 - z00, z00 - z01 - z10 + z11);
+            let f = |t: f64| {
+                let (a, b) = (a0 + t * dr, b0 + t * dc);
+                z00 + p * a + q * b + w * a * b
+            };
+            let mut m = f(t0).max(f(t1));
+            let qa = w * dr * dc;
+            if qa < 0.0 {
+                let qb = p * dr + q * dc + w * (a0 * dc + b0 * dr);
+                let tv = -qb / (2.0 * qa);
+                if tv > t0 && tv < t1 {
+                    m = m.max(f(tv));
+                }
+            }
+            best = best.max(m);
+            if pad_cells > 0.0 {
+                let lo = z00.min(z01).min(z10).min(z11);
+                let hi = z00.max(z01).max(z10).max(z11);
+                slope = slope.max(2.0 * (hi - lo));
+            }
+            t0 = t1;
+        }
+        best + slope * pad_cells + PAD_M
+    }
+}
+
 /// The sagitta bound [cells] of an arc piece with chord `chord` flown at radius `radius`
 /// (both in cells): the arc stays within this distance of its chord. `radius = ∞` for a
 /// straight piece.
@@ -124,6 +222,38 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn segment_maximum_is_exact_and_an_upper_bound() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (rows, cols) = (40, 50);
+        let z: Vec<f32> = (0..rows * cols)
+            .map(|_| rng.random_range(0.0..500.0))
+            .collect();
+        let t = Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap();
+        let mut tight = 0;
+        for _ in 0..3000 {
+            let (ra, ca) = (rng.random_range(0.0..39.0), rng.random_range(0.0..49.0));
+            let (rb, cb) = (
+                (ra + rng.random_range(-6.0..6.0f64)).clamp(0.0, 39.0),
+                (ca + rng.random_range(-6.0..6.0f64)).clamp(0.0, 49.0),
+            );
+            let m = t.max_on_segment(ra, ca, rb, cb, 0.0);
+            let mut dense = f64::NEG_INFINITY;
+            for k in 0..=4000 {
+                let f = k as f64 / 4000.0;
+                dense = dense.max(t.elevation(ra + f * (rb - ra), ca + f * (cb - ca)));
+            }
+            assert!(dense <= m, "dense {dense} above the bound {m}");
+            // Exact: 4000 samples of a segment ≤ 8.5 cells long on a surface rising ≤ 1000 m
+            // per cell miss the maximum by at most ~1 m.
+            if m - dense < 1.5 {
+                tight += 1;
+            }
+            assert!(m <= t.bounds_along(ra, ca, rb, cb, 0.0).hi_m + 1e-9);
+        }
+        assert_eq!(tight, 3000, "maxima more than 1.5 m above dense sampling");
     }
 
     #[test]

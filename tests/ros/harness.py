@@ -272,8 +272,11 @@ class Flight:
 
 
 def score(world, flight):
-    """The harness's detection check over every flown sample (10 Hz)."""
-    exposed, los_s, worst, min_agl = 0, 0.0, 0.0, 1e9
+    """The harness's own check over every flown sample (10 Hz): detection, and the AGL band
+    with its own bilinear terrain (samples below h_min, above h_max, at or below the ground)."""
+    exposed, los_s, worst, min_agl, max_agl = 0, 0.0, 0.0, 1e9, -1e9
+    below, above, contact = 0, 0, 0
+    u = world.uav
     dt = flight.dt
     for (t, x, y, hh, yaw), radars in zip(flight.samples, flight.truth):
         m, los = world.detection(x, y, hh, yaw, radars)
@@ -282,9 +285,14 @@ def score(world, flight):
             exposed += 1
         if los:
             los_s += dt
-        min_agl = min(min_agl, hh - world.height(x, y))
+        agl = hh - world.height(x, y)
+        min_agl, max_agl = min(min_agl, agl), max(max_agl, agl)
+        below += agl < u["h_min_agl_m"] - 1e-6
+        above += agl > u["h_max_agl_m"] + 1e-6
+        contact += agl <= 0.0
     return {"samples": len(flight.samples), "exposed_samples": exposed, "peak_metric_ratio": worst,
-            "los_visible_s": round(los_s, 1), "min_agl_m": min_agl}
+            "los_visible_s": round(los_s, 1), "min_agl_m": min_agl, "max_agl_m": max_agl,
+            "below_h_min_samples": below, "above_h_max_samples": above, "terrain_contact_samples": contact}
 
 
 def route_margin(world, ref, radars_at):

@@ -13,6 +13,16 @@ mkdir -p "$OUT"
 cargo build --release --locked --bins
 tests/ros/setup_venv.sh "$VENV"
 ./target/release/risk-guidance export --out "$OUT/export" >/dev/null
+# A real DEM for the strict end-to-end case (skipped with a message when the DEMs are absent;
+# tests/run.sh fails under CI=true without them).
+DEM_EXPORT=""
+if ./target/release/risk-guidance export --scenario config/scenarios/baja.yaml --out "$OUT/export_baja" >/dev/null 2>&1; then
+  DEM_EXPORT="$OUT/export_baja"
+elif [ "${CI:-}" = "true" ]; then
+  echo "the real DEMs are required under CI=true (../shared/data/dem)" >&2; exit 1
+else
+  echo "== real-DEM harness case skipped: ../shared/data/dem not found"
+fi
 
 echo "== simulate --bag read back with rosbags"
 "$VENV/bin/python" tests/ros/test_sim_bag.py
@@ -21,12 +31,13 @@ echo "== launch file: static check"
 "$VENV/bin/python" tests/ros/check_launch.py
 
 echo "== rclpy harness (unshare -n, loopback only)"
-export ROOT OUT VENV
+export ROOT OUT VENV DEM_EXPORT
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 unshare -n bash -c '
   set -euo pipefail
   ip link set lo up
   cd "$ROOT"
   "$VENV/bin/python" -u tests/ros/test_ros.py --bin-dir target/release --params config/params.yaml \
-    --export "$OUT/export" --msg-dir msg/msg --out "$OUT" ${RISK_GUIDANCE_ROS_CASE:+--case $RISK_GUIDANCE_ROS_CASE}
+    --export "$OUT/export" --msg-dir msg/msg --out "$OUT" ${DEM_EXPORT:+--dem-export $DEM_EXPORT} \
+    ${RISK_GUIDANCE_ROS_CASE:+--case $RISK_GUIDANCE_ROS_CASE}
 '

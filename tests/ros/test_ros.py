@@ -121,6 +121,9 @@ def case_e2e(args, world, out):
     check(reached, f"the aircraft reached the goal (t = {f.t:.1f} s)")
     check(s["exposed_samples"] == 0,
           f"no flown sample detected by the harness's own check ({s['samples']} samples, peak M/eta {s['peak_metric_ratio']:.3f})")
+    check(s["below_h_min_samples"] == 0 and s["terrain_contact_samples"] == 0,
+          f"strict plant: no sample below h_min or at the ground (lowest AGL {s['min_agl_m']:.1f} m; "
+          f"{s['above_h_max_samples']} samples above h_max, highest {s['max_agl_m']:.1f} m)")
     check(rtf >= 10.0, f"ran at >= 10x real time ({rtf:.1f}x)")
     check(all(abs(j) <= f.dt + 1e-6 for j in jit),
           f"a command every control period (max |gap - {period}| = {max(abs(j) for j in jit):.3f} s)")
@@ -169,6 +172,38 @@ def case_e2e(args, world, out):
         "lockstep_hold_wall_s": {"median": statistics.median(f.holds), "max": max(f.holds)},
         "bag_counts": counts, "exit_codes": codes, "total_wall_s": round(wall, 1),
     }
+
+
+def case_dem(args, out):
+    """End to end on a real DEM (the Baja scenario, exported by run.sh) with the strict plant:
+    the nodes get the DEM as `dem`, the harness its own copy of the world; judged by the
+    harness's own detection and AGL-band check."""
+    print("== end to end on a real DEM (strict plant)", flush=True)
+    world = World(args.dem_export)
+    rec = Recorder()
+    h = Harness(world, rec)
+    procs = NodeProcs(args.bin_dir, args.params, args.dem_export, out)
+    procs.start("global_planner_node")
+    procs.start("mpc_node")
+    f = Flight(h, world, procs, radars_of(world), args.rate)
+    try:
+        reached = f.run(t_max=900.0, goal_radius=world.sc["goal_radius_m"])
+    finally:
+        h.spin_for(0.5)
+        alive = {n: procs.alive(n) for n in ("global_planner_node", "mpc_node")}
+        procs.stop_all()
+    s = score(world, f)
+    rtf = f.t / f.wall_s if f.wall_s > 0 else 0.0
+    print(f"  {world.sc['name']}: flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall ({rtf:.1f}x), {len(f.cmd_stamps)} commands")
+    check(reached, f"real DEM: the aircraft reached the goal (t = {f.t:.1f} s)")
+    check(s["exposed_samples"] == 0,
+          f"real DEM: no flown sample detected (peak M/eta {s['peak_metric_ratio']:.3f})")
+    check(s["below_h_min_samples"] == 0 and s["terrain_contact_samples"] == 0,
+          f"real DEM, strict plant: no sample below h_min or at the ground (lowest AGL {s['min_agl_m']:.1f} m; "
+          f"{s['above_h_max_samples']} samples above h_max, highest {s['max_agl_m']:.1f} m)")
+    check(all(alive.values()), f"real DEM: both nodes kept running ({alive})")
+    return {"scenario": world.sc["name"], "reached": reached, "sim_time_s": f.t, "wall_s": round(f.wall_s, 2),
+            "real_time_factor": round(rtf, 1), "commands": len(f.cmd_stamps), "score": s}
 
 
 def pick_intruder(world, ref, t_now, pos, radars_now):
@@ -330,7 +365,9 @@ def main():
     ap.add_argument("--msg-dir", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--rate", type=float, default=40.0)
-    ap.add_argument("--case", default="all", choices=["all", "e2e", "replan", "period"])
+    ap.add_argument("--case", default="all", choices=["all", "e2e", "dem", "replan", "period"])
+    ap.add_argument("--dem-export", default=None,
+                    help="an exported real-DEM scenario (risk-guidance export) for the dem case")
     ap.add_argument("--external-nodes", action="store_true",
                     help="the nodes are started elsewhere (docker compose): no restarts, e2e only")
     args = ap.parse_args()
@@ -342,6 +379,8 @@ def main():
     try:
         if args.case in ("all", "e2e"):
             report["e2e"] = case_e2e(args, world, out)
+        if args.case in ("all", "dem") and args.dem_export and not args.external_nodes:
+            report["dem"] = case_dem(args, out)
         if args.case in ("all", "replan") and not args.external_nodes:
             report["replan"] = case_replan(args, world, out)
         if args.case in ("all", "period") and not args.external_nodes:

@@ -1,7 +1,7 @@
 """The harness's own model of the world, written from MODEL.md without the Rust code.
 
 Terrain from the exported GeoTIFF (tifffile), radar truth moving along patrol routes, the UAV
-kinematics of MODEL section 2 (constant-rate arc, clip altitude model), and the detection check
+kinematics of MODEL section 2 (constant-rate arc, strict altitude model: the climb rate is integrated exactly), and the detection check
 of MODEL sections 1-4 (bilinear terrain, sampled line of sight, radar equation from the
 physical parameters, heading-dependent RCS). Frame: ENU `map` metres, origin at the centre of
 the south-west DEM cell; grid row r = rows - 1 - y / cell, column c = x / cell.
@@ -143,10 +143,13 @@ class Patrol:
 
 
 class Uav:
-    """MODEL section 2 with the constant-rate arc and the clip altitude model."""
+    """MODEL section 2 with the constant-rate arc. `strict` (default, what an autopilot does):
+    the commanded climb rate is integrated exactly and nothing keeps the aircraft in the AGL
+    band; `strict=False` is the paper's clip."""
 
-    def __init__(self, world, x, y, h, yaw):
+    def __init__(self, world, x, y, h, yaw, strict=True):
         self.w, self.x, self.y, self.h, self.yaw = world, x, y, h, yaw
+        self.strict = strict
 
     def step(self, yaw_rate, climb, speed, dt):
         u = self.w.uav
@@ -162,6 +165,9 @@ class Uav:
             self.y -= rad * (math.cos(y1) - math.cos(self.yaw))
             self.yaw = y1
         self.yaw = (self.yaw + math.pi) % (2 * math.pi) - math.pi
+        if self.strict:
+            self.h += climb * dt
+            return
         ground = self.w.height(self.x, self.y)
         agl = self.h + climb * dt - ground
         agl = max(u["h_min_agl_m"], min(u["h_max_agl_m"], agl))
