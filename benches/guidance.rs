@@ -1,6 +1,7 @@
-//! Speed benchmarks: one MPC update at the paper's configuration (2025 rollouts, 12 steps,
-//! 3 radars in range, real 30 m DEM), in stall mode (4225) and on the oracle path (reference
-//! LOS, no sharing) side by side, and Risk-A* on the default and both real-DEM scenarios (a
+//! Speed benchmarks: one MPC update on a real 30 m DEM with 12 steps and 3 radars — the
+//! product's strict model (2500 rollouts: 9 rates + pursuit × 5 climb laws per segment, AGL
+//! floor proven over every piece) and the paper's configuration (clip, 2025 rollouts) — in stall
+//! mode and on the oracle path (reference LOS, no sharing) side by side, and Risk-A* on the default and both real-DEM scenarios (a
 //! full plan, and a replan from a third of the way along after a new radar is reported).
 //! `cargo bench --bench guidance`; medians are reported in docs/PERFORMANCE.md.
 
@@ -129,29 +130,40 @@ fn mpc_update(c: &mut Criterion) {
         share_los: false,
         ..sc.mpc
     };
-    // (name, parameters, terrain, candidates): the fast path, stall mode, and the oracle
-    // (reference sampled LOS, no sharing) measured side by side.
+    use risk_guidance::kinematics::AltitudeModel::{Clip, Strict};
+    // (name, parameters, altitude model, terrain, candidates): the fast path, stall mode, and
+    // the oracle (reference sampled LOS, no sharing) measured side by side.
     let cases = [
+        (
+            "update_strict_2500_rollouts_12_steps_3_radars_bigtujunga30m",
+            sc.mpc,
+            Strict,
+            &sc.terrain,
+            2500,
+        ),
         (
             "update_2025_rollouts_12_steps_3_radars_bigtujunga30m",
             sc.mpc,
+            Clip,
             &sc.terrain,
             2025,
         ),
         (
             "update_4225_stall_rollouts_12_steps_3_radars_bigtujunga30m",
             stall,
+            Clip,
             &sc.terrain,
             4225,
         ),
         (
             "update_2025_oracle_reference_los_no_sharing_bigtujunga30m",
             oracle,
+            Clip,
             &oracle_terrain,
             2025,
         ),
     ];
-    for (name, params, terrain, n) in cases {
+    for (name, params, model, terrain, n) in cases {
         let mut mpc = Mpc::new(params);
         let mut k = 0usize;
         g.bench_function(name, |b| {
@@ -165,7 +177,7 @@ fn mpc_update(c: &mut Criterion) {
                     terrain,
                     detection: &sc.detection,
                     limits: sc.limits,
-                    altitude_model: sc.sim.altitude_model,
+                    altitude_model: model,
                     state,
                     time_s: t,
                     prev_control: Control::default(),

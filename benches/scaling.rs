@@ -115,13 +115,16 @@ fn main() {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/dem"));
     let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/bigtujunga.yaml");
-    let sc = match Scenario::load(&f, Some(&dir), None) {
+    let mut sc = match Scenario::load(&f, Some(&dir), None) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("SKIP scaling bench: {e}");
             return;
         }
     };
+    // The scaling tables are of the paper's configuration (clip: the 9 x 5 rate grid); the
+    // strict product update is measured in the guidance bench.
+    sc.sim.altitude_model = risk_guidance::kinematics::AltitudeModel::Clip;
     let rss0 = peak_rss_mib();
     let base = sc.mpc;
     // The reference and states come from a Risk-A* plan: computed before the MPC's peak is taken.

@@ -9,6 +9,9 @@
 #         risk: 2.0
 # Unknown keys in a node's own section are errors that name the key; keys under /** that a
 # node does not use are ignored by it.
+# The altitude model is the scenario's `sim.altitude_model`: `strict` by default (flyable
+# references, terrain-following MPC, the h_min floor proven along the predicted path); `clip`
+# (-p sim.altitude_model:=clip) is the paper's idealisation, for reproducing its tables only.
 /**:
   ros__parameters:
     use_sim_time: false          # follow /clock (rosgraph_msgs/Clock)

@@ -35,11 +35,17 @@ fn main() {
         .map_err(params_error)
         .or_exit();
     log::info!(
-        "model: terrain {} ({} x {} cells at {} m), frame {}, use_sim_time {}",
+        "model: terrain {} ({} x {} cells at {} m), altitude model {:?} ({} references), frame {}, use_sim_time {}",
         model.terrain_source,
         model.terrain.rows(),
         model.terrain.cols(),
         model.terrain.cell_size_m(),
+        model.sim.altitude_model,
+        if model.planner.flyable_for(model.sim.altitude_model) {
+            "flyable"
+        } else {
+            "paper's graph"
+        },
         p.common.frame_id,
         p.common.use_sim_time
     );

@@ -30,11 +30,12 @@ fn main() {
     let (setup, params) = setup("mpc_node").or_exit();
     let (p, model) = MpcNodeParams::read(params).map_err(params_error).or_exit();
     log::info!(
-        "model: terrain {} ({} x {} cells at {} m), control period {} s, {} + {} steps, frame {}, use_sim_time {}",
+        "model: terrain {} ({} x {} cells at {} m), altitude model {:?}, control period {} s, {} + {} steps, frame {}, use_sim_time {}",
         model.terrain_source,
         model.terrain.rows(),
         model.terrain.cols(),
         model.terrain.cell_size_m(),
+        model.sim.altitude_model,
         p.control_period_s,
         model.mpc.n1,
         model.mpc.n2,
