@@ -39,5 +39,6 @@ unshare -n bash -c '
   cd "$ROOT"
   "$VENV/bin/python" -u tests/ros/test_ros.py --bin-dir target/release --params config/params.yaml \
     --export "$OUT/export" --msg-dir msg/msg --out "$OUT" ${DEM_EXPORT:+--dem-export $DEM_EXPORT} \
+    --data-dir "${RISK_GUIDANCE_DATA_DIR:-$ROOT/../shared/data/dem}" \
     ${RISK_GUIDANCE_ROS_CASE:+--case $RISK_GUIDANCE_ROS_CASE}
 '

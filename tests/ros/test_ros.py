@@ -182,7 +182,12 @@ def case_dem(args, out):
     world = World(args.dem_export)
     rec = Recorder()
     h = Harness(world, rec)
-    procs = NodeProcs(args.bin_dir, args.params, args.dem_export, out)
+    logs = out / "dem_case"
+    logs.mkdir(exist_ok=True)
+    # The nodes load the same scenario (mission, radar model) with the exported DEM as `dem`.
+    model = ["-p", f"scenario:={args.dem_scenario}", "-p", f"data_dir:={args.data_dir}"]
+    procs = NodeProcs(args.bin_dir, args.params, args.dem_export, logs,
+                      extra={"global_planner_node": model, "mpc_node": model})
     procs.start("global_planner_node")
     procs.start("mpc_node")
     f = Flight(h, world, procs, radars_of(world), args.rate)
@@ -368,6 +373,10 @@ def main():
     ap.add_argument("--case", default="all", choices=["all", "e2e", "dem", "replan", "period"])
     ap.add_argument("--dem-export", default=None,
                     help="an exported real-DEM scenario (risk-guidance export) for the dem case")
+    ap.add_argument("--dem-scenario", default="config/scenarios/baja.yaml",
+                    help="the scenario YAML that --dem-export was exported from")
+    ap.add_argument("--data-dir", default="../shared/data/dem",
+                    help="where the scenario's DEM name resolves")
     ap.add_argument("--external-nodes", action="store_true",
                     help="the nodes are started elsewhere (docker compose): no restarts, e2e only")
     args = ap.parse_args()
