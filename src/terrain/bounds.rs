@@ -136,8 +136,7 @@ impl Terrain {
         let mut best = f64::NEG_INFINITY;
         let mut slope = 0.0f64;
         let mut t0 = 0.0;
-        for k in 0..=n {
-            let t1 = if k < n { ts[k] } else { 1.0 };
+        for t1 in ts.iter().copied().chain(std::iter::once(1.0)) {
             let tm = 0.5 * (t0 + t1);
             let (rm, cm) = (ra + tm * dr, ca + tm * dc);
             let i = (rm.floor() as usize).min(rows - 2);
