@@ -555,28 +555,17 @@ impl Mpc {
         // First segments (shared by every rollout that starts with them), in groups of one
         // heading rate (the same horizontal track: terrain bounds shared).
         let (n_omega, n_vz) = (n_h, grid.n_vz);
-        self.first.clear();
-        self.first.resize(np, SegOut::placeholder(&state));
-        for_each_member(
+        first_segments(
             &mut self.first,
+            &ctx,
+            &state,
+            controls,
             n_vz,
+            p.n1,
+            u_prev,
+            false,
             0,
             p.share_los,
-            |ia, m, out, _memo, track| {
-                *out = ctx.propagate(
-                    &state,
-                    0,
-                    p.n1,
-                    controls[ia * n_vz + m],
-                    u_prev,
-                    false,
-                    false,
-                    None,
-                    None,
-                    Some(track),
-                    None,
-                );
-            },
         );
         let first = &self.first;
         let n_evals = np * np;
@@ -729,28 +718,17 @@ impl Mpc {
                 // band/map violations, cost, index; if none is terrain-safe, the one with the
                 // highest clearance bound (the climb-out). First segments are evaluated once
                 // each (in groups of one heading rate), then every rollout's second segment.
-                self.first_full.clear();
-                self.first_full.resize(np, SegOut::placeholder(&state));
-                for_each_member(
+                first_segments(
                     &mut self.first_full,
+                    &ctx,
+                    &state,
+                    controls,
                     n_vz,
+                    p.n1,
+                    u_prev,
+                    true,
                     memo_len,
                     p.share_los,
-                    |ia, m, out, memo, track| {
-                        *out = ctx.propagate(
-                            &state,
-                            0,
-                            p.n1,
-                            controls[ia * n_vz + m],
-                            u_prev,
-                            false,
-                            true,
-                            None,
-                            Some(memo),
-                            Some(track),
-                            None,
-                        );
-                    },
                 );
                 let first_full = &self.first_full;
                 for_each_member(
@@ -922,6 +900,41 @@ fn fallback_order(x: &RolloutEval, y: &RolloutEval, h_min: f64) -> std::cmp::Ord
             .then(x.terrain_violations.cmp(&y.terrain_violations))
             .then(x.cost.total().total_cmp(&y.cost.total()))
     })
+}
+
+/// Evaluates every first segment into `out` (one per control pair), in groups of one horizontal
+/// law (`n_vz` pairs that fly the same track and share its LOS memo and terrain bounds); `full`
+/// evaluates every check (the fallback), else stops at the first violation.
+#[allow(clippy::too_many_arguments)]
+fn first_segments(
+    out: &mut Vec<SegOut>,
+    ctx: &UpdateCtx,
+    state: &UavState,
+    controls: &[(Horizontal, Vertical)],
+    n_vz: usize,
+    n1: usize,
+    u_prev: (f64, f64),
+    full: bool,
+    memo_len: usize,
+    share: bool,
+) {
+    out.clear();
+    out.resize(controls.len(), SegOut::placeholder(state));
+    for_each_member(out, n_vz, memo_len, share, |ia, m, seg, memo, track| {
+        *seg = ctx.propagate(
+            state,
+            0,
+            n1,
+            controls[ia * n_vz + m],
+            u_prev,
+            false,
+            full,
+            None,
+            if full { Some(memo) } else { None },
+            Some(track),
+            None,
+        );
+    });
 }
 
 /// Per-thread scratch of [`for_each_member`]: a LOS memo and the terrain bounds of a track.

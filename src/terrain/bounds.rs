@@ -194,15 +194,19 @@ mod tests {
     use crate::geo::Georef;
     use rand::{Rng, SeedableRng};
 
+    /// White noise on a 40 × 50 grid (the worst case for a sampled check) and its RNG.
+    fn noise_terrain(seed: u64) -> (Terrain, rand_chacha::ChaCha8Rng) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let z: Vec<f32> = (0..40 * 50).map(|_| rng.random_range(0.0..500.0)).collect();
+        (
+            Terrain::new(40, 50, 30.0, z, Georef::synthetic()).unwrap(),
+            rng,
+        )
+    }
+
     #[test]
     fn bounds_hold_between_samples() {
-        // White-noise terrain: the worst case for a sampled check.
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let (rows, cols) = (40, 50);
-        let z: Vec<f32> = (0..rows * cols)
-            .map(|_| rng.random_range(0.0..500.0))
-            .collect();
-        let t = Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap();
+        let (t, mut rng) = noise_terrain(3);
         for _ in 0..2000 {
             let (ra, ca) = (rng.random_range(-2.0..42.0), rng.random_range(-2.0..52.0));
             let (rb, cb) = (
@@ -225,12 +229,7 @@ mod tests {
 
     #[test]
     fn segment_maximum_is_exact_and_an_upper_bound() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let (rows, cols) = (40, 50);
-        let z: Vec<f32> = (0..rows * cols)
-            .map(|_| rng.random_range(0.0..500.0))
-            .collect();
-        let t = Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap();
+        let (t, mut rng) = noise_terrain(5);
         let mut tight = 0;
         for _ in 0..3000 {
             let (ra, ca) = (rng.random_range(0.0..39.0), rng.random_range(0.0..49.0));
