@@ -39,8 +39,9 @@ fn real_scenario_named(name: &str) -> Option<Scenario> {
 /// A replan after a radar-intelligence update: the aircraft a third of the way along the first
 /// plan (at its ETA), a new static radar reported beside the point two thirds of the way along
 /// it (so the old route is exposed to it): the first of 3 km north, south, east, west, then
-/// 6 km north, south for which a detection-free route still exists.
-fn replan_request(sc: &Scenario) -> (Vec<risk_guidance::radar::RadarTrack>, UavState, f64) {
+/// 6 km, then 9 and 12 km north, south, east, west for which a detection-free route still
+/// exists (`None` when none does: the bench is skipped with a message).
+fn replan_request(sc: &Scenario) -> Option<(Vec<risk_guidance::radar::RadarTrack>, UavState, f64)> {
     let first = plan(sc).path;
     let n = first.points.len();
     let p = first.points[n / 3];
@@ -64,6 +65,12 @@ fn replan_request(sc: &Scenario) -> (Vec<risk_guidance::radar::RadarTrack>, UavS
         (-3000.0, 0.0),
         (0.0, 6000.0),
         (0.0, -6000.0),
+        (6000.0, 0.0),
+        (-6000.0, 0.0),
+        (0.0, 9000.0),
+        (0.0, -9000.0),
+        (0.0, 12000.0),
+        (0.0, -12000.0),
     ] {
         let mut with_new = tracks.clone();
         with_new.push(risk_guidance::radar::RadarTrack {
@@ -83,10 +90,10 @@ fn replan_request(sc: &Scenario) -> (Vec<risk_guidance::radar::RadarTrack>, UavS
                 "replan case: new radar at ({dx:+}, {dy:+}) m from the route point, {} expansions",
                 o.expansions
             );
-            return (with_new, state, p.eta_s);
+            return Some((with_new, state, p.eta_s));
         }
     }
-    panic!("no placement of the new radar leaves a route");
+    None
 }
 
 fn plan(sc: &Scenario) -> risk_guidance::planner::PlanOutcome {
@@ -207,7 +214,12 @@ fn risk_astar(c: &mut Criterion) {
             break;
         };
         g.bench_function(label, |b| b.iter(|| plan(&sc).expansions));
-        let (tracks, state, t) = replan_request(&sc);
+        let Some((tracks, state, t)) = replan_request(&sc) else {
+            eprintln!(
+                "SKIP {label}_replan_new_radar: no placement of the new radar leaves a route"
+            );
+            continue;
+        };
         g.bench_function(format!("{label}_replan_new_radar"), |b| {
             b.iter(|| {
                 plan_from(&sc, &tracks, state, t)
