@@ -284,9 +284,17 @@ impl PlannerCore {
         if now_s - t > self.params.state_timeout_s {
             return None;
         }
+        // The minimum interval rate-limits replans on radar intelligence; a new goal is an
+        // operator's command and is planned at once (with a held simulation clock the interval
+        // would otherwise never pass).
+        let goal_driven = matches!(
+            self.pending,
+            Some(ReplanReason::Initial | ReplanReason::NewGoal)
+        );
         if let Some(last) = self.last_start_s
             && now_s - last < self.params.replan_min_interval_s
             && now_s >= last
+            && !goal_driven
         {
             return None;
         }
@@ -332,6 +340,19 @@ impl PlannerCore {
 mod tests {
     use super::*;
     use crate::geo::MapPoint;
+
+    #[test]
+    fn a_new_goal_is_planned_at_once_even_within_the_replan_interval() {
+        let (mut c, model) = core();
+        c.on_state(model.start, 0.0);
+        c.on_tracks(Vec::new());
+        c.on_goal((model.goal.0, model.goal.1 - 10.0));
+        assert!(c.poll(0.0, &model).is_some());
+        // A second goal at the same (held) clock: planned at once, not after the interval.
+        c.on_goal(model.goal);
+        let job = c.poll(0.0, &model).expect("the new goal is planned");
+        assert_eq!(job.goal, model.goal);
+    }
 
     fn core() -> (PlannerCore, Scenario) {
         let p = ParamSet::from_texts("global_planner_node", "/", &[], &[]).unwrap();

@@ -197,6 +197,8 @@ def case_dem(args, out):
         h.spin_for(0.5)
         alive = {n: procs.alive(n) for n in ("global_planner_node", "mpc_node")}
         procs.stop_all()
+        # Its latched goal must not reach the next case's planner.
+        h.destroy_node()
     s = score(world, f)
     rtf = f.t / f.wall_s if f.wall_s > 0 else 0.0
     print(f"  {world.sc['name']}: flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall ({rtf:.1f}x), {len(f.cmd_stamps)} commands")
