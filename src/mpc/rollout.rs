@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::cost::{CostBreakdown, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
 use crate::radar::{DetectionModel, LosMemo, RadarSite};
-use crate::terrain::{GridPoint3, Terrain, TerrainBounds, arc_pad_cells};
+use crate::terrain::{GridPoint3, Terrain, arc_pad_cells};
 
 /// Why a rollout was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -158,7 +158,8 @@ impl Default for TerrainFollowParams {
 pub(crate) struct TerrainTrack {
     /// Heading rate of each step [rad/s].
     omega: Vec<f64>,
-    bounds: Vec<TerrainBounds>,
+    /// Upper bound of `Ẑ` over each piece [m] (the floor's proof).
+    hi: Vec<f64>,
     /// Terrain `Ẑ` at each piece's end [m] (the ceiling check).
     z_end: Vec<f64>,
     ready: bool,
@@ -208,8 +209,6 @@ pub(crate) struct UpdateCtx<'a> {
     /// Terrain pieces of the look-ahead.
     pub lookahead_pieces: usize,
     /// Terrain-following parameters.
-    #[allow(dead_code)]
-    pub tf: TerrainFollowParams,
     /// The reference path (pursuit law) and the arc length closest to the UAV [m].
     pub path: &'a crate::planner::ReferencePath,
     pub s0_m: f64,
@@ -294,7 +293,7 @@ impl UpdateCtx<'_> {
         let speed_px = self.limits.speed_mps / self.terrain.cell_size_m();
         let n_tp = self.pieces_per_step;
         let dtau = self.dt / n_tp as f64;
-        track.bounds.clear();
+        track.hi.clear();
         track.omega.clear();
         track.z_end.clear();
         let mut st = *start;
@@ -330,8 +329,8 @@ impl UpdateCtx<'_> {
                     self.integration,
                 );
                 track
-                    .bounds
-                    .push(self.terrain.bounds_on_segment(prev.0, prev.1, r, c, pad));
+                    .hi
+                    .push(self.terrain.max_on_segment(prev.0, prev.1, r, c, pad));
                 track.z_end.push(self.terrain.elevation(r, c));
                 prev = (r, c);
                 st = UavState {
@@ -408,9 +407,9 @@ impl UpdateCtx<'_> {
                     let t = track.expect("terrain-following laws have a track");
                     let q0 = k * self.pieces_per_step;
                     let highest = |n: usize| {
-                        t.bounds[q0..q0 + n]
+                        t.hi[q0..q0 + n]
                             .iter()
-                            .fold(f64::NEG_INFINITY, |m, b| m.max(b.hi_m))
+                            .fold(f64::NEG_INFINITY, |m, &h| m.max(h))
                     };
                     let target = match law {
                         Vertical::Agl(a) => highest(self.lookahead_pieces.max(1)) + a,
@@ -446,10 +445,10 @@ impl UpdateCtx<'_> {
             if let Some(t) = band {
                 let n_tp = self.pieces_per_step;
                 for q in 0..n_tp {
-                    let b = t.bounds[k * n_tp + q];
+                    let hi = t.hi[k * n_tp + q];
                     let ha = st.h_asl_m + vz * self.dt * q as f64 / n_tp as f64;
                     let hb = st.h_asl_m + vz * self.dt * (q + 1) as f64 / n_tp as f64;
-                    let agl_lo = ha.min(hb) - b.hi_m;
+                    let agl_lo = ha.min(hb) - hi;
                     // The ceiling (a stay-low limit, not a safety one) is checked at the
                     // piece ends, the plant's sample instants when `band_check_hz` matches.
                     let agl_hi = hb - t.z_end[k * n_tp + q];

@@ -69,10 +69,10 @@ fn clearance(
     for k in 1..=n {
         let tau = dtau * k as f64;
         let (r, c, _) = advance_horizontal(s, omega, speed_px, tau, Integration::Arc);
-        let b = terrain.bounds_on_segment(prev.0, prev.1, r, c, pad);
+        let hi = terrain.max_on_segment(prev.0, prev.1, r, c, pad);
         // Climbing (vz ≥ 0): the piece's lowest altitude is at its start.
         let h = s.h_asl_m + vz.min(0.0) * tau + vz.max(0.0) * (tau - dtau);
-        worst = worst.min(h - b.hi_m);
+        worst = worst.min(h - hi);
         prev = (r, c);
     }
     worst

@@ -538,7 +538,6 @@ impl Mpc {
                 * pieces_per_step(step_m, s, p.dt_s, p.band_check_hz) as f64)
                 .ceil() as usize)
                 .clamp(1, 65_536),
-            tf: p.terrain_follow,
             path,
             s0_m: s0,
             pursuit_distance_m: p.pursuit_distance_m,

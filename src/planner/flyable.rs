@@ -15,7 +15,7 @@
 use serde::Serialize;
 
 use crate::kinematics::{Integration, UavLimits, UavState, advance_horizontal, wrap_angle};
-use crate::terrain::{Terrain, TerrainBounds};
+use crate::terrain::Terrain;
 
 /// The eight grid directions `(d_row, d_col)` in angular order (E, SE, S, SW, W, NW, N, NE:
 /// each 45° clockwise on a north-up map, i.e. increasing grid heading `ψ`).
@@ -64,11 +64,11 @@ pub fn band_ok_straight(
     band_ok_with(&bounds, a.2, b.2, lim)
 }
 
-/// The terrain bounds of one piece and `Ẑ` at its end.
+/// The terrain's maximum over one piece and `Ẑ` at its end.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PieceBounds {
-    /// Bounds over the piece.
-    pub bounds: TerrainBounds,
+    /// Upper bound (exact maximum) of `Ẑ` along the piece [m].
+    pub hi_m: f64,
     /// `Ẑ` at the piece's end [m].
     pub z_end_m: f64,
 }
@@ -84,7 +84,7 @@ pub fn piece_bounds(terrain: &Terrain, a: (f64, f64), b: (f64, f64), out: &mut V
         let f = k as f64 / n as f64;
         let p = (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1));
         out.push(PieceBounds {
-            bounds: terrain.bounds_on_segment(prev.0, prev.1, p.0, p.1, 0.0),
+            hi_m: terrain.max_on_segment(prev.0, prev.1, p.0, p.1, 0.0),
             z_end_m: terrain.elevation(p.0, p.1),
         });
         prev = p;
@@ -101,8 +101,7 @@ pub fn band_ok_with(bounds: &[PieceBounds], ha: f64, hb: f64, lim: &UavLimits) -
     bounds.iter().enumerate().all(|(k, pb)| {
         let h0 = ha + (hb - ha) * k as f64 / n as f64;
         let h1 = ha + (hb - ha) * (k + 1) as f64 / n as f64;
-        h0.min(h1) - pb.bounds.hi_m >= lim.h_min_agl_m - 1e-9
-            && h1 - pb.z_end_m <= lim.h_max_agl_m + 1e-9
+        h0.min(h1) - pb.hi_m >= lim.h_min_agl_m - 1e-9 && h1 - pb.z_end_m <= lim.h_max_agl_m + 1e-9
     })
 }
 
