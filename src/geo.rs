@@ -6,6 +6,17 @@
 
 use serde::Serialize;
 
+/// Wraps an angle into `(−π, π]` [rad].
+#[inline]
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let mut w = a.rem_euclid(TAU);
+    if w > PI {
+        w -= TAU;
+    }
+    w
+}
+
 /// A point in continuous grid coordinates (cell units; row southwards, column eastwards).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct GridPoint {
@@ -110,12 +121,12 @@ impl GridGeometry {
 /// Grid heading `psi` (from +column towards +row, clockwise on a north-up map) -> ENU yaw
 /// (counter-clockwise from east) [rad].
 pub fn grid_heading_to_enu_yaw(psi_rad: f64) -> f64 {
-    crate::kinematics::wrap_angle(-psi_rad)
+    wrap_angle(-psi_rad)
 }
 
 /// ENU yaw [rad] -> grid heading `psi` [rad].
 pub fn enu_yaw_to_grid_heading(yaw_rad: f64) -> f64 {
-    crate::kinematics::wrap_angle(-yaw_rad)
+    wrap_angle(-yaw_rad)
 }
 
 #[cfg(test)]

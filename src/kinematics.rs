@@ -7,16 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::terrain::Terrain;
 
-/// Wraps an angle into `(−π, π]` [rad].
-#[inline]
-pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let mut w = a.rem_euclid(TAU);
-    if w > PI {
-        w -= TAU;
-    }
-    w
-}
+/// Angle wrapping lives in [`crate::geo`] (the bottom layer); re-exported for callers of the kinematics.
+pub use crate::geo::wrap_angle;
 
 /// UAV performance limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -16,6 +16,7 @@
 //! map). [`geo`] owns the conversions to the ENU `map` frame (metres, x east, y north).
 #![deny(missing_docs)]
 
+pub mod app;
 pub mod config;
 pub mod geo;
 pub mod kinematics;

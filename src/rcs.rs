@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::kinematics::wrap_angle;
+use crate::geo::wrap_angle;
 
 /// `σ(α) = σ_front + (σ_side − σ_front) sin²α`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -33,6 +33,14 @@ pub enum BagError {
     /// A message type without a known definition.
     #[error("bag: no message definition for {0}")]
     UnknownType(String),
+    /// `metadata.yaml` serialization.
+    #[error("bag {path}: metadata.yaml: {message}")]
+    Metadata {
+        /// Path.
+        path: PathBuf,
+        /// Cause.
+        message: String,
+    },
     /// CDR serialization.
     #[error("bag: CDR serialization of {ty}: {message}")]
     Cdr {
@@ -347,38 +355,119 @@ impl BagWriter {
             message: e.to_string(),
         })?;
         let start = self.start_ns.unwrap_or(0);
-        let dur = self.end_ns.saturating_sub(start);
-        let mut y = String::from(
-            "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n",
-        );
-        y += &format!(
-            "  duration:\n    nanoseconds: {dur}\n  starting_time:\n    nanoseconds_since_epoch: {start}\n"
-        );
-        y += &format!(
-            "  message_count: {}\n  topics_with_message_count:\n",
-            self.count
-        );
-        for (name, t) in &self.topics {
-            let (pkg, ty) = t.ty.split_once('/').unwrap();
-            let qos = t.qos.replace('\n', "\\n").replace('"', "\\\"");
-            y += &format!(
-                "    - topic_metadata:\n        name: {name}\n        type: {pkg}/msg/{ty}\n        serialization_format: cdr\n        offered_qos_profiles: \"{qos}\"\n        type_description_hash: \"\"\n      message_count: {}\n",
-                t.count
-            );
-        }
-        y += "  compression_format: \"\"\n  compression_mode: \"\"\n";
-        y += &format!("  relative_file_paths:\n    - {}\n", self.file_name);
-        y += &format!(
-            "  files:\n    - path: {}\n      starting_time:\n        nanoseconds_since_epoch: {start}\n      duration:\n        nanoseconds: {dur}\n      message_count: {}\n",
-            self.file_name, self.count
-        );
-        y += "  custom_data: ~\n  ros_distro: kilted\n";
+        let duration = Nanoseconds {
+            nanoseconds: self.end_ns.saturating_sub(start),
+        };
+        let starting_time = SinceEpoch {
+            nanoseconds_since_epoch: start,
+        };
+        let meta = Metadata {
+            rosbag2_bagfile_information: BagInfo {
+                version: 9,
+                storage_identifier: "mcap",
+                duration,
+                starting_time,
+                message_count: self.count,
+                topics_with_message_count: self
+                    .topics
+                    .iter()
+                    .map(|(name, t)| TopicCount {
+                        topic_metadata: TopicMetadata {
+                            name,
+                            r#type: msg_type_name(t.ty),
+                            serialization_format: "cdr",
+                            offered_qos_profiles: t.qos,
+                            type_description_hash: "",
+                        },
+                        message_count: t.count,
+                    })
+                    .collect(),
+                compression_format: "",
+                compression_mode: "",
+                relative_file_paths: vec![&self.file_name],
+                files: vec![BagFile {
+                    path: &self.file_name,
+                    starting_time,
+                    duration,
+                    message_count: self.count,
+                }],
+                custom_data: None,
+                ros_distro: "kilted",
+            },
+        };
+        let y = serde_norway::to_string(&meta).map_err(|e| BagError::Metadata {
+            path: self.dir.clone(),
+            message: e.to_string(),
+        })?;
         std::fs::write(self.dir.join("metadata.yaml"), y).map_err(|source| BagError::Io {
             path: self.dir.clone(),
             source,
         })?;
         Ok(self.topics.into_iter().map(|(k, t)| (k, t.count)).collect())
     }
+}
+
+/// `pkg/Name` -> `pkg/msg/Name`.
+fn msg_type_name(ty: &str) -> String {
+    match ty.split_once('/') {
+        Some((pkg, name)) => format!("{pkg}/msg/{name}"),
+        None => ty.to_string(),
+    }
+}
+
+/// rosbag2 `metadata.yaml` (version 9); field order is the file's.
+#[derive(Serialize)]
+struct Metadata<'a> {
+    rosbag2_bagfile_information: BagInfo<'a>,
+}
+
+#[derive(Serialize)]
+struct BagInfo<'a> {
+    version: u32,
+    storage_identifier: &'a str,
+    duration: Nanoseconds,
+    starting_time: SinceEpoch,
+    message_count: u64,
+    topics_with_message_count: Vec<TopicCount<'a>>,
+    compression_format: &'a str,
+    compression_mode: &'a str,
+    relative_file_paths: Vec<&'a str>,
+    files: Vec<BagFile<'a>>,
+    custom_data: Option<BTreeMap<String, String>>,
+    ros_distro: &'a str,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Nanoseconds {
+    nanoseconds: u64,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct SinceEpoch {
+    nanoseconds_since_epoch: u64,
+}
+
+#[derive(Serialize)]
+struct TopicCount<'a> {
+    topic_metadata: TopicMetadata<'a>,
+    message_count: u64,
+}
+
+#[derive(Serialize)]
+struct TopicMetadata<'a> {
+    name: &'a str,
+    r#type: String,
+    serialization_format: &'a str,
+    offered_qos_profiles: &'a str,
+    type_description_hash: &'a str,
+}
+
+#[derive(Serialize)]
+struct BagFile<'a> {
+    path: &'a str,
+    starting_time: SinceEpoch,
+    duration: Nanoseconds,
+    message_count: u64,
 }
 
 /// Writes a simulated trial as a bag: `/odom` (every plant sample), `/guidance_command` (every

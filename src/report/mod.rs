@@ -1,10 +1,13 @@
-//! Outputs: summaries (JSON), trajectories and paths (CSV), figures (PNG), rosbag2 bags (MCAP).
+//! Outputs: summaries (JSON), trajectories, paths and experiment rows (CSV, read back exactly), figures (PNG), rosbag2 bags (MCAP).
 
 pub mod bag;
+mod csv_files;
 mod figures;
 mod summary;
 
-pub use figures::{FigureError, plot_boxplots, plot_heatmap, plot_series, plot_terrain_3d};
-pub use summary::{
-    FailedTrial, SolveStats, SummaryJson, TrialSummary, reference_csv, trajectory_csv,
+pub use csv_files::{
+    CsvError, ReferenceRow, TrajectoryRow, csv_string, read_csv, read_reference_csv,
+    reference_from_rows, reference_rows, trajectory_rows, write_csv,
 };
+pub use figures::{FigureError, plot_boxplots, plot_heatmap, plot_series, plot_terrain_3d};
+pub use summary::{FailedTrial, SolveStats, SummaryJson, TrialSummary};

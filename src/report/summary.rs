@@ -1,10 +1,7 @@
 //! Summary JSON and CSV writers.
 
-use std::fmt::Write as _;
-
 use serde::Serialize;
 
-use crate::planner::ReferencePath;
 use crate::sim::{Scenario, TrialMetrics, TrialResult};
 
 /// MPC solve-time statistics [ms].
@@ -140,53 +137,6 @@ impl SummaryJson {
             mpc_solve_ms: SolveStats::of(&all),
         }
     }
-}
-
-/// Trajectory CSV: one row per plant sample, with the evaluator's series.
-pub fn trajectory_csv(sc: &Scenario, r: &TrialResult) -> String {
-    let g = sc.terrain.geometry();
-    let mut out = String::from(
-        "t_s,x_m,y_m,row,col,heading_rad,h_asl_m,h_agl_m,heading_rate_rad_s,climb_rate_m_s,metric_over_eta,los,sigma_m2\n",
-    );
-    for (k, s) in r.samples.iter().enumerate() {
-        let p = g.to_map(crate::geo::GridPoint {
-            r: s.state.r,
-            c: s.state.c,
-        });
-        let _ = writeln!(
-            out,
-            "{:.2},{:.2},{:.2},{:.3},{:.3},{:.5},{:.2},{:.2},{:.5},{:.3},{:.5},{},{:.4}",
-            s.t_s,
-            p.x_m,
-            p.y_m,
-            s.state.r,
-            s.state.c,
-            s.state.psi_rad,
-            s.state.h_asl_m,
-            s.h_agl_m,
-            s.control.heading_rate_rad_s,
-            s.control.climb_rate_m_s,
-            r.series.metric_ratio[k],
-            r.series.los[k] as u8,
-            r.series.sigma_m2[k]
-        );
-    }
-    out
-}
-
-/// Reference path CSV.
-pub fn reference_csv(sc: &Scenario, path: &ReferencePath) -> String {
-    let g = sc.terrain.geometry();
-    let mut out = String::from("s_m,x_m,y_m,row,col,h_asl_m,eta_s,margin\n");
-    for p in &path.points {
-        let m = g.to_map(crate::geo::GridPoint { r: p.r, c: p.c });
-        let _ = writeln!(
-            out,
-            "{:.1},{:.2},{:.2},{:.3},{:.3},{:.2},{:.2},{:.2}",
-            p.s_m, m.x_m, m.y_m, p.r, p.c, p.h_asl_m, p.eta_s, p.margin
-        );
-    }
-    out
 }
 
 #[cfg(test)]

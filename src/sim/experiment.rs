@@ -2,7 +2,7 @@
 //! realization (one seed per trial, shared); trials run in parallel.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::stats::{describe, welch_p};
 use super::{Method, Scenario, run_method_trial};
@@ -58,8 +58,8 @@ impl Suite {
     }
 }
 
-/// One (variant, method, trial) outcome.
-#[derive(Debug, Clone, Serialize)]
+/// One (variant, method, trial) outcome: a row of `trials.csv` and of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ExperimentRow {
     /// Scenario variant.
     pub variant: String,
@@ -357,35 +357,4 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
         md.push('\n');
     }
     md
-}
-
-/// Per-trial CSV.
-pub fn rows_csv(rows: &[ExperimentRow]) -> String {
-    let mut s = String::from(
-        "variant,method,trial,seed,success,reached_goal,total_time_s,path_length_m,exposure_time_s,los_visible_s,min_margin,infeasible_updates,below_min_time_s,above_max_time_s,min_agl_m,crashed,truth_fingerprint,error\n",
-    );
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{:.2},{:.1},{:.2},{:.2},{:.1},{},{:.2},{:.2},{:.2},{},{:016x},{}\n",
-            r.variant,
-            r.method,
-            r.trial,
-            r.seed,
-            r.success,
-            r.reached_goal,
-            r.total_time_s,
-            r.path_length_m,
-            r.exposure_time_s,
-            r.los_visible_s,
-            r.min_margin,
-            r.infeasible_updates,
-            r.below_min_time_s,
-            r.above_max_time_s,
-            r.min_agl_m,
-            r.crashed,
-            r.truth_fingerprint,
-            r.error.as_deref().unwrap_or("").replace(',', ";")
-        ));
-    }
-    s
 }

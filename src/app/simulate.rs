@@ -1,0 +1,203 @@
+//! `simulate`: closed-loop trials of Risk-A* + MPC with the independent evaluator.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use super::{AppError, create_dir, trial_figures, write_json_file};
+use crate::report::{self, FailedTrial, SummaryJson};
+use crate::sim::{Scenario, TrialResult, run_trial};
+
+/// What to run and where to write it.
+#[derive(Debug, Clone)]
+pub struct SimulateOptions {
+    /// Trials (radar realizations), ≥ 1.
+    pub trials: usize,
+    /// Base seed; trial k uses `seed + k`.
+    pub seed: u64,
+    /// Output directory (created).
+    pub out: PathBuf,
+    /// Draw the PNG figures of the first trial.
+    pub figures: bool,
+    /// Also write the first trial as a rosbag2 MCAP bag into this new directory.
+    pub bag: Option<PathBuf>,
+}
+
+/// Progress of a simulation, reported to the caller's callback.
+#[derive(Debug, Clone, Copy)]
+pub enum TrialProgress {
+    /// Trial `trial` has flown `fraction` of its time budget.
+    Flying {
+        /// Trial index.
+        trial: usize,
+        /// Fraction in `[0, 1]`.
+        fraction: f64,
+    },
+    /// Trial `trial` is over.
+    Done {
+        /// Trial index.
+        trial: usize,
+        /// Whether it succeeded (`None`: it could not fly).
+        success: Option<bool>,
+    },
+}
+
+/// What a simulation produced.
+#[derive(Debug, Clone)]
+pub struct SimulateOutcome {
+    /// `summary.json` as written.
+    pub summary: SummaryJson,
+    /// Every trial that flew.
+    pub results: Vec<TrialResult>,
+    /// Messages per topic of the bag, when one was written.
+    pub bag_counts: Option<BTreeMap<String, u64>>,
+    /// Wall time [s].
+    pub wall_s: f64,
+}
+
+impl SimulateOutcome {
+    /// The per-trial table and the success / solve-time line, as printed by the CLI.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>7} {:>6}\n",
+            "trial",
+            "success",
+            "goal",
+            "T [s]",
+            "L [m]",
+            "LOS [s]",
+            "Texp [s]",
+            "min marg",
+            "replan",
+            "infeas"
+        );
+        for t in &self.summary.trials {
+            let m = &t.metrics;
+            let _ = writeln!(
+                s,
+                "{:>5} {:>8} {:>8} {:>8.1} {:>10.0} {:>8.1} {:>8.1} {:>10.1} {:>7} {:>6}",
+                t.trial,
+                m.success,
+                m.reached_goal,
+                m.total_time_s,
+                m.path_length_m,
+                m.los_visible_s,
+                m.exposure_time_s,
+                m.min_margin,
+                t.replans,
+                t.infeasible_updates
+            );
+        }
+        for f in &self.summary.failed_to_start {
+            let _ = writeln!(s, "{:>5} {:>8} {}", f.trial, "false", f.error);
+        }
+        let m = self.summary.mpc_solve_ms;
+        let _ = write!(
+            s,
+            "success {}/{} | MPC solve ms: mean {:.1}, median {:.1}, p95 {:.1}, p99 {:.1}, max {:.1} over {} updates | wall {:.1} s",
+            self.summary.successes,
+            self.summary.trials.len() + self.summary.failed_to_start.len(),
+            m.mean,
+            m.median,
+            m.p95,
+            m.p99,
+            m.max,
+            m.count,
+            self.wall_s
+        );
+        s
+    }
+}
+
+/// Runs `opts.trials` trials one after another (each MPC update is itself parallel) and writes
+/// `summary.json`, `trajectory_NNN.csv`, `reference_000.csv`, the figures and the bag.
+pub fn simulate(
+    sc: &Scenario,
+    opts: &SimulateOptions,
+    progress: &dyn Fn(TrialProgress),
+) -> Result<SimulateOutcome, AppError> {
+    if opts.trials == 0 {
+        return Err(AppError::Argument {
+            field: "--trials",
+            message: "must be >= 1, got 0".into(),
+        });
+    }
+    if let Some(b) = opts.bag.as_deref().filter(|b| b.exists()) {
+        return Err(AppError::Argument {
+            field: "--bag",
+            message: format!(
+                "{}: already exists (a bag directory must be new)",
+                b.display()
+            ),
+        });
+    }
+    create_dir(&opts.out)?;
+    let t0 = Instant::now();
+    let mut results: Vec<TrialResult> = Vec::with_capacity(opts.trials);
+    let mut failures = Vec::new();
+    for k in 0..opts.trials {
+        let seed = opts.seed + k as u64;
+        let flying = |fraction| progress(TrialProgress::Flying { trial: k, fraction });
+        match run_trial(sc, seed, &flying) {
+            Ok(r) => {
+                progress(TrialProgress::Done {
+                    trial: k,
+                    success: Some(r.metrics.success),
+                });
+                results.push(r);
+            }
+            Err(e) => {
+                let mut msg = e.to_string();
+                let mut src = std::error::Error::source(&e);
+                while let Some(s) = src {
+                    let _ = write!(msg, ": {s}");
+                    src = s.source();
+                }
+                log::error!("trial {k} (seed {seed}) could not fly: {msg}");
+                progress(TrialProgress::Done {
+                    trial: k,
+                    success: None,
+                });
+                failures.push(FailedTrial {
+                    trial: k,
+                    seed,
+                    error: msg,
+                });
+            }
+        }
+    }
+    let mut summary = SummaryJson::new(sc, &results);
+    summary.failed_to_start = failures;
+    for (t, r) in summary.trials.iter_mut().zip(&results) {
+        // Trial indices count the failed ones too.
+        t.trial = (r.seed - opts.seed) as usize;
+    }
+    let out = &opts.out;
+    write_json_file(&out.join("summary.json"), &summary)?;
+    for (k, r) in results.iter().enumerate() {
+        report::write_csv(
+            &out.join(format!("trajectory_{k:03}.csv")),
+            &report::trajectory_rows(sc, r),
+        )?;
+    }
+    let mut bag_counts = None;
+    if let Some(r) = results.first() {
+        report::write_csv(
+            &out.join("reference_000.csv"),
+            &report::reference_rows(sc.terrain.geometry(), &r.reference),
+        )?;
+        if let Some(b) = &opts.bag {
+            bag_counts = Some(report::bag::write_trial_bag(sc, r, b)?);
+        }
+        if opts.figures {
+            trial_figures(sc, r, out)?;
+        }
+    }
+    Ok(SimulateOutcome {
+        summary,
+        results,
+        bag_counts,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
