@@ -185,6 +185,23 @@ mod tests {
     use crate::geo::Georef;
     use std::f64::consts::{FRAC_PI_2, PI};
 
+    fn at_50(h_asl_m: f64) -> UavState {
+        UavState {
+            r: 50.0,
+            c: 50.0,
+            psi_rad: 0.0,
+            h_asl_m,
+        }
+    }
+
+    fn limits_150() -> UavLimits {
+        UavLimits {
+            speed_mps: 150.0,
+            omega_max_rad_s: 1.0,
+            ..Default::default()
+        }
+    }
+
     fn flat(z: f32) -> Terrain {
         Terrain::new(200, 200, 30.0, vec![z; 200 * 200], Georef::synthetic()).unwrap()
     }
@@ -203,17 +220,8 @@ mod tests {
         // GIVEN 150 m/s, s = 30 m, Δt = 2 s, ψ0 = 0, ω = π/4 rad/s -> ψ1 = π/2 (south).
         // THEN Euler moves 300 m = 10 cells along +r; column unchanged.
         let t = flat(100.0);
-        let lim = UavLimits {
-            speed_mps: 150.0,
-            omega_max_rad_s: 1.0,
-            ..Default::default()
-        };
-        let s0 = UavState {
-            r: 50.0,
-            c: 50.0,
-            psi_rad: 0.0,
-            h_asl_m: 180.0,
-        };
+        let lim = limits_150();
+        let s0 = at_50(180.0);
         let (s1, alt) = step(
             &s0,
             PI / 4.0,
@@ -238,17 +246,8 @@ mod tests {
     fn arc_step_quarter_turn() {
         // Quarter turn at radius R = v/ω: from heading 0 at (r, c) the arc ends at (r + R, c + R) in cells.
         let t = flat(0.0);
-        let lim = UavLimits {
-            speed_mps: 150.0,
-            omega_max_rad_s: 1.0,
-            ..Default::default()
-        };
-        let s0 = UavState {
-            r: 50.0,
-            c: 50.0,
-            psi_rad: 0.0,
-            h_asl_m: 80.0,
-        };
+        let lim = limits_150();
+        let s0 = at_50(80.0);
         let (s1, _) = step(
             &s0,
             PI / 4.0,
@@ -272,12 +271,7 @@ mod tests {
         // THEN clip puts it at h_min AGL, strict keeps -120 AGL and flags a violation.
         let t = flat(300.0);
         let lim = UavLimits::default();
-        let s0 = UavState {
-            r: 50.0,
-            c: 50.0,
-            psi_rad: 0.0,
-            h_asl_m: 180.0,
-        };
+        let s0 = at_50(180.0);
         let (c1, ca) = step(
             &s0,
             0.0,

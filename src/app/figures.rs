@@ -23,7 +23,8 @@ fn sites_at_start(sc: &Scenario, seed: u64) -> Vec<RadarSite> {
 }
 
 /// A trial's figures: `risk_heatmap.png` (risk at `heatmap_agl_m`, reference and executed
-/// path), `terrain_3d.png`, and the time series `metric.png`, `los.png`, `sigma.png`.
+/// path), `terrain_3d.png`, and the time series `metric.png`, `agl.png`, `los.png`,
+/// `sigma.png`.
 pub fn trial_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<(), AppError> {
     let sites = sites_at_start(sc, r.seed);
     let agl = sc.sim.heatmap_agl_m;
@@ -50,11 +51,31 @@ pub fn trial_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<(), A
     let t: Vec<f64> = r.samples.iter().map(|s| s.t_s).collect();
     report::plot_series(
         &out.join("metric.png"),
-        "Fused detectability M(t) / eta (detected where >= 1)",
+        "Fused detectability M(t) / eta (detected where >= 1; log scale)",
         "M / eta [-]",
         &t,
-        &[("M / eta", &r.series.metric_ratio)],
-        Some(("threshold (M = eta)", 1.0)),
+        &[("M / eta (1e-4: unseen)", &r.series.metric_ratio)],
+        Some(("threshold M = eta", 1.0)),
+        report::YScale::Log10 { floor: 1e-4 },
+    )?;
+    let agl: Vec<f64> = r.samples.iter().map(|s| s.h_agl_m).collect();
+    let floor = vec![sc.limits.h_min_agl_m; agl.len()];
+    let ceiling = vec![sc.limits.h_max_agl_m; agl.len()];
+    report::plot_series(
+        &out.join("agl.png"),
+        &format!(
+            "Height above terrain ({:?} altitude model; band [h_min, h_max])",
+            sc.sim.altitude_model
+        ),
+        "h_AGL [m]",
+        &t,
+        &[
+            ("height above terrain", &agl),
+            ("h_min", &floor),
+            ("h_max", &ceiling),
+        ],
+        Some(("terrain (0 m AGL)", 0.0)),
+        report::YScale::Linear,
     )?;
     let los: Vec<f64> = r.series.los.iter().map(|&b| b as u8 as f64).collect();
     report::plot_series(
@@ -62,8 +83,9 @@ pub fn trial_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<(), A
         "Line of sight to any radar within range (1 = visible)",
         "LOS [0/1]",
         &t,
-        &[("LOS", &los)],
+        &[("LOS to a radar", &los)],
         None,
+        report::YScale::Linear,
     )?;
     report::plot_series(
         &out.join("sigma.png"),
@@ -72,6 +94,7 @@ pub fn trial_figures(sc: &Scenario, r: &TrialResult, out: &Path) -> Result<(), A
         &t,
         &[("sigma(alpha)", &r.series.sigma_m2)],
         None,
+        report::YScale::Linear,
     )?;
     Ok(())
 }

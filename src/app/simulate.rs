@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use super::{AppError, create_dir, trial_figures, write_json_file};
+use super::{AppError, create_dir, scenario_line, trial_figures, write_json_file, write_text};
 use crate::report::{self, FailedTrial, SummaryJson};
 use crate::sim::{Scenario, TrialResult, run_trial};
 
@@ -57,6 +57,75 @@ pub struct SimulateOutcome {
 }
 
 impl SimulateOutcome {
+    /// `README.md` of the output directory: what ran, how each trial ended, what each file is.
+    pub fn readme(&self, sc: &Scenario, opts: &SimulateOptions) -> String {
+        let mut s = format!(
+            "# simulate: {} trial(s) from seed {}\n\n{}\n\n",
+            opts.trials,
+            opts.seed,
+            scenario_line(sc)
+        );
+        for t in &self.summary.trials {
+            let m = &t.metrics;
+            let verdict = if m.success {
+                "success".to_string()
+            } else {
+                let mut why = Vec::new();
+                if !m.reached_goal {
+                    why.push("goal not reached".to_string());
+                }
+                if m.exposure_time_s > 0.0 {
+                    why.push(format!("detected for {:.1} s", m.exposure_time_s));
+                }
+                if m.below_min_samples > 0 {
+                    why.push(format!("{:.1} s below h_min", m.below_min_time_s));
+                }
+                if m.terrain_contact {
+                    why.push("reached the terrain".into());
+                }
+                format!("FAILED ({})", why.join(", "))
+            };
+            let _ = writeln!(
+                s,
+                "- trial {} (seed {}): {verdict}; {:.1} s, {:.1} km, LOS-visible {:.1} s, lowest {:.1} m AGL, {} replans, {} updates without a feasible rollout",
+                t.trial,
+                t.seed,
+                m.total_time_s,
+                m.path_length_m / 1000.0,
+                m.los_visible_s,
+                m.min_agl_m,
+                t.replans,
+                t.infeasible_updates
+            );
+        }
+        for f in &self.summary.failed_to_start {
+            let _ = writeln!(
+                s,
+                "- trial {} (seed {}): could not fly: {}",
+                f.trial, f.seed, f.error
+            );
+        }
+        s.push_str(
+            "\n## Files\n\n\
+             - `summary.json`: every trial's metrics (independent evaluator) and MPC solve times.\n\
+             - `trajectory_NNN.csv`: trial NNN's plant samples (full precision; `mpc-step --trajectory` reads a row back).\n\
+             - `reference_000.csv`: trial 0's first reference path (`mpc-step --reference` reads it).\n",
+        );
+        if opts.figures {
+            s.push_str(
+                "- `risk_heatmap.png`: trial 0's reference and flown path over the risk at t = 0.\n\
+                 - `terrain_3d.png`: the flown path over the terrain.\n\
+                 - `metric.png`: fused detectability M/eta over time (detected where >= 1).\n\
+                 - `agl.png`: height above terrain against the AGL band.\n\
+                 - `los.png`, `sigma.png`: line of sight to a radar; RCS towards it.\n",
+            );
+        }
+        if let Some(b) = &opts.bag {
+            let _ = writeln!(s, "- `{}`: trial 0 as a rosbag2 MCAP bag.", b.display());
+        }
+        s
+    }
+
     /// The per-trial table and the success / solve-time line, as printed by the CLI.
     pub fn table(&self) -> String {
         let mut s = format!(
@@ -194,10 +263,12 @@ pub fn simulate(
             trial_figures(sc, r, out)?;
         }
     }
-    Ok(SimulateOutcome {
+    let outcome = SimulateOutcome {
         summary,
         results,
         bag_counts,
         wall_s: t0.elapsed().as_secs_f64(),
-    })
+    };
+    write_text(&out.join("README.md"), &outcome.readme(sc, opts))?;
+    Ok(outcome)
 }

@@ -34,27 +34,16 @@ fn main() {
     let (p, model) = PlannerNodeParams::read(params)
         .map_err(params_error)
         .or_exit();
+    let refs = if model.planner.flyable_for(model.sim.altitude_model) {
+        "flyable references"
+    } else {
+        "the paper's graph"
+    };
     log::info!(
-        "model: terrain {} ({} x {} cells at {} m), altitude model {:?} ({} references), frame {}, use_sim_time {}",
-        model.terrain_source,
-        model.terrain.rows(),
-        model.terrain.cols(),
-        model.terrain.cell_size_m(),
-        model.sim.altitude_model,
-        if model.planner.flyable_for(model.sim.altitude_model) {
-            "flyable"
-        } else {
-            "paper's graph"
-        },
-        p.common.frame_id,
-        p.common.use_sim_time
+        "{}",
+        model_line(&model, refs, &p.common.frame_id, p.common.use_sim_time)
     );
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    rt.block_on(run(setup, p, Arc::new(model))).or_exit();
+    block_on(run(setup, p, Arc::new(model))).or_exit();
 }
 
 fn status(now: f64, frame: &str, code: u16, msg: String, t: f64, expansions: u64) -> PlanStatus {
@@ -81,14 +70,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     // latched goal is recovered after a restart). Duplicates are ignored.
     let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", reliable(10))?;
     let goal_latched_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", latched())?;
-    let spinner = node
-        .spinner()
-        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
-    tokio::spawn(async move {
-        if let Err(e) = spinner.spin().await {
-            log::error!("spinner stopped: {e:?}");
-        }
-    });
+    spawn_spinner(&mut node)?;
 
     let mut core = PlannerCore::new(p.clone());
     let mut gate = TrackGate::new(p.tracks);

@@ -29,25 +29,15 @@ use risk_guidance::terrain::Terrain;
 fn main() {
     let (setup, params) = setup("mpc_node").or_exit();
     let (p, model) = MpcNodeParams::read(params).map_err(params_error).or_exit();
-    log::info!(
-        "model: terrain {} ({} x {} cells at {} m), altitude model {:?}, control period {} s, {} + {} steps, frame {}, use_sim_time {}",
-        model.terrain_source,
-        model.terrain.rows(),
-        model.terrain.cols(),
-        model.terrain.cell_size_m(),
-        model.sim.altitude_model,
-        p.control_period_s,
-        model.mpc.n1,
-        model.mpc.n2,
-        p.common.frame_id,
-        p.common.use_sim_time
+    let steps = format!(
+        "control period {} s, {} + {} steps",
+        p.control_period_s, model.mpc.n1, model.mpc.n2
     );
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    rt.block_on(run(setup, MpcCore::new(p, model))).or_exit();
+    log::info!(
+        "{}",
+        model_line(&model, &steps, &p.common.frame_id, p.common.use_sim_time)
+    );
+    block_on(run(setup, MpcCore::new(p, model))).or_exit();
 }
 
 fn on_odom(
@@ -94,14 +84,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
     let tracks_sub =
         subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
     let ref_sub = subscription::<ReferencePath>(&mut node, &setup, "reference_path", latched())?;
-    let spinner = node
-        .spinner()
-        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
-    tokio::spawn(async move {
-        if let Err(e) = spinner.spin().await {
-            log::error!("spinner stopped: {e:?}");
-        }
-    });
+    spawn_spinner(&mut node)?;
 
     let terrain = core.model().terrain.clone();
     let period = p.control_period_s;

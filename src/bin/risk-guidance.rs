@@ -10,6 +10,7 @@ use risk_guidance::app::{self, ScenarioSource};
 use risk_guidance::kinematics::{AltitudeModel, UavState};
 use risk_guidance::mpc::Control;
 use risk_guidance::report;
+use risk_guidance::sim::Scenario;
 use risk_guidance::sim::experiment::Suite;
 
 #[derive(Parser)]
@@ -26,13 +27,40 @@ struct Cli {
     cmd: Cmd,
 }
 
+/// Which scenario a command runs on.
+#[derive(clap::Args)]
+struct ScenarioArgs {
+    /// Scenario YAML (default: the embedded synthetic scenario).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Override the scenario's altitude model: strict (AGL bounds are violations, the terrain a
+    /// crash; flyable references) or clip (the paper's idealisation).
+    #[arg(long, value_parser = parse_altitude_model)]
+    altitude_model: Option<AltitudeModel>,
+}
+
+impl ScenarioArgs {
+    /// Loads the scenario, with `dem` replacing its terrain.
+    fn load(
+        &self,
+        data_dir: Option<&std::path::Path>,
+        dem: Option<&std::path::Path>,
+    ) -> Result<Scenario> {
+        Ok(app::load_scenario(&ScenarioSource {
+            scenario: self.scenario.as_deref(),
+            data_dir,
+            dem,
+            altitude_model: self.altitude_model,
+        })?)
+    }
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Closed-loop simulation: Risk-A* reference, MPC every control period, independent evaluation.
     Simulate {
-        /// Scenario YAML (default: the embedded synthetic scenario).
-        #[arg(long)]
-        scenario: Option<PathBuf>,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
         /// Replace the scenario's terrain with this GeoTIFF DEM.
         #[arg(long)]
         dem: Option<PathBuf>,
@@ -48,24 +76,17 @@ enum Cmd {
         /// Skip the PNG figures.
         #[arg(long)]
         no_figures: bool,
-        /// Override the scenario's altitude model (clip = the paper, strict = AGL bounds are violations).
-        #[arg(long, value_parser = parse_altitude_model)]
-        altitude_model: Option<AltitudeModel>,
         /// Also write the first trial as a rosbag2 MCAP bag into this (new) directory.
         #[arg(long)]
         bag: Option<PathBuf>,
     },
     /// Risk-A* alone: reference path (JSON, CSV) and a figure.
     Plan {
-        /// Scenario YAML (default: the embedded synthetic scenario).
-        #[arg(long)]
-        scenario: Option<PathBuf>,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
         /// Seed of the radar realization whose t = 0 positions the planner observes.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Override the altitude model (strict: flyable references; clip: the paper's graph).
-        #[arg(long, value_parser = parse_altitude_model)]
-        altitude_model: Option<AltitudeModel>,
         /// Output directory.
         #[arg(long, default_value = "out/plan")]
         out: PathBuf,
@@ -75,9 +96,8 @@ enum Cmd {
         /// compare | ablation | sensitivity.
         #[arg(long, value_parser = parse_suite)]
         suite: Suite,
-        /// Scenario YAML (default: the embedded synthetic scenario).
-        #[arg(long)]
-        scenario: Option<PathBuf>,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
         /// Trials (radar realizations) per method.
         #[arg(long, default_value_t = 50)]
         trials: usize,
@@ -87,9 +107,6 @@ enum Cmd {
         /// Parallel trials (0 = one per core).
         #[arg(long, default_value_t = 0)]
         jobs: usize,
-        /// Override the altitude model (clip | strict).
-        #[arg(long, value_parser = parse_altitude_model)]
-        altitude_model: Option<AltitudeModel>,
         /// Output directory.
         #[arg(long, default_value = "out/experiment")]
         out: PathBuf,
@@ -97,9 +114,8 @@ enum Cmd {
     /// Writes the scenario's terrain as a GeoTIFF and the resolved scenario as JSON (the inputs
     /// an external checker, such as the rclpy harness, needs without this code).
     Export {
-        /// Scenario YAML (default: the embedded synthetic scenario).
-        #[arg(long)]
-        scenario: Option<PathBuf>,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
         /// Replace the scenario's terrain with this GeoTIFF DEM.
         #[arg(long)]
         dem: Option<PathBuf>,
@@ -109,9 +125,8 @@ enum Cmd {
     },
     /// One MPC update from a given state (or a saved trajectory row), with every rollout's verdict.
     MpcStep {
-        /// Scenario YAML.
-        #[arg(long)]
-        scenario: Option<PathBuf>,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
         /// Time [s] (radar positions: the nominal patrols, observed at this time).
         #[arg(
             long,
@@ -144,9 +159,6 @@ enum Cmd {
         /// Seed of the radar realization (0 = nominal patrols).
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Override the altitude model (clip | strict).
-        #[arg(long, value_parser = parse_altitude_model)]
-        altitude_model: Option<AltitudeModel>,
         /// Output JSON file.
         #[arg(long)]
         json: PathBuf,
@@ -228,15 +240,9 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             out,
             no_figures,
-            altitude_model,
             bag,
         } => {
-            let sc = app::load_scenario(&ScenarioSource {
-                scenario: scenario.as_deref(),
-                data_dir,
-                dem: dem.as_deref(),
-                altitude_model,
-            })?;
+            let sc = scenario.load(data_dir, dem.as_deref())?;
             println!("{}", app::scenario_line(&sc));
             let pb = bar(
                 (trials.max(1) * 1000) as u64,
@@ -277,15 +283,9 @@ fn run(cli: Cli) -> Result<()> {
             trials,
             seed,
             jobs,
-            altitude_model,
             out,
         } => {
-            let sc = app::load_scenario(&ScenarioSource {
-                scenario: scenario.as_deref(),
-                data_dir,
-                dem: None,
-                altitude_model,
-            })?;
+            let sc = scenario.load(data_dir, None)?;
             let pb = bar(
                 trials as u64,
                 "{elapsed_precise} [{bar:40}] {pos}/{len} trials",
@@ -307,26 +307,15 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Plan {
             scenario,
             seed,
-            altitude_model,
             out,
         } => {
-            let sc = app::load_scenario(&ScenarioSource {
-                scenario: scenario.as_deref(),
-                data_dir,
-                dem: None,
-                altitude_model,
-            })?;
+            let sc = scenario.load(data_dir, None)?;
             let rep = app::plan(&sc, seed, &out)?;
             println!("{}", rep.line(sc.detection.eta()));
             println!("wrote {}", out.display());
         }
         Cmd::Export { scenario, dem, out } => {
-            let sc = app::load_scenario(&ScenarioSource {
-                scenario: scenario.as_deref(),
-                data_dir,
-                dem: dem.as_deref(),
-                altitude_model: None,
-            })?;
+            let sc = scenario.load(data_dir, dem.as_deref())?;
             let o = app::export(&sc, &out)?;
             println!(
                 "wrote {} and {}",
@@ -344,15 +333,9 @@ fn run(cli: Cli) -> Result<()> {
             history,
             reference,
             seed,
-            altitude_model,
             json,
         } => {
-            let sc = app::load_scenario(&ScenarioSource {
-                scenario: scenario.as_deref(),
-                data_dir,
-                dem: None,
-                altitude_model,
-            })?;
+            let sc = scenario.load(data_dir, None)?;
             let mut req = match (&trajectory, row, time, state) {
                 (Some(file), Some(row), _, _) => {
                     let rows: Vec<report::TrajectoryRow> = report::read_csv(file)?;

@@ -127,6 +127,18 @@ impl RolloutEval {
             first_heading_rate_rad_s: 0.0,
         }
     }
+
+    /// Scores the rollout made of segment `fa` followed by `sb`: summed cost and violation
+    /// counts, the lower margin and AGL bound, the higher peak `M/η`. Leaves the indices, the
+    /// first step and the verdict alone.
+    pub(crate) fn join(&mut self, fa: &SegOut, sb: &SegOut) {
+        self.cost = fa.cost.add(&sb.cost);
+        self.min_margin = fa.min_margin.min(sb.min_margin);
+        self.min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
+        self.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
+        self.violations = fa.violations + sb.violations;
+        self.terrain_violations = fa.terrain_violations + sb.terrain_violations;
+    }
 }
 
 /// Terrain-following law parameters (used under the strict model).

@@ -614,11 +614,9 @@ impl Mpc {
                     Some(track),
                     None,
                 );
-                ev.cost = fa.cost.add(&sb.cost);
+                ev.join(fa, &sb);
                 ev.reject = sb.reject;
                 ev.feasible = sb.reject.is_none();
-                ev.min_margin = fa.min_margin.min(sb.min_margin);
-                ev.min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
             },
         );
         for gidx in 0..n_evals / group {
@@ -675,14 +673,9 @@ impl Mpc {
                 None,
                 None,
             );
-            ev.cost = fa.cost.add(&sb.cost);
+            ev.join(&fa, &sb);
             ev.reject = fa.reject.or(sb.reject);
             ev.feasible = ev.reject.is_none();
-            ev.min_margin = fa.min_margin.min(sb.min_margin);
-            ev.min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
-            ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
-            ev.violations = fa.violations + sb.violations;
-            ev.terrain_violations = fa.terrain_violations + sb.terrain_violations;
             ev
         };
         let replay_ev = replay_on.then(|| eval_replay(false));
@@ -690,25 +683,14 @@ impl Mpc {
             r.feasible && best.is_none_or(|i| r.cost.total() < self.evals[i].cost.total())
         });
         let h_min = lim.h_min_agl_m;
+        let feasible_mode = if stalled {
+            MpcMode::Stall
+        } else {
+            MpcMode::Normal
+        };
         let (chosen, mode, reason) = match best {
-            _ if replay_wins => (
-                usize::MAX,
-                if stalled {
-                    MpcMode::Stall
-                } else {
-                    MpcMode::Normal
-                },
-                None,
-            ),
-            Some(i) => (
-                i,
-                if stalled {
-                    MpcMode::Stall
-                } else {
-                    MpcMode::Normal
-                },
-                None,
-            ),
+            _ if replay_wins => (usize::MAX, feasible_mode, None),
+            Some(i) => (i, feasible_mode, None),
             None => {
                 // Fallback: evaluate every rollout fully and rank them, terrain first: never
                 // trade the ground for stealth. A rollout is terrain-safe when the AGL bound of
@@ -751,12 +733,7 @@ impl Mpc {
                             Some(track),
                             None,
                         );
-                        ev.cost = fa.cost.add(&sb.cost);
-                        ev.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
-                        ev.violations = fa.violations + sb.violations;
-                        ev.terrain_violations = fa.terrain_violations + sb.terrain_violations;
-                        ev.min_margin = fa.min_margin.min(sb.min_margin);
-                        ev.min_agl_bound_m = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
+                        ev.join(fa, &sb);
                     },
                 );
                 for gidx in 0..n_evals / group {

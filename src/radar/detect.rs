@@ -164,13 +164,32 @@ impl DetectionModel {
         psi_rad: Option<f64>,
         sites: &[RadarSite],
     ) -> f64 {
-        self.max_metric_by(terrain, uav, psi_rad, sites, |i| {
-            terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m)
-        })
+        self.max_metric_memo(terrain, uav, psi_rad, sites, &mut [])
+    }
+
+    /// LOS from site `i` to `uav`: through `memo` when it has an entry per site (calls at one
+    /// horizontal position share answers), else a direct ray test. Both answer the same.
+    #[inline]
+    fn los_via<'m>(
+        &'m self,
+        terrain: &'m Terrain,
+        sites: &'m [RadarSite],
+        uav: GridPoint3,
+        memo: &'m mut [LosMemo],
+    ) -> impl FnMut(usize) -> bool + 'm {
+        let direct = memo.len() < sites.len();
+        move |i| {
+            if direct {
+                terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m)
+            } else {
+                memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m)
+            }
+        }
     }
 
     /// [`DetectionModel::max_metric`] with LOS answers shared through `memo` (one entry per
-    /// site, for calls at the same horizontal position): the same value.
+    /// site, for calls at the same horizontal position; a shorter memo is not used): the same
+    /// value.
     pub fn max_metric_memo(
         &self,
         terrain: &Terrain,
@@ -179,24 +198,7 @@ impl DetectionModel {
         sites: &[RadarSite],
         memo: &mut [LosMemo],
     ) -> f64 {
-        if memo.len() < sites.len() {
-            return self.max_metric(terrain, uav, psi_rad, sites);
-        }
-        self.max_metric_by(terrain, uav, psi_rad, sites, |i| {
-            memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m)
-        })
-    }
-
-    /// The max-metric search with LOS answered by `los(site index)`.
-    #[inline]
-    fn max_metric_by(
-        &self,
-        terrain: &Terrain,
-        uav: GridPoint3,
-        psi_rad: Option<f64>,
-        sites: &[RadarSite],
-        mut los: impl FnMut(usize) -> bool,
-    ) -> f64 {
+        let mut los = self.los_via(terrain, sites, uav, memo);
         let s = terrain.cell_size_m();
         // Bounds on the stack for up to 64 sites (no allocation per check), else on the heap.
         let mut stack: [(f64, usize); 64] = [(0.0, 0); 64];
@@ -227,7 +229,8 @@ impl DetectionModel {
             .map_or(0.0, |&(bound, _)| bound)
     }
 
-    /// [`DetectionModel::exceeds`] with LOS answers shared through `memo`: the same answer.
+    /// [`DetectionModel::exceeds`] with LOS answers shared through `memo` (as in
+    /// [`DetectionModel::max_metric_memo`]): the same answer.
     pub fn exceeds_memo(
         &self,
         terrain: &Terrain,
@@ -236,24 +239,7 @@ impl DetectionModel {
         sites: &[RadarSite],
         memo: &mut [LosMemo],
     ) -> bool {
-        if memo.len() < sites.len() {
-            return self.exceeds(terrain, uav, psi_rad, sites);
-        }
-        self.exceeds_by(terrain, uav, psi_rad, sites, |i| {
-            memo[i].line_of_sight(terrain, &sites[i], uav, self.los_clearance_m)
-        })
-    }
-
-    /// The hard check with LOS answered by `los(site index)`.
-    #[inline]
-    fn exceeds_by(
-        &self,
-        terrain: &Terrain,
-        uav: GridPoint3,
-        psi_rad: Option<f64>,
-        sites: &[RadarSite],
-        mut los: impl FnMut(usize) -> bool,
-    ) -> bool {
+        let mut los = self.los_via(terrain, sites, uav, memo);
         let s2 = terrain.cell_size_m() * terrain.cell_size_m();
         sites.iter().enumerate().any(|(i, site)| {
             let (dr, dc) = (uav.r - site.r, uav.c - site.c);
@@ -387,9 +373,7 @@ impl DetectionModel {
         psi_rad: Option<f64>,
         sites: &[RadarSite],
     ) -> bool {
-        self.exceeds_by(terrain, uav, psi_rad, sites, |i| {
-            terrain.line_of_sight(sites[i].point(), uav, self.los_clearance_m)
-        })
+        self.exceeds_memo(terrain, uav, psi_rad, sites, &mut [])
     }
 }
 

@@ -330,33 +330,18 @@ mod tests {
     #[test]
     fn realization_is_seeded_and_prediction_follows_route() {
         let r = PatrolRandomization::default();
-        let a = RadarTrajectory::realize(
-            &square(),
-            PatrolMode::Loop,
-            8.0,
-            0.0,
-            &r,
-            42,
-            (5000.0, 5000.0),
-        );
-        let b = RadarTrajectory::realize(
-            &square(),
-            PatrolMode::Loop,
-            8.0,
-            0.0,
-            &r,
-            42,
-            (5000.0, 5000.0),
-        );
-        let c = RadarTrajectory::realize(
-            &square(),
-            PatrolMode::Loop,
-            8.0,
-            0.0,
-            &r,
-            43,
-            (5000.0, 5000.0),
-        );
+        let realize = |seed| {
+            RadarTrajectory::realize(
+                &square(),
+                PatrolMode::Loop,
+                8.0,
+                0.0,
+                &r,
+                seed,
+                (5000.0, 5000.0),
+            )
+        };
+        let (a, b, c) = (realize(42), realize(42), realize(43));
         assert_eq!(a, b);
         assert_ne!(a, c);
         // Prediction on a ping-pong route: observed going back down the second leg.

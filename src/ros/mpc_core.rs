@@ -247,13 +247,7 @@ impl MpcCore {
             solve_time_s: 0.0,
             reason: format!("{reason}: {what}"),
         };
-        let twist = self.twist(now_s, &command);
-        StepOutput {
-            command,
-            status,
-            predicted,
-            twist,
-        }
+        self.output(now_s, command, status, predicted)
     }
 
     /// Checks a (propagated) state against the terrain and the AGL band: a note for the
@@ -298,6 +292,23 @@ impl MpcCore {
             feasible,
             min_margin: margin,
             mode: mode_code(mode),
+        }
+    }
+
+    /// The step's output: `command` with its twist, `status` and `predicted`.
+    fn output(
+        &self,
+        now_s: f64,
+        command: GuidanceCommand,
+        status: MpcStatus,
+        predicted: Vec<(f64, f64, f64)>,
+    ) -> StepOutput {
+        let twist = self.twist(now_s, &command);
+        StepOutput {
+            command,
+            status,
+            predicted,
+            twist,
         }
     }
 
@@ -441,13 +452,7 @@ impl MpcCore {
         };
         let mut predicted = vec![(state.r, state.c, state.h_asl_m)];
         predicted.extend(out.predicted.iter().map(|p| (p.r, p.c, p.h_asl_m)));
-        let twist = self.twist(now_s, &command);
-        StepOutput {
-            command,
-            status,
-            predicted,
-            twist,
-        }
+        self.output(now_s, command, status, predicted)
     }
 
     /// ENU yaw of a state [rad] (for logs).

@@ -110,31 +110,28 @@ pub fn reference_for(
         let l = (((state.h_asl_m - grid.h0_m) / grid.layer_spacing_m).round() as i32).clamp(lo, hi);
         grid.node(i, j, l).expect("clamped layer is valid")
     };
+    let baseline_grid = || {
+        LayeredGrid::new(
+            &sc.terrain,
+            factor,
+            p.layer_spacing_m,
+            sc.limits,
+            p.check_edges,
+        )
+    };
     let (path, effort) = match method {
         Method::RiskAstarMpc | Method::RiskAstarAlone => {
             let o = plan_from(sc, tracks, state, t0)?;
             (o.path, o.expansions)
         }
         Method::ThetaStarMpc => {
-            let grid = LayeredGrid::new(
-                &sc.terrain,
-                factor,
-                p.layer_spacing_m,
-                sc.limits,
-                p.check_edges,
-            );
+            let grid = baseline_grid();
             let g = theta_star(&grid, grid_start(&grid), grid.cell_of(sc.goal.0, sc.goal.1))
                 .ok_or(ReferenceError::NoPath("Theta*"))?;
             (to_reference(sc, tracks, wrap(g.points), t0), g.effort)
         }
         Method::DStarLiteMpc => {
-            let grid = LayeredGrid::new(
-                &sc.terrain,
-                factor,
-                p.layer_spacing_m,
-                sc.limits,
-                p.check_edges,
-            );
+            let grid = baseline_grid();
             let (gi, gj) = grid.cell_of(sc.goal.0, sc.goal.1);
             let (lo, hi) = grid.layer_range(gi, gj);
             let gl = (((goal_h - grid.h0_m) / grid.layer_spacing_m).round() as i32).clamp(lo, hi);

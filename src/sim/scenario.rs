@@ -383,27 +383,27 @@ impl Scenario {
         let m = &raw.mission;
         let (sr, sc) = in_map("mission.start", m.start.x_m, m.start.y_m)?;
         let (gr, gc) = in_map("mission.goal", m.goal.x_m, m.goal.y_m)?;
-        finite("mission.start.agl_m", m.start.agl_m)?;
-        if m.start.agl_m < limits.h_min_agl_m || m.start.agl_m > limits.h_max_agl_m {
-            return Err(ConfigError::invalid(
-                "mission.start.agl_m",
-                m.start.agl_m,
-                format!(
-                    "start is in terrain or above the band: need [{}, {}] m AGL",
-                    limits.h_min_agl_m, limits.h_max_agl_m
-                ),
-            ));
-        }
-        if m.goal.agl_m < limits.h_min_agl_m || m.goal.agl_m > limits.h_max_agl_m {
-            return Err(ConfigError::invalid(
-                "mission.goal.agl_m",
-                m.goal.agl_m,
-                format!(
-                    "need [{}, {}] m AGL",
-                    limits.h_min_agl_m, limits.h_max_agl_m
-                ),
-            ));
-        }
+        // Start and goal heights: finite and inside the AGL band.
+        let in_band = |field: &str, v: f64, what: &str| {
+            finite(field, v)?;
+            if v < limits.h_min_agl_m || v > limits.h_max_agl_m {
+                return Err(ConfigError::invalid(
+                    field,
+                    v,
+                    format!(
+                        "{what}need [{}, {}] m AGL",
+                        limits.h_min_agl_m, limits.h_max_agl_m
+                    ),
+                ));
+            }
+            Ok(())
+        };
+        in_band(
+            "mission.start.agl_m",
+            m.start.agl_m,
+            "start is in terrain or above the band: ",
+        )?;
+        in_band("mission.goal.agl_m", m.goal.agl_m, "")?;
         positive("mission.goal_radius_m", m.goal_radius_m)?;
         let yaw = match m.start.heading_deg {
             Some(h) => finite("mission.start.heading_deg", h)?.to_radians(),

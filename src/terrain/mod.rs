@@ -242,17 +242,10 @@ impl Terrain {
         target: GridPoint3,
         clearance_m: f64,
     ) -> bool {
-        let (dr, dc, dh) = (
-            target.r - radar.r,
-            target.c - radar.c,
-            target.h_asl_m - radar.h_asl_m,
-        );
-        let n = (((dr * dr + dc * dc).sqrt()).ceil() as usize).max(1);
-        let inv = 1.0 / (n as f64 + 1.0);
-        (1..=n).all(|i| {
-            let l = i as f64 * inv;
-            self.elevation(radar.r + l * dr, radar.c + l * dc) + clearance_m
-                < radar.h_asl_m + l * dh
+        let ray = RaySamples::new(radar, target);
+        (1..=ray.n).all(|i| {
+            let (r, c, h) = ray.at(i);
+            self.elevation(r, c) + clearance_m < h
         })
     }
 
@@ -269,17 +262,11 @@ impl Terrain {
         target: GridPoint3,
         clearance_m: f64,
     ) -> bool {
-        let (dr, dc, dh) = (
-            target.r - radar.r,
-            target.c - radar.c,
-            target.h_asl_m - radar.h_asl_m,
-        );
-        let n = (((dr * dr + dc * dc).sqrt()).ceil() as usize).max(1);
-        let inv = 1.0 / (n as f64 + 1.0);
-        let at = |i: usize| {
-            let l = i as f64 * inv;
-            (radar.r + l * dr, radar.c + l * dc, radar.h_asl_m + l * dh)
-        };
+        let samples = RaySamples::new(radar, target);
+        let RaySamples {
+            dr, dc, dh, n, inv, ..
+        } = samples;
+        let at = |i: usize| samples.at(i);
         let mut i = n;
         while i >= 1 {
             let (r, c, ray) = at(i);
@@ -356,6 +343,51 @@ impl Terrain {
             self.georef.clone(),
         )
         .expect("decimated terrain of a valid terrain is valid")
+    }
+}
+
+/// The LOS samples of MODEL §1 between a radar and a target: `n = max(1, ⌈horizontal
+/// distance in cells⌉)` interior points at fractions `l = i / (n + 1)`, `i = 1..=n`, each at
+/// `(r, c, h) = radar + l · (target − radar)`. The reference and the fast path both use it, so
+/// they test the same points.
+#[derive(Debug, Clone, Copy)]
+struct RaySamples {
+    radar: GridPoint3,
+    dr: f64,
+    dc: f64,
+    dh: f64,
+    n: usize,
+    inv: f64,
+}
+
+impl RaySamples {
+    #[inline]
+    fn new(radar: GridPoint3, target: GridPoint3) -> Self {
+        let (dr, dc, dh) = (
+            target.r - radar.r,
+            target.c - radar.c,
+            target.h_asl_m - radar.h_asl_m,
+        );
+        let n = (((dr * dr + dc * dc).sqrt()).ceil() as usize).max(1);
+        RaySamples {
+            radar,
+            dr,
+            dc,
+            dh,
+            n,
+            inv: 1.0 / (n as f64 + 1.0),
+        }
+    }
+
+    /// Sample `i` as `(r, c, ray altitude ASL)`.
+    #[inline]
+    fn at(&self, i: usize) -> (f64, f64, f64) {
+        let l = i as f64 * self.inv;
+        (
+            self.radar.r + l * self.dr,
+            self.radar.c + l * self.dc,
+            self.radar.h_asl_m + l * self.dh,
+        )
     }
 }
 

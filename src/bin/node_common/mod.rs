@@ -74,6 +74,34 @@ pub fn setup(default_name: &str) -> Result<(NodeSetup, ParamSet)> {
     ))
 }
 
+/// The start-up description of a node's model: terrain, grid, altitude model, then `extra`,
+/// the frame and the clock.
+pub fn model_line(
+    model: &risk_guidance::sim::Scenario,
+    extra: &str,
+    frame: &str,
+    use_sim_time: bool,
+) -> String {
+    format!(
+        "model: terrain {} ({} x {} cells at {} m), altitude model {:?}, {extra}, frame {frame}, use_sim_time {use_sim_time}",
+        model.terrain_source,
+        model.terrain.rows(),
+        model.terrain.cols(),
+        model.terrain.cell_size_m(),
+        model.sim.altitude_model,
+    )
+}
+
+/// Runs `fut` to completion on a two-worker tokio runtime.
+pub fn block_on<F: std::future::Future>(fut: F) -> F::Output {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime")
+        .block_on(fut)
+}
+
 /// `ROS_DOMAIN_ID` (default 0), validated.
 pub fn domain_id() -> Result<u16> {
     match std::env::var("ROS_DOMAIN_ID") {
@@ -152,6 +180,17 @@ fn topic_name(setup: &NodeSetup, name: &str) -> Result<Name> {
     Name::parse(&full).map_err(|e| anyhow::anyhow!("topic name {full:?}: {e:?}"))
 }
 
+/// The topic `name` (remapped, relative to the namespace) carrying `M`.
+fn topic<M: RosMessage>(
+    node: &mut Node,
+    setup: &NodeSetup,
+    name: &str,
+    qos: &QosProfile,
+) -> Result<ros2_client::dds::rustdds::Topic> {
+    node.create_topic(&topic_name(setup, name)?, type_name::<M>(), qos)
+        .map_err(|e| anyhow::anyhow!("topic {name}: {e:?}"))
+}
+
 /// A publisher of `M` on `name` (remapped, relative to the namespace).
 pub fn publisher<M: RosMessage + Serialize>(
     node: &mut Node,
@@ -159,9 +198,7 @@ pub fn publisher<M: RosMessage + Serialize>(
     name: &str,
     qos: QosProfile,
 ) -> Result<Publisher<M>> {
-    let t = node
-        .create_topic(&topic_name(setup, name)?, type_name::<M>(), &qos)
-        .map_err(|e| anyhow::anyhow!("topic {name}: {e:?}"))?;
+    let t = topic::<M>(node, setup, name, &qos)?;
     node.create_publisher(&t, Some(qos))
         .map_err(|e| anyhow::anyhow!("publisher {name}: {e:?}"))
 }
@@ -173,11 +210,22 @@ pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
     name: &str,
     qos: QosProfile,
 ) -> Result<Subscription<M>> {
-    let t = node
-        .create_topic(&topic_name(setup, name)?, type_name::<M>(), &qos)
-        .map_err(|e| anyhow::anyhow!("topic {name}: {e:?}"))?;
+    let t = topic::<M>(node, setup, name, &qos)?;
     node.create_subscription(&t, Some(qos))
         .map_err(|e| anyhow::anyhow!("subscription {name}: {e:?}"))
+}
+
+/// Starts the node's spinner (discovery, parameters, rosout) on the runtime.
+pub fn spawn_spinner(node: &mut Node) -> Result<()> {
+    let spinner = node
+        .spinner()
+        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
+    tokio::spawn(async move {
+        if let Err(e) = spinner.spin().await {
+            log::error!("spinner stopped: {e:?}");
+        }
+    });
+    Ok(())
 }
 
 /// Publishes, logging (not propagating) a failure: a node keeps running.
