@@ -308,3 +308,75 @@ fn simulate_writes_summary_csv_and_figures() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("success 1/1"), "{stdout}");
 }
+
+#[test]
+fn mpc_step_refuses_bad_saved_inputs_by_name() {
+    let d = tempfile::tempdir().unwrap();
+    let j = d.path().join("x.json");
+    let j = j.to_str().unwrap();
+    let missing = d.path().join("missing.csv");
+    let out = run(&[
+        "mpc-step",
+        "--trajectory",
+        missing.to_str().unwrap(),
+        "--row",
+        "0",
+        "--json",
+        j,
+    ]);
+    assert_clean_failure(&out, &["missing.csv"]);
+    // A trajectory row with a NaN altitude and a reference whose arc length runs backwards.
+    let header = "t_s,x_m,y_m,row,col,heading_rad,h_asl_m,h_agl_m,heading_rate_rad_s,climb_rate_m_s,metric_over_eta,los,sigma_m2\n";
+    let traj = d.path().join("t.csv");
+    std::fs::write(
+        &traj,
+        format!("{header}0.0,2000,22138,461.07,66.67,0.12,NaN,80,0,0,0,0,1\n"),
+    )
+    .unwrap();
+    let out = run(&[
+        "mpc-step",
+        "--trajectory",
+        traj.to_str().unwrap(),
+        "--row",
+        "0",
+        "--json",
+        j,
+    ]);
+    assert_clean_failure(&out, &["--state", "finite"]);
+    let out = run(&[
+        "mpc-step",
+        "--trajectory",
+        traj.to_str().unwrap(),
+        "--row",
+        "5",
+        "--json",
+        j,
+    ]);
+    assert_clean_failure(&out, &["--row", "5"]);
+    let reference = d.path().join("r.csv");
+    std::fs::write(
+        &reference,
+        "s_m,x_m,y_m,row,col,h_asl_m,eta_s,margin\n0,0,0,461,66,900,0,1\n-5,0,0,461,67,900,1,1\n",
+    )
+    .unwrap();
+    let out = run(&[
+        "mpc-step",
+        "--time",
+        "0",
+        "--state",
+        "461.07,66.67,0.12,860",
+        "--reference",
+        reference.to_str().unwrap(),
+        "--json",
+        j,
+    ]);
+    assert_clean_failure(&out, &["r.csv", "s_m = -5", "decreases"]);
+    let out = run(&[
+        "mpc-step",
+        "--trajectory",
+        traj.to_str().unwrap(),
+        "--json",
+        j,
+    ]);
+    assert_clean_failure(&out, &["--row"]);
+}

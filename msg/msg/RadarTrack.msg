@@ -1,5 +1,5 @@
 # One ground radar track. Frame: `map` (REP-103 ENU, metres; origin = centre of the DEM's
-# south-west cell, see docs/MODEL_DEFAULTS.md). SI units.
+# south-west cell, see docs/MODEL.md). SI units.
 string id                              # stable identifier of the radar
 builtin_interfaces/Time stamp          # time of the observation
 geometry_msgs/Point position           # ground position [m]; z is ignored (terrain gives it)

@@ -77,7 +77,7 @@ pub enum AltitudeReference {
     Path,
 }
 
-/// MPC parameters (MODEL §7; inferred values marked in `docs/MODEL_DEFAULTS.md`).
+/// MPC parameters (MODEL §7; inferred values marked in `docs/MODEL.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MpcParams {

@@ -9,7 +9,7 @@ pub const SPEED_OF_LIGHT_M_S: f64 = 299_792_458.0;
 
 /// Physical radar parameters (MODEL §3). The paper gives none of them, only `η = 7132` and
 /// `R_max = 40 km`; the defaults are a plausible S-band surveillance radar chosen so that the
-/// calibration `Metric(R_max, σ_ref) = η` gives 7132 (see `docs/MODEL_DEFAULTS.md`).
+/// calibration `Metric(R_max, σ_ref) = η` gives 7132 (see `docs/MODEL.md` §3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RadarEquation {

@@ -507,9 +507,21 @@ pub fn plot_boxplots(
         .y_label_area_size(60)
         .build_cartesian_2d(labels.into_segmented(), (lo as f32)..(hi as f32))
         .map_err(|e| fig_err(path, e))?;
+    let label = |v: &SegmentValue<&String>| match v {
+        SegmentValue::CenterOf(name) | SegmentValue::Exact(name) => {
+            let n = groups
+                .iter()
+                .find(|g| &&g.0 == name)
+                .map_or(0, |g| g.1.iter().filter(|x| x.is_finite()).count());
+            format!("{name} (n = {n})")
+        }
+        SegmentValue::Last => String::new(),
+    };
     chart
         .configure_mesh()
+        .x_desc("method (each dot one trial; box: quartiles, whiskers: range)")
         .y_desc(y_desc)
+        .x_label_formatter(&label)
         .draw()
         .map_err(|e| fig_err(path, e))?;
     chart
@@ -520,8 +532,20 @@ pub fn plot_boxplots(
                 .map(|(name, v)| {
                     let finite: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
                     Boxplot::new_vertical(SegmentValue::CenterOf(name), &Quartiles::new(&finite))
+                        .width(40)
                 }),
         )
+        .map_err(|e| fig_err(path, e))?;
+    chart
+        .draw_series(groups.iter().flat_map(|(name, v)| {
+            v.iter().filter(|x| x.is_finite()).map(move |&x| {
+                Circle::new(
+                    (SegmentValue::CenterOf(name), x as f32),
+                    3,
+                    BLUE.mix(0.5).filled(),
+                )
+            })
+        }))
         .map_err(|e| fig_err(path, e))?;
     root.present().map_err(|e| fig_err(path, e))?;
     Ok(())
