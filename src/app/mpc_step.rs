@@ -9,9 +9,7 @@ use serde::Serialize;
 use super::AppError;
 use crate::geo::{GridPoint, wrap_angle};
 use crate::kinematics::{AltitudeModel, UavState};
-use crate::mpc::{
-    Control, CostBreakdown, Horizontal, Mpc, MpcInput, MpcMode, RejectReason, Vertical,
-};
+use crate::mpc::{Control, CostBreakdown, Horizontal, Mpc, MpcMode, RejectReason, Vertical};
 use crate::planner::ReferencePath;
 use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
 use crate::report::TrajectoryRow;
@@ -325,17 +323,7 @@ pub fn mpc_step(sc: &Scenario, req: &MpcStepRequest) -> Result<MpcStepReport, Ap
     let mut mpc = Mpc::new(sc.mpc);
     let mut run = |t: f64, st: UavState, prev: Control, tracks: &[RadarTrack]| {
         let fc = TrackForecast::new(&sc.terrain, tracks);
-        mpc.update(&MpcInput {
-            terrain: &sc.terrain,
-            detection: &sc.detection,
-            limits: sc.limits,
-            altitude_model: sc.sim.altitude_model,
-            state: st,
-            time_s: t,
-            prev_control: prev,
-            reference,
-            forecast: &fc,
-        })
+        mpc.update(&sc.mpc_input(st, t, prev, reference, &fc))
     };
     for h in &req.history {
         let tr = nominal_or_realized_tracks(sc, req.seed, h.time_s);

@@ -230,6 +230,21 @@ pub(crate) struct UpdateCtx<'a> {
     pub replay: &'a [(f64, f64)],
 }
 
+/// Optional outputs and shared workspaces of [`UpdateCtx::propagate`]; none changes an answer.
+#[derive(Default)]
+pub(crate) struct PropagateIo<'x> {
+    /// Receives the state at every control instant.
+    pub states: Option<&'x mut Vec<UavState>>,
+    /// LOS answers shared between calls that fly the same horizontal track (same start
+    /// position and heading, same heading rates): `memo_stride` entries per check, indexed like
+    /// `sites`.
+    pub memo: Option<&'x mut [LosMemo]>,
+    /// The terrain bounds of that horizontal track (strict model), shared likewise.
+    pub track: Option<&'x mut TerrainTrack>,
+    /// Receives `(ω, v_z)` of every step.
+    pub controls: Option<&'x mut Vec<(f64, f64)>>,
+}
+
 /// Result of propagating one segment.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct SegOut {
@@ -357,14 +372,32 @@ impl UpdateCtx<'_> {
         track.ready = true;
     }
 
+    /// The second segment after the first segment `fa`: steps `n1+1 ..= n1+n2` of `u` from
+    /// where `fa` ended, with `fa`'s last control as the previous one and the terminal cost.
+    pub fn propagate_after(
+        &self,
+        fa: &SegOut,
+        (n1, n2): (usize, usize),
+        u: (Horizontal, Vertical),
+        full: bool,
+        io: PropagateIo,
+    ) -> SegOut {
+        self.propagate(
+            &fa.end,
+            n1,
+            n2,
+            u,
+            (fa.last_omega, fa.last_vz),
+            true,
+            full,
+            io,
+        )
+    }
+
     /// Propagates `n_steps` steps of control `u` from `start` (steps `first_step+1 ..`),
     /// with `u_prev` the (heading rate, climb rate) before the segment. With `full == false` it
     /// stops at the first violation; with `full == true` it evaluates every check (fallback
-    /// ranking). `states`, when given, receives the state at every control instant. `memo`,
-    /// when given, shares LOS answers between calls that fly the same horizontal track (same
-    /// start position and heading, same heading rates): `memo_stride` entries per check,
-    /// indexed like `sites`; it changes no answer. `track` likewise shares the terrain bounds
-    /// of that horizontal track (strict model); it changes no answer either.
+    /// ranking). `io` holds the optional outputs and shared workspaces ([`PropagateIo`]).
     #[allow(clippy::too_many_arguments)]
     pub fn propagate(
         &self,
@@ -375,11 +408,14 @@ impl UpdateCtx<'_> {
         u_prev: (f64, f64),
         terminal: bool,
         full: bool,
-        mut states: Option<&mut Vec<UavState>>,
-        mut memo: Option<&mut [LosMemo]>,
-        track: Option<&mut TerrainTrack>,
-        mut controls: Option<&mut Vec<(f64, f64)>>,
+        io: PropagateIo,
     ) -> SegOut {
+        let PropagateIo {
+            mut states,
+            mut memo,
+            track,
+            mut controls,
+        } = io;
         let s = self.terrain.cell_size_m();
         let speed_px = self.limits.speed_mps / s;
         let w = &self.weights;

@@ -6,7 +6,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::rollout::{
-    Horizontal, RolloutEval, SegOut, TerrainFollowParams, TerrainTrack, UpdateCtx, Vertical,
+    Horizontal, PropagateIo, RolloutEval, SegOut, TerrainFollowParams, TerrainTrack, UpdateCtx,
+    Vertical,
 };
 use super::stall::{StallDetector, StallParams};
 use super::{CandidateGrid, CostWeights};
@@ -601,19 +602,8 @@ impl Mpc {
                     ev.cost = fa.cost;
                     return;
                 }
-                let sb = ctx.propagate(
-                    &fa.end,
-                    p.n1,
-                    p.n2,
-                    controls[b],
-                    (fa.last_omega, fa.last_vz),
-                    true,
-                    false,
-                    None,
-                    Some(memo),
-                    Some(track),
-                    None,
-                );
+                let sb =
+                    ctx.propagate_after(fa, (p.n1, p.n2), controls[b], false, shared(memo, track));
                 ev.join(fa, &sb);
                 ev.reject = sb.reject;
                 ev.feasible = sb.reject.is_none();
@@ -641,7 +631,14 @@ impl Mpc {
         const REPLAY: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
         let eval_replay = |full: bool| -> RolloutEval {
             let fa = ctx.propagate(
-                &state, 0, p.n1, REPLAY, u_prev, false, full, None, None, None, None,
+                &state,
+                0,
+                p.n1,
+                REPLAY,
+                u_prev,
+                false,
+                full,
+                PropagateIo::default(),
             );
             let mut ev = RolloutEval {
                 first: usize::MAX,
@@ -660,19 +657,7 @@ impl Mpc {
             if fa.reject.is_some() && !full {
                 return ev;
             }
-            let sb = ctx.propagate(
-                &fa.end,
-                p.n1,
-                p.n2,
-                REPLAY,
-                (fa.last_omega, fa.last_vz),
-                true,
-                full,
-                None,
-                None,
-                None,
-                None,
-            );
+            let sb = ctx.propagate_after(&fa, (p.n1, p.n2), REPLAY, full, PropagateIo::default());
             ev.join(&fa, &sb);
             ev.reject = fa.reject.or(sb.reject);
             ev.feasible = ev.reject.is_none();
@@ -720,18 +705,12 @@ impl Mpc {
                     |gidx, m, ev, memo, track| {
                         let (a, b) = member(gidx, m);
                         let fa = &first_full[a];
-                        let sb = ctx.propagate(
-                            &fa.end,
-                            p.n1,
-                            p.n2,
+                        let sb = ctx.propagate_after(
+                            fa,
+                            (p.n1, p.n2),
                             controls[b],
-                            (fa.last_omega, fa.last_vz),
                             true,
-                            true,
-                            None,
-                            Some(memo),
-                            Some(track),
-                            None,
+                            shared(memo, track),
                         );
                         ev.join(fa, &sb);
                     },
@@ -805,23 +784,14 @@ impl Mpc {
             u_prev,
             false,
             true,
-            Some(&mut predicted),
-            None,
-            None,
-            Some(&mut plan),
+            recorded(&mut predicted, &mut plan),
         );
-        let sb = ctx.propagate(
-            &fa.end,
-            p.n1,
-            p.n2,
+        let sb = ctx.propagate_after(
+            &fa,
+            (p.n1, p.n2),
             ub,
-            (fa.last_omega, fa.last_vz),
             true,
-            true,
-            Some(&mut predicted),
-            None,
-            None,
-            Some(&mut plan),
+            recorded(&mut predicted, &mut plan),
         );
         let e = RolloutEval {
             min_margin: fa.min_margin.min(sb.min_margin),
@@ -905,10 +875,11 @@ fn first_segments(
             u_prev,
             false,
             full,
-            None,
-            if full { Some(memo) } else { None },
-            Some(track),
-            None,
+            PropagateIo {
+                memo: if full { Some(memo) } else { None },
+                track: Some(track),
+                ..PropagateIo::default()
+            },
         );
     });
 }
@@ -917,6 +888,27 @@ fn first_segments(
 type Scratch = (Vec<LosMemo>, TerrainTrack);
 
 /// Runs `eval(group, member, item, memo, track)` for every item of `items` in groups of
+/// The workspaces shared by the rollouts of one horizontal track.
+fn shared<'x>(memo: &'x mut [LosMemo], track: &'x mut TerrainTrack) -> PropagateIo<'x> {
+    PropagateIo {
+        memo: Some(memo),
+        track: Some(track),
+        ..PropagateIo::default()
+    }
+}
+
+/// Records the chosen rollout's states and controls.
+fn recorded<'x>(
+    states: &'x mut Vec<UavState>,
+    controls: &'x mut Vec<(f64, f64)>,
+) -> PropagateIo<'x> {
+    PropagateIo {
+        states: Some(states),
+        controls: Some(controls),
+        ..PropagateIo::default()
+    }
+}
+
 /// `group` consecutive items (rollouts that fly one horizontal track): groups in parallel, the
 /// members of a group from the last to the first, sharing one LOS memo of `memo_len` entries
 /// and one terrain track (cleared for each group, and for each member when `share` is false —

@@ -10,7 +10,7 @@
 
 use crate::geo::grid_heading_to_enu_yaw;
 use crate::kinematics::{AltitudeModel, Integration, UavState, step};
-use crate::mpc::{Control, Mpc, MpcInput, MpcMode, SafeKind, safe_manoeuvre};
+use crate::mpc::{Control, Mpc, MpcMode, SafeKind, safe_manoeuvre};
 use crate::planner::ReferencePath as RefPath;
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
@@ -418,17 +418,11 @@ impl MpcCore {
             }
         };
         let fc = TrackForecast::new(&self.model.terrain, &tracks);
-        let out = self.mpc.update(&MpcInput {
-            terrain: &self.model.terrain,
-            detection: &self.model.detection,
-            limits: lim,
-            altitude_model: model_alt,
-            state,
-            time_s: now_s,
-            prev_control: self.prev,
-            reference,
-            forecast: &fc,
-        });
+        let out = self.mpc.update(
+            &self
+                .model
+                .mpc_input(state, now_s, self.prev, reference, &fc),
+        );
         self.prev = out.control;
         if let Some(r) = &out.status.reason {
             notes.insert(0, r.clone());

@@ -7,7 +7,7 @@
 //! start closer than `replan_min_interval_s` (node clock) apart, so id churn cannot starve it.
 
 use crate::kinematics::{AltitudeModel, Integration, UavState, step};
-use crate::planner::{PlanError, PlanOutcome, PlanRequest, plan_risk_astar};
+use crate::planner::{PlanError, PlanOutcome, plan_risk_astar};
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
@@ -140,18 +140,13 @@ impl PlanJob {
     ) -> Result<PlanOutcome, PlanError> {
         let tracks: Vec<RadarTrack> = self.tracks.iter().map(|t| t.track.clone()).collect();
         let fc = TrackForecast::new(&model.terrain, &tracks);
-        let req = PlanRequest {
-            terrain: &model.terrain,
-            detection: &model.detection,
-            limits: model.limits,
-            start: self.start,
-            start_time_s: self.start_time_s,
-            goal: self.goal,
-            goal_agl_m: self.goal_agl_m,
-            forecast: &fc,
+        let req = model.plan_request(
+            self.start,
+            self.start_time_s,
+            (self.goal, self.goal_agl_m),
+            &fc,
             cancel,
-            altitude_model: model.sim.altitude_model,
-        };
+        );
         plan_risk_astar(&req, &model.planner)
     }
 }

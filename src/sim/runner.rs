@@ -6,8 +6,8 @@ use super::methods::{Method, ReferenceError, pure_pursuit, reference_for};
 use super::{EvalSeries, Evaluator, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
 use crate::geo::MapPoint;
 use crate::kinematics::AltitudeModel;
-use crate::mpc::{Control, Mpc, MpcInput, MpcMode};
-use crate::planner::{PlanError, PlanOutcome, PlanRequest, ReferencePath, plan_risk_astar};
+use crate::mpc::{Control, Mpc, MpcMode};
+use crate::planner::{PlanError, PlanOutcome, ReferencePath, plan_risk_astar};
 use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
 
 /// Why a trial could not run.
@@ -140,18 +140,7 @@ pub fn plan_from(
     t: f64,
 ) -> Result<PlanOutcome, PlanError> {
     let fc = TrackForecast::new(&sc.terrain, tracks);
-    let req = PlanRequest {
-        terrain: &sc.terrain,
-        detection: &sc.detection,
-        limits: sc.limits,
-        start: state,
-        start_time_s: t,
-        goal: sc.goal,
-        goal_agl_m: sc.goal_agl_m,
-        forecast: &fc,
-        cancel: &|| false,
-        altitude_model: sc.sim.altitude_model,
-    };
+    let req = sc.plan_request(state, t, (sc.goal, sc.goal_agl_m), &fc, &|| false);
     plan_risk_astar(&req, &sc.planner)
 }
 
@@ -234,17 +223,7 @@ pub fn run_method_trial(
             continue;
         }
         let fc = TrackForecast::new(&sc.terrain, &tracks);
-        let out = mpc.update(&MpcInput {
-            terrain: &sc.terrain,
-            detection: &sc.detection,
-            limits: sc.limits,
-            altitude_model: sc.sim.altitude_model,
-            state: plant.state,
-            time_s: t,
-            prev_control: prev,
-            reference: &reference,
-            forecast: &fc,
-        });
+        let out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
         solve_ms.push(out.status.solve_time_s * 1e3);
         match out.status.mode {
             MpcMode::Fallback => infeasible += 1,

@@ -11,9 +11,11 @@ use serde::{Deserialize, Serialize};
 use crate::config::{ConfigError, finite, non_negative, positive};
 use crate::geo::MapPoint;
 use crate::kinematics::{AltitudeModel, UavLimits, UavState};
-use crate::mpc::MpcParams;
-use crate::planner::RiskAstarParams;
-use crate::radar::{DetectionModel, PatrolMode, PatrolPath, PatrolRandomization, RadarEquation};
+use crate::mpc::{Control, MpcInput, MpcParams};
+use crate::planner::{PlanRequest, ReferencePath, RiskAstarParams};
+use crate::radar::{
+    DetectionModel, Forecast, PatrolMode, PatrolPath, PatrolRandomization, RadarEquation,
+};
 use crate::rcs::RcsModel;
 use crate::terrain::{LosMode, NodataPolicy, SyntheticTerrain, Terrain, read_geotiff};
 
@@ -256,6 +258,56 @@ pub fn resolve_data_file(file: &Path, data_dir: Option<&Path>) -> Result<PathBuf
                 dir.display()
             ),
         })
+    }
+}
+
+impl Scenario {
+    /// A Risk-A* request on this scenario's terrain, detection model, limits and altitude
+    /// model, from `start` at `start_time_s` [s] to `goal` `(r, c)` at `goal_agl_m` [m AGL].
+    /// The simulator, `mpc-step` and the planner node all plan through it.
+    pub fn plan_request<'a>(
+        &'a self,
+        start: UavState,
+        start_time_s: f64,
+        (goal, goal_agl_m): ((f64, f64), f64),
+        forecast: &'a dyn Forecast,
+        cancel: &'a (dyn Fn() -> bool + Sync),
+    ) -> PlanRequest<'a> {
+        PlanRequest {
+            terrain: &self.terrain,
+            detection: &self.detection,
+            limits: self.limits,
+            start,
+            start_time_s,
+            goal,
+            goal_agl_m,
+            forecast,
+            cancel,
+            altitude_model: self.sim.altitude_model,
+        }
+    }
+
+    /// An MPC update's input on this scenario's terrain, detection model, limits and altitude
+    /// model. The simulator, `mpc-step` and the MPC node all run the MPC through it.
+    pub fn mpc_input<'a>(
+        &'a self,
+        state: UavState,
+        time_s: f64,
+        prev_control: Control,
+        reference: &'a ReferencePath,
+        forecast: &'a dyn Forecast,
+    ) -> MpcInput<'a> {
+        MpcInput {
+            terrain: &self.terrain,
+            detection: &self.detection,
+            limits: self.limits,
+            altitude_model: self.sim.altitude_model,
+            state,
+            time_s,
+            prev_control,
+            reference,
+            forecast,
+        }
     }
 }
 
