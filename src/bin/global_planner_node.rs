@@ -15,7 +15,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use futures::StreamExt;
-use tokio::signal::unix::{SignalKind, signal};
 
 use node_common::*;
 use risk_guidance::planner::{PlanError, PlanOutcome};
@@ -86,7 +85,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
         goal_sub.async_stream(),
         goal_latched_sub.async_stream()
     ));
-    let mut sigterm = signal(SignalKind::terminate())?;
+    let mut shutdown = Shutdown::new()?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let stamp = |clock: &NodeClock| clock.now().unwrap_or(0.0);
     let started = Instant::now();
@@ -94,8 +93,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     log::info!("global_planner_node ready");
     loop {
         tokio::select! {
-            _ = tokio::signal::ctrl_c() => break,
-            _ = sigterm.recv() => break,
+            _ = shutdown.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
             Some(m) = tracks.next() => match m {
                 Ok((msg, _)) => match tracks_from_msg(&msg, &model.terrain, &frame).and_then(|v| gate.admit(v, stamp(&clock))) {

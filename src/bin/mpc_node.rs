@@ -14,7 +14,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use futures::StreamExt;
-use tokio::signal::unix::{SignalKind, signal};
 
 use node_common::*;
 use risk_guidance::ros::convert::{
@@ -96,14 +95,13 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
     let mut odom = pin!(odom_sub.async_stream());
     let mut tracks = pin!(tracks_sub.async_stream());
     let mut refs = pin!(ref_sub.async_stream());
-    let mut sigterm = signal(SignalKind::terminate())?;
+    let mut shutdown = Shutdown::new()?;
     let mut tick = tokio::time::interval(Duration::from_millis(5));
     let started = Instant::now();
     log::info!("mpc_node ready");
     loop {
         tokio::select! {
-            _ = tokio::signal::ctrl_c() => break,
-            _ = sigterm.recv() => break,
+            _ = shutdown.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
             Some(m) = odom.next() => match m {
                 Ok((msg, _)) => on_odom(&mut core, &msg, &terrain, &frame, &mut last_odom_warn),

@@ -92,6 +92,33 @@ pub fn model_line(
     )
 }
 
+/// SIGINT and SIGTERM, registered once at start-up: a signal that arrives while the node is
+/// busy is kept until the loop next polls [`Shutdown::recv`] (a `ctrl_c()` future created
+/// anew in every loop iteration loses a signal that arrives between two of them).
+pub struct Shutdown {
+    interrupt: tokio::signal::unix::Signal,
+    terminate: tokio::signal::unix::Signal,
+}
+
+impl Shutdown {
+    /// Registers the handlers.
+    pub fn new() -> Result<Self> {
+        use tokio::signal::unix::{SignalKind, signal};
+        Ok(Shutdown {
+            interrupt: signal(SignalKind::interrupt())?,
+            terminate: signal(SignalKind::terminate())?,
+        })
+    }
+
+    /// Completes when SIGINT or SIGTERM has arrived (since start-up or the last call).
+    pub async fn recv(&mut self) {
+        tokio::select! {
+            _ = self.interrupt.recv() => log::info!("SIGINT: shutting down"),
+            _ = self.terminate.recv() => log::info!("SIGTERM: shutting down"),
+        }
+    }
+}
+
 /// Runs `fut` to completion on a two-worker tokio runtime.
 pub fn block_on<F: std::future::Future>(fut: F) -> F::Output {
     tokio::runtime::Builder::new_multi_thread()
