@@ -51,7 +51,11 @@ pub fn positive(field: &str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(ConfigError::invalid(field, v, "must be finite and > 0"))
+        Err(ConfigError::invalid(
+            field,
+            show(v),
+            "must be finite and > 0",
+        ))
     }
 }
 
@@ -60,7 +64,11 @@ pub fn non_negative(field: &str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(ConfigError::invalid(field, v, "must be finite and >= 0"))
+        Err(ConfigError::invalid(
+            field,
+            show(v),
+            "must be finite and >= 0",
+        ))
     }
 }
 
@@ -69,7 +77,57 @@ pub fn finite(field: &str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(ConfigError::invalid(field, v, "must be finite"))
+        Err(ConfigError::invalid(field, show(v), "must be finite"))
+    }
+}
+
+/// A number as an error message shows it: plain, or in exponent form when very large or small
+/// (`1e308`, not 309 digits).
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// Requires `v` finite and within `[lo, hi]` (the bound that keeps run time and memory finite,
+/// or the physically plausible range).
+pub fn in_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(
+            field,
+            show(v),
+            format!("must be in [{}, {}]", show(lo), show(hi)),
+        ))
+    }
+}
+
+/// Requires `v` finite, `> 0` and at most `hi`.
+pub fn positive_at_most(field: &str, v: f64, hi: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v > 0.0 && v <= hi {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(
+            field,
+            show(v),
+            format!("must be in (0, {}]", show(hi)),
+        ))
+    }
+}
+
+/// Requires the count `n` within `[lo, hi]`.
+pub fn count_in_range(field: &str, n: usize, lo: usize, hi: usize) -> Result<usize, ConfigError> {
+    if (lo..=hi).contains(&n) {
+        Ok(n)
+    } else {
+        Err(ConfigError::invalid(
+            field,
+            n,
+            format!("must be in {lo}..={hi}"),
+        ))
     }
 }
 
@@ -87,5 +145,16 @@ mod tests {
         assert!(non_negative("x", f64::NAN).is_err());
         assert!(finite("x", f64::INFINITY).is_err());
         assert_eq!(non_negative("x", 0.0).unwrap(), 0.0);
+        let e = in_range("mpc.dt_s", 1e-9, 0.1, 60.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "invalid mpc.dt_s = 1e-9: must be in [0.1, 60]"
+        );
+        assert_eq!(show(1e308), "1e308");
+        assert_eq!(show(-3.0), "-3");
+        assert!(in_range("x", f64::NAN, 0.0, 1.0).is_err());
+        assert!(positive_at_most("x", 0.0, 1.0).is_err());
+        assert!(positive_at_most("x", 1.0, 1.0).is_ok());
+        assert!(count_in_range("x", 0, 1, 3).is_err());
     }
 }

@@ -197,6 +197,16 @@ fn bad_cli_values_fail_cleanly() {
         j.to_str().unwrap(),
     ]);
     assert_clean_failure(&out, &["outside the map"]);
+    let out = run(&[
+        "mpc-step",
+        "--time",
+        "0",
+        "--state",
+        "461.07,66.67,0.12,1e300",
+        "--json",
+        j.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, &["--state", "1e300", "m ASL"]);
     let out = run(&["simulate", "--trials", "0"]);
     assert_clean_failure(&out, &["--trials"]);
 }

@@ -282,6 +282,15 @@ fn check_state(sc: &Scenario, field: &'static str, s: &UavState) -> Result<(), A
             message: format!("state {s:?} must be finite"),
         });
     }
+    if !(-1000.0..=30_000.0).contains(&s.h_asl_m) {
+        return Err(AppError::Argument {
+            field,
+            message: format!(
+                "altitude {} m ASL is outside [-1000, 30000] m",
+                crate::config::show(s.h_asl_m)
+            ),
+        });
+    }
     if !sc.terrain.contains(s.r, s.c) {
         return Err(AppError::Argument {
             field,

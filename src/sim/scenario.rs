@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, finite, non_negative, positive};
+use crate::config::{
+    ConfigError, count_in_range, finite, in_range, non_negative, positive, positive_at_most,
+};
 use crate::geo::MapPoint;
 use crate::kinematics::{AltitudeModel, UavLimits, UavState};
 use crate::mpc::{Control, MpcInput, MpcParams};
@@ -261,6 +263,9 @@ pub fn resolve_data_file(file: &Path, data_dir: Option<&Path>) -> Result<PathBuf
     }
 }
 
+/// Most radars a scenario may have (each adds LOS tests to every MPC check).
+pub const MAX_RADARS: usize = 256;
+
 impl Scenario {
     /// A Risk-A* request on this scenario's terrain, detection model, limits and altitude
     /// model, from `start` at `start_time_s` [s] to `goal` `(r, c)` at `goal_agl_m` [m AGL].
@@ -392,11 +397,12 @@ impl Scenario {
         let terrain = terrain.with_los_mode(raw.terrain.los);
         let u = &raw.uav;
         let limits = UavLimits {
-            speed_mps: positive("uav.speed_kmh", u.speed_kmh)? / 3.6,
-            omega_max_rad_s: positive("uav.omega_max_deg_s", u.omega_max_deg_s)?.to_radians(),
-            vz_max_mps: positive("uav.vz_max_m_s", u.vz_max_m_s)?,
-            h_min_agl_m: non_negative("uav.h_min_agl_m", u.h_min_agl_m)?,
-            h_max_agl_m: positive("uav.h_max_agl_m", u.h_max_agl_m)?,
+            speed_mps: positive_at_most("uav.speed_kmh", u.speed_kmh, 3000.0)? / 3.6,
+            omega_max_rad_s: positive_at_most("uav.omega_max_deg_s", u.omega_max_deg_s, 180.0)?
+                .to_radians(),
+            vz_max_mps: positive_at_most("uav.vz_max_m_s", u.vz_max_m_s, 200.0)?,
+            h_min_agl_m: in_range("uav.h_min_agl_m", u.h_min_agl_m, 0.0, 10_000.0)?,
+            h_max_agl_m: positive_at_most("uav.h_max_agl_m", u.h_max_agl_m, 20_000.0)?,
         };
         if limits.h_max_agl_m <= limits.h_min_agl_m {
             return Err(ConfigError::invalid(
@@ -468,19 +474,32 @@ impl Scenario {
             h_asl_m: terrain.elevation(sr, sc) + m.start.agl_m,
         };
 
-        if raw.radars.is_empty() {
-            return Err(ConfigError::invalid(
-                "radars",
-                "[]",
-                "at least one radar is required",
-            ));
+        count_in_range("radars (count)", raw.radars.len(), 1, MAX_RADARS)?;
+        let mut seen = std::collections::BTreeSet::new();
+        for (i, r) in raw.radars.iter().enumerate() {
+            let id = r.id.trim();
+            if id.is_empty() || id == "~" || id.eq_ignore_ascii_case("null") {
+                return Err(ConfigError::invalid(
+                    format!("radars[{i}].id"),
+                    format!("{:?}", r.id),
+                    "a radar needs a non-empty id",
+                ));
+            }
+            if !seen.insert(id.to_string()) {
+                return Err(ConfigError::invalid(
+                    format!("radars[{i}].id"),
+                    format!("{:?}", r.id),
+                    "duplicate radar id",
+                ));
+            }
         }
         let mut radars = Vec::with_capacity(raw.radars.len());
         for (i, r) in raw.radars.iter().enumerate() {
             let f = |k: &str| format!("radars[{i}].{k}");
-            non_negative(&f("antenna_agl_m"), r.antenna_agl_m)?;
-            positive(&f("speed_m_s"), r.speed_m_s)?;
-            finite(&f("start_offset_m"), r.start_offset_m)?;
+            in_range(&f("antenna_agl_m"), r.antenna_agl_m, 0.0, 1000.0)?;
+            positive_at_most(&f("speed_m_s"), r.speed_m_s, 1000.0)?;
+            in_range(&f("start_offset_m"), r.start_offset_m, -1e7, 1e7)?;
+            count_in_range(&f("route (waypoints)"), r.route.len(), 2, 10_000)?;
             if r.route.len() < 2 {
                 return Err(ConfigError::invalid(
                     f("route"),
@@ -515,28 +534,32 @@ impl Scenario {
             });
         }
         let pr = &raw.patrol_randomization;
-        non_negative(
+        in_range(
             "patrol_randomization.waypoint_jitter_m",
             pr.waypoint_jitter_m,
+            0.0,
+            100_000.0,
         )?;
-        non_negative("patrol_randomization.dwell_max_s", pr.dwell_max_s)?;
-        non_negative(
+        in_range(
+            "patrol_randomization.dwell_max_s",
+            pr.dwell_max_s,
+            0.0,
+            86_400.0,
+        )?;
+        in_range(
             "patrol_randomization.start_phase_max_m",
             pr.start_phase_max_m,
+            0.0,
+            1e7,
         )?;
         validate_planner(&raw.planner)?;
         validate_mpc(&raw.mpc)?;
         let s = &raw.sim;
-        if !(s.sample_hz.is_finite() && s.sample_hz >= 10.0) {
-            return Err(ConfigError::invalid(
-                "sim.sample_hz",
-                s.sample_hz,
-                "must be >= 10",
-            ));
-        }
-        non_negative("sim.max_time_s", s.max_time_s)?;
-        non_negative("sim.replan_deviation_m", s.replan_deviation_m)?;
-        non_negative("sim.heatmap_agl_m", s.heatmap_agl_m)?;
+        in_range("sim.sample_hz", s.sample_hz, 10.0, 1000.0)?;
+        in_range("sim.max_time_s", s.max_time_s, 0.0, 1e6)?;
+        in_range("sim.replan_deviation_m", s.replan_deviation_m, 0.0, 1e7)?;
+        in_range("sim.heatmap_agl_m", s.heatmap_agl_m, 0.0, 20_000.0)?;
+        positive_at_most("mission.goal_radius_m", m.goal_radius_m, 1e6)?;
         Ok(Scenario {
             name: raw.name,
             terrain,
@@ -568,38 +591,41 @@ impl Scenario {
 }
 
 fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
-    positive("planner.layer_spacing_m", p.layer_spacing_m)?;
-    non_negative("planner.distance_weight", p.distance_weight)?;
-    non_negative("planner.risk_weight", p.risk_weight)?;
-    positive("planner.kappa_fraction", p.kappa_fraction)?;
-    positive("planner.prune_fraction", p.prune_fraction)?;
-    positive("planner.max_time_s", p.max_time_s)?;
-    positive("planner.resample_step_m", p.resample_step_m)?;
-    positive("planner.forecast_step_s", p.forecast_step_s)?;
-    non_negative("planner.edge_radar_spacing_m", p.edge_radar_spacing_m)?;
-    non_negative("planner.masking_margin_m", p.masking_margin_m)?;
-    non_negative("planner.start_escape_m", p.start_escape_m)?;
-    if p.max_expansions == 0 {
-        return Err(ConfigError::invalid(
-            "planner.max_expansions",
-            0,
-            "must be > 0",
-        ));
+    in_range("planner.layer_spacing_m", p.layer_spacing_m, 0.5, 1000.0)?;
+    count_in_range("planner.downsample", p.downsample, 0, 256)?;
+    in_range("planner.distance_weight", p.distance_weight, 0.0, 1e6)?;
+    in_range("planner.risk_weight", p.risk_weight, 0.0, 1e12)?;
+    positive_at_most("planner.kappa_fraction", p.kappa_fraction, 100.0)?;
+    positive_at_most("planner.prune_fraction", p.prune_fraction, 1.0)?;
+    positive_at_most("planner.max_time_s", p.max_time_s, 86_400.0)?;
+    in_range("planner.resample_step_m", p.resample_step_m, 1.0, 10_000.0)?;
+    in_range("planner.forecast_step_s", p.forecast_step_s, 0.01, 600.0)?;
+    // 0 = nodes only (the paper); otherwise at least 1 m between checks.
+    if p.edge_radar_spacing_m != 0.0 {
+        in_range(
+            "planner.edge_radar_spacing_m",
+            p.edge_radar_spacing_m,
+            1.0,
+            100_000.0,
+        )?;
     }
+    in_range("planner.masking_margin_m", p.masking_margin_m, 0.0, 1000.0)?;
+    in_range("planner.start_escape_m", p.start_escape_m, 0.0, 1e6)?;
+    count_in_range("planner.max_expansions", p.max_expansions, 1, 2_000_000_000)?;
+    positive_at_most("planner.climb_fraction", p.climb_fraction, 1.0)?;
+    positive_at_most("planner.turn_rate_fraction", p.turn_rate_fraction, 1.0)?;
     Ok(())
 }
 
 fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
-    positive("mpc.dt_s", p.dt_s)?;
-    if p.n1 == 0 || p.n2 == 0 {
-        return Err(ConfigError::invalid(
-            "mpc.n1/n2",
-            format!("{}/{}", p.n1, p.n2),
-            "both segments need >= 1 step",
-        ));
-    }
+    in_range("mpc.dt_s", p.dt_s, 0.1, 60.0)?;
+    count_in_range("mpc.n1", p.n1, 1, 100)?;
+    count_in_range("mpc.n2", p.n2, 1, 100)?;
     for (name, g) in [("mpc.grid", p.grid), ("mpc.stall_grid", p.stall_grid)] {
-        if g.n_omega == 0 || g.n_vz == 0 || g.pairs() > 400 {
+        // Each count bounded first: the pair count must not wrap.
+        count_in_range(&format!("{name}.n_omega"), g.n_omega, 1, 400)?;
+        count_in_range(&format!("{name}.n_vz"), g.n_vz, 1, 400)?;
+        if g.pairs() > 400 {
             return Err(ConfigError::invalid(
                 name,
                 format!("{} x {}", g.n_omega, g.n_vz),
@@ -607,14 +633,37 @@ fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
             ));
         }
     }
-    positive("mpc.max_check_spacing_m", p.max_check_spacing_m)?;
-    non_negative("mpc.h_ref_agl_m", p.h_ref_agl_m)?;
-    positive("mpc.kappa_fraction", p.kappa_fraction)?;
-    positive("mpc.hard_fraction", p.hard_fraction)?;
-    non_negative("mpc.masking_margin_m", p.masking_margin_m)?;
-    non_negative("mpc.agl_margin_m", p.agl_margin_m)?;
-    non_negative("mpc.lookahead_m", p.lookahead_m)?;
-    non_negative("mpc.stall_radius_m", p.stall_radius_m)?;
+    in_range(
+        "mpc.max_check_spacing_m",
+        p.max_check_spacing_m,
+        1.0,
+        100_000.0,
+    )?;
+    in_range("mpc.h_ref_agl_m", p.h_ref_agl_m, 0.0, 20_000.0)?;
+    positive_at_most("mpc.kappa_fraction", p.kappa_fraction, 100.0)?;
+    positive_at_most("mpc.hard_fraction", p.hard_fraction, 1.0)?;
+    in_range("mpc.masking_margin_m", p.masking_margin_m, 0.0, 1000.0)?;
+    in_range("mpc.agl_margin_m", p.agl_margin_m, 0.0, 1000.0)?;
+    in_range("mpc.lookahead_m", p.lookahead_m, 0.0, 1e6)?;
+    in_range("mpc.stall_radius_m", p.stall_radius_m, 0.0, 1e6)?;
+    count_in_range("mpc.stall.window_updates", p.stall.window_updates, 1, 1000)?;
+    in_range(
+        "mpc.stall.min_progress_fraction",
+        p.stall.min_progress_fraction,
+        0.0,
+        1.0,
+    )?;
+    let tf = &p.terrain_follow;
+    in_range("mpc.terrain_follow.min_agl_m", tf.min_agl_m, 0.0, 20_000.0)?;
+    in_range(
+        "mpc.terrain_follow.max_agl_m",
+        tf.max_agl_m,
+        tf.min_agl_m,
+        20_000.0,
+    )?;
+    in_range("mpc.terrain_follow.lookahead_s", tf.lookahead_s, 0.0, 600.0)?;
+    positive_at_most("mpc.pursuit_distance_m", p.pursuit_distance_m, 1e6)?;
+    in_range("mpc.band_check_hz", p.band_check_hz, 0.1, 1000.0)?;
     let w = &p.weights;
     for (k, v) in [
         ("tracking", w.tracking),
@@ -626,8 +675,9 @@ fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
         ("risk", w.risk),
         ("terminal", w.terminal),
         ("stall", w.stall),
+        ("ceiling", w.ceiling),
     ] {
-        non_negative(&format!("mpc.weights.{k}"), v)?;
+        in_range(&format!("mpc.weights.{k}"), v, 0.0, 1e12)?;
     }
     Ok(())
 }

@@ -102,6 +102,39 @@ pub enum DemError {
         /// The policy limit.
         max: usize,
     },
+    /// More cells than [`MAX_CELLS`] (declared, or after resampling to square cells).
+    #[error("DEM {path}: {rows} x {cols} = {cells} cells exceeds the limit of {max} cells{after}")]
+    TooLarge {
+        /// File path.
+        path: PathBuf,
+        /// Rows.
+        rows: usize,
+        /// Columns.
+        cols: usize,
+        /// `rows · cols`.
+        cells: u128,
+        /// The limit.
+        max: usize,
+        /// Empty, or where the size comes from.
+        after: &'static str,
+    },
+    /// Elevations outside the range any terrain on Earth has (a wrong sample format, units or
+    /// an unflagged no-data value).
+    #[error(
+        "DEM {path}: elevations span [{min}, {max}] m, outside the plausible [{lo}, {hi}] m (wrong BitsPerSample, SampleFormat or units, or an untagged no-data value?)"
+    )]
+    ImplausibleElevation {
+        /// File path.
+        path: PathBuf,
+        /// Lowest elevation [m].
+        min: f64,
+        /// Highest elevation [m].
+        max: f64,
+        /// Plausible lower bound [m].
+        lo: f64,
+        /// Plausible upper bound [m].
+        hi: f64,
+    },
     /// Fewer than 2x2 samples.
     #[error("DEM too small: {rows} x {cols} (need at least 2 x 2)")]
     TooSmall {
@@ -180,6 +213,40 @@ const GEOKEY_PROJECTED_TYPE: u16 = 3072;
 const GEOKEY_PROJ_LINEAR_UNITS: u16 = 3076;
 const USER_DEFINED: u16 = 32767;
 
+/// Most cells a DEM may have, declared or after resampling to square cells: 10⁸ (a 1° tile at
+/// 1 arc-second is 1.3·10⁷). Bounds the decoder's buffers and the terrain's memory
+/// (~1.2 GB at the limit).
+pub const MAX_CELLS: usize = 100_000_000;
+
+/// Plausible elevations on Earth [m]: below the Dead Sea shore (−430 m) and bathymetry-free
+/// DEMs' sinks, above Everest (8849 m).
+pub const ELEVATION_RANGE_M: (f64, f64) = (-1000.0, 9000.0);
+
+/// Plausible pixel sizes [m] after converting degrees: 1 cm to 100 km.
+const PIXEL_RANGE_M: (f64, f64) = (0.01, 100_000.0);
+
+/// The decoder's limits: the largest image allowed as 64-bit samples; tag values (GeoKeys,
+/// tiepoints) stay small.
+fn decoder_limits() -> Limits {
+    let mut l = Limits::default();
+    l.decoding_buffer_size = MAX_CELLS * 8;
+    l.ifd_value_size = 1 << 20;
+    l.intermediate_buffer_size = 1 << 28;
+    l
+}
+
+fn too_large(path: &Path, rows: usize, cols: usize, after: &'static str) -> Option<DemError> {
+    let cells = rows as u128 * cols as u128;
+    (cells > MAX_CELLS as u128).then(|| DemError::TooLarge {
+        path: path.to_path_buf(),
+        rows,
+        cols,
+        cells,
+        max: MAX_CELLS,
+        after,
+    })
+}
+
 /// Reads a GeoTIFF DEM into a [`Terrain`] (see the module docs for formats and policies).
 pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemError> {
     let p = || path.to_path_buf();
@@ -189,12 +256,18 @@ pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemEr
             path: p(),
             detail: e.to_string(),
         })?
-        .with_limits(Limits::unlimited());
+        .with_limits(decoder_limits());
     let (width, height) = dec.dimensions().map_err(|e| DemError::Decode {
         path: p(),
         detail: e.to_string(),
     })?;
     let (cols, rows) = (width as usize, height as usize);
+    if rows < 2 || cols < 2 {
+        return Err(DemError::TooSmall { rows, cols });
+    }
+    if let Some(e) = too_large(path, rows, cols, "") {
+        return Err(e);
+    }
     match dec.colortype() {
         Ok(tiff::ColorType::Gray(_)) => {}
         Ok(other) => {
@@ -394,6 +467,36 @@ pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemEr
             .map(u32::from);
         (sx, sy, CrsKind::Projected { epsg }, x00, y00)
     };
+    for (field, v) in [("pixel width [m]", dx_m), ("pixel height [m]", dy_m)] {
+        if !(v.is_finite() && (PIXEL_RANGE_M.0..=PIXEL_RANGE_M.1).contains(&v)) {
+            return Err(DemError::BadGeoreference {
+                path: p(),
+                field,
+                value: format!(
+                    "{v} (plausible: {} to {} m)",
+                    PIXEL_RANGE_M.0, PIXEL_RANGE_M.1
+                ),
+            });
+        }
+    }
+    let (lo, hi) = z
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if lo < ELEVATION_RANGE_M.0 || hi > ELEVATION_RANGE_M.1 {
+        return Err(DemError::ImplausibleElevation {
+            path: p(),
+            min: lo,
+            max: hi,
+            lo: ELEVATION_RANGE_M.0,
+            hi: ELEVATION_RANGE_M.1,
+        });
+    }
+    let (rows2, cols2) = square_dims(rows, cols, dy_m, dx_m);
+    if let Some(e) = too_large(path, rows2, cols2, " after resampling to square cells") {
+        return Err(e);
+    }
     let (z, rows2, cols2, s) = resample_to_square(z, rows, cols, dy_m, dx_m);
     let georef = Georef {
         crs,
@@ -431,8 +534,24 @@ fn metres_per_degree(lat_deg: f64) -> (f64, f64) {
     (m_lat, m_lon)
 }
 
-/// Resamples a grid with pixel sizes `dy` x `dx` [m] onto a square grid of `min(dx, dy)`.
-/// Returns the grid unchanged when the pixels are square within 0.1 %.
+/// Whether pixels of `dy` x `dx` [m] count as square (within 0.1 %).
+fn is_square(dy: f64, dx: f64) -> bool {
+    ((dx - dy) / dx).abs() < 1e-3
+}
+
+/// Dimensions of the square grid [`resample_to_square`] makes (rows, cols ≥ 2).
+fn square_dims(rows: usize, cols: usize, dy: f64, dx: f64) -> (usize, usize) {
+    if is_square(dy, dx) {
+        return (rows, cols);
+    }
+    let s = dx.min(dy);
+    let n =
+        |k: usize, d: f64| ((((k - 1) as f64 * d / s).floor() as usize).saturating_add(1)).max(2);
+    (n(rows, dy), n(cols, dx))
+}
+
+/// Resamples a grid (rows, cols ≥ 2) with pixel sizes `dy` x `dx` [m] onto a square grid of
+/// `min(dx, dy)`. Returns the grid unchanged when the pixels are square within 0.1 %.
 fn resample_to_square(
     z: Vec<f64>,
     rows: usize,
@@ -440,12 +559,11 @@ fn resample_to_square(
     dy: f64,
     dx: f64,
 ) -> (Vec<f64>, usize, usize, f64) {
-    if ((dx - dy) / dx).abs() < 1e-3 {
+    if is_square(dy, dx) {
         return (z, rows, cols, dx);
     }
     let s = dx.min(dy);
-    let rows2 = (((rows - 1) as f64 * dy / s).floor() as usize + 1).max(2);
-    let cols2 = (((cols - 1) as f64 * dx / s).floor() as usize + 1).max(2);
+    let (rows2, cols2) = square_dims(rows, cols, dy, dx);
     let mut out = Vec::with_capacity(rows2 * cols2);
     for i in 0..rows2 {
         let r = (i as f64 * s / dy).min((rows - 1) as f64);

@@ -9,7 +9,8 @@ mod synthetic;
 
 pub use bounds::{TerrainBounds, arc_pad_cells};
 pub use geotiff::{
-    DemError, DemSampleFormat, NodataPolicy, WriteCompression, read_geotiff, write_geotiff,
+    DemError, DemSampleFormat, ELEVATION_RANGE_M, MAX_CELLS, NodataPolicy, WriteCompression,
+    read_geotiff, write_geotiff,
 };
 pub use synthetic::{SyntheticTerrain, SyntheticTerrainError};
 

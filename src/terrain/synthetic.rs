@@ -129,23 +129,64 @@ impl SyntheticTerrain {
         if !(2..=20_000).contains(&self.cols) {
             return bad("cols", self.cols.to_string());
         }
+        if self.rows * self.cols > super::MAX_CELLS {
+            return bad(
+                "rows",
+                format!(
+                    "{} x {} cells (limit {})",
+                    self.rows,
+                    self.cols,
+                    super::MAX_CELLS
+                ),
+            );
+        }
+        if !(self.cell_size_m.is_finite() && (0.1..=10_000.0).contains(&self.cell_size_m)) {
+            return bad(
+                "cell_size_m",
+                format!("{} (need 0.1 to 10000 m)", self.cell_size_m),
+            );
+        }
         for (f, v) in [
-            ("cell_size_m", self.cell_size_m),
             ("valley_wall_width_m", self.valley_wall_width_m),
             ("meander_wavelength_m", self.meander_wavelength_m),
-            ("noise_wavelength_m", self.noise_wavelength_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(f, v.to_string());
             }
+        }
+        // The finest noise octave has a lattice spacing of noise_wavelength_m / 32: at least
+        // half a cell, so the lattices stay within 4 x the grid's size.
+        if !(self.noise_wavelength_m.is_finite()
+            && self.noise_wavelength_m >= 16.0 * self.cell_size_m)
+        {
+            return bad(
+                "noise_wavelength_m",
+                format!(
+                    "{} (need >= 16 x cell_size_m = {} m)",
+                    self.noise_wavelength_m,
+                    16.0 * self.cell_size_m
+                ),
+            );
         }
         for (f, v) in [
             ("relief_m", self.relief_m),
             ("valley_floor_half_width_m", self.valley_floor_half_width_m),
             ("meander_amplitude_m", self.meander_amplitude_m),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(f, v.to_string());
+            if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
+                return bad(f, format!("{v} (need 0 to 1e6 m)"));
+            }
+        }
+        let (lo, hi) = super::ELEVATION_RANGE_M;
+        for (f, v) in [
+            ("plain_elevation_m", self.plain_elevation_m),
+            (
+                "plain_elevation_m + relief_m",
+                self.plain_elevation_m + self.relief_m,
+            ),
+        ] {
+            if !(lo..=hi).contains(&v) {
+                return bad(f, format!("{v} (plausible elevations: {lo} to {hi} m)"));
             }
         }
         if !self.plain_elevation_m.is_finite() {
@@ -164,7 +205,7 @@ impl SyntheticTerrain {
         {
             return bad("valley_y_frac", v.to_string());
         }
-        if self.valley_floor_m.iter().any(|v| !v.is_finite()) {
+        if self.valley_floor_m.iter().any(|v| !(lo..=hi).contains(v)) {
             return bad("valley_floor_m", format!("{:?}", self.valley_floor_m));
         }
         Ok(())
