@@ -141,7 +141,7 @@ fn sections_that_set_run_time_or_memory_are_bounded() {
 
 #[test]
 fn too_many_radars_are_refused_before_any_work() {
-    let mut yaml = DEFAULT_SCENARIO_YAML.replacen("radars:\n", "radars:\n", 1);
+    let mut yaml = DEFAULT_SCENARIO_YAML.to_string();
     let block = "  - id: r{k}\n    route: [[6000.0, 33500.0], [16000.0, 34000.0]]\n";
     let at = yaml.find("patrol_randomization:").unwrap();
     let extra: String = (0..1000)
