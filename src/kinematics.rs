@@ -194,6 +194,17 @@ mod tests {
         }
     }
 
+    /// One step of `(ω, v_z, Δt)` with `(model, integration)`.
+    fn fly(
+        s0: &UavState,
+        (w, vz, dt): (f64, f64, f64),
+        t: &Terrain,
+        lim: &UavLimits,
+        (model, integration): (AltitudeModel, Integration),
+    ) -> (UavState, AltitudeUpdate) {
+        step(s0, w, vz, dt, t, lim, model, integration)
+    }
+
     fn limits_150() -> UavLimits {
         UavLimits {
             speed_mps: 150.0,
@@ -222,15 +233,12 @@ mod tests {
         let t = flat(100.0);
         let lim = limits_150();
         let s0 = at_50(180.0);
-        let (s1, alt) = step(
+        let (s1, alt) = fly(
             &s0,
-            PI / 4.0,
-            5.0,
-            2.0,
+            (PI / 4.0, 5.0, 2.0),
             &t,
             &lim,
-            AltitudeModel::Strict,
-            Integration::Euler,
+            (AltitudeModel::Strict, Integration::Euler),
         );
         assert!((s1.psi_rad - FRAC_PI_2).abs() < 1e-12);
         assert!((s1.r - 60.0).abs() < 1e-9 && (s1.c - 50.0).abs() < 1e-9);
@@ -248,15 +256,12 @@ mod tests {
         let t = flat(0.0);
         let lim = limits_150();
         let s0 = at_50(80.0);
-        let (s1, _) = step(
+        let (s1, _) = fly(
             &s0,
-            PI / 4.0,
-            0.0,
-            2.0,
+            (PI / 4.0, 0.0, 2.0),
             &t,
             &lim,
-            AltitudeModel::Clip,
-            Integration::Arc,
+            (AltitudeModel::Clip, Integration::Arc),
         );
         let radius_cells = 150.0 / (PI / 4.0) / 30.0;
         assert!(
@@ -272,26 +277,20 @@ mod tests {
         let t = flat(300.0);
         let lim = UavLimits::default();
         let s0 = at_50(180.0);
-        let (c1, ca) = step(
+        let (c1, ca) = fly(
             &s0,
-            0.0,
-            0.0,
-            3.0,
+            (0.0, 0.0, 3.0),
             &t,
             &lim,
-            AltitudeModel::Clip,
-            Integration::Euler,
+            (AltitudeModel::Clip, Integration::Euler),
         );
         assert!((c1.h_asl_m - 335.0).abs() < 1e-12 && !ca.violation);
-        let (s1, sa) = step(
+        let (s1, sa) = fly(
             &s0,
-            0.0,
-            0.0,
-            3.0,
+            (0.0, 0.0, 3.0),
             &t,
             &lim,
-            AltitudeModel::Strict,
-            Integration::Euler,
+            (AltitudeModel::Strict, Integration::Euler),
         );
         assert!(
             (s1.h_asl_m - 180.0).abs() < 1e-12
@@ -299,15 +298,12 @@ mod tests {
                 && (sa.h_agl_m + 120.0).abs() < 1e-12
         );
         // Controls are saturated to the limits.
-        let (s2, _) = step(
+        let (s2, _) = fly(
             &s0,
-            10.0,
-            0.0,
-            1.0,
+            (10.0, 0.0, 1.0),
             &t,
             &lim,
-            AltitudeModel::Clip,
-            Integration::Euler,
+            (AltitudeModel::Clip, Integration::Euler),
         );
         assert!((s2.psi_rad - lim.omega_max_rad_s).abs() < 1e-12);
     }

@@ -555,18 +555,23 @@ impl Mpc {
         // First segments (shared by every rollout that starts with them), in groups of one
         // heading rate (the same horizontal track: terrain bounds shared).
         let (n_omega, n_vz) = (n_h, grid.n_vz);
-        first_segments(
-            &mut self.first,
-            &ctx,
-            &state,
-            controls,
-            n_vz,
-            p.n1,
-            u_prev,
-            false,
-            0,
-            p.share_los,
-        );
+        // Every first segment into `out`: stopping at the first violation, or (`full`) every
+        // check evaluated with a LOS memo of `memo_len` entries (the fallback ranking).
+        let segments = |out: &mut Vec<SegOut>, full: bool, memo_len: usize| {
+            first_segments(
+                out,
+                &ctx,
+                &state,
+                controls,
+                n_vz,
+                p.n1,
+                u_prev,
+                full,
+                memo_len,
+                p.share_los,
+            )
+        };
+        segments(&mut self.first, false, 0);
         let first = &self.first;
         let n_evals = np * np;
         // Rollouts with the same two heading rates fly the same horizontal track (the climb
@@ -579,16 +584,26 @@ impl Mpc {
             let (ia, ib) = (gidx / n_omega, gidx % n_omega);
             (ia * n_vz + m / n_vz, ib * n_vz + m % n_vz)
         };
-        // Members from the last (highest climb) to the first: a blocked ray at a higher
-        // altitude answers every lower one (the order changes no result, only the work).
-        for_each_member(
+        // Every rollout `(a, b)` from its evaluated first segment `first[a]`, in groups that fly
+        // one horizontal track. Members from the last (highest climb) to the first: a blocked
+        // ray at a higher altitude answers every lower one (the order changes no result, only
+        // the work).
+        let each_rollout = |grouped: &mut [RolloutEval], first: &[SegOut], eval: &RolloutFn<'_>| {
+            for_each_member(
+                grouped,
+                group,
+                memo_len,
+                p.share_los,
+                |gidx, m, ev, memo, track| {
+                    let (a, b) = member(gidx, m);
+                    eval(a, b, &first[a], ev, memo, track)
+                },
+            )
+        };
+        each_rollout(
             &mut self.grouped[..n_evals],
-            group,
-            memo_len,
-            p.share_los,
-            |gidx, m, ev, memo, track| {
-                let (a, b) = member(gidx, m);
-                let fa = &first[a];
+            first,
+            &|a, b, fa, ev, memo, track| {
                 *ev = RolloutEval {
                     first: a,
                     second: b,
@@ -684,27 +699,12 @@ impl Mpc {
                 // band/map violations, cost, index; if none is terrain-safe, the one with the
                 // highest clearance bound (the climb-out). First segments are evaluated once
                 // each (in groups of one heading rate), then every rollout's second segment.
-                first_segments(
-                    &mut self.first_full,
-                    &ctx,
-                    &state,
-                    controls,
-                    n_vz,
-                    p.n1,
-                    u_prev,
-                    true,
-                    memo_len,
-                    p.share_los,
-                );
+                segments(&mut self.first_full, true, memo_len);
                 let first_full = &self.first_full;
-                for_each_member(
+                each_rollout(
                     &mut self.grouped[..n_evals],
-                    group,
-                    memo_len,
-                    p.share_los,
-                    |gidx, m, ev, memo, track| {
-                        let (a, b) = member(gidx, m);
-                        let fa = &first_full[a];
+                    first_full,
+                    &|_, b, fa, ev, memo, track| {
                         let sb = ctx.propagate_after(
                             fa,
                             (p.n1, p.n2),
@@ -888,6 +888,11 @@ fn first_segments(
 type Scratch = (Vec<LosMemo>, TerrainTrack);
 
 /// Runs `eval(group, member, item, memo, track)` for every item of `items` in groups of
+/// Scores rollout `(a, b)` from its first segment into the evaluation, with the group's LOS memo
+/// and terrain track.
+type RolloutFn<'f> =
+    dyn Fn(usize, usize, &SegOut, &mut RolloutEval, &mut [LosMemo], &mut TerrainTrack) + Sync + 'f;
+
 /// The workspaces shared by the rollouts of one horizontal track.
 fn shared<'x>(memo: &'x mut [LosMemo], track: &'x mut TerrainTrack) -> PropagateIo<'x> {
     PropagateIo {

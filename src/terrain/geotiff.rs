@@ -249,9 +249,22 @@ fn too_large(path: &Path, rows: usize, cols: usize, after: &'static str) -> Opti
 
 /// Reads a GeoTIFF DEM into a [`Terrain`] (see the module docs for formats and policies).
 pub fn read_geotiff(path: &Path, policy: &NodataPolicy) -> Result<Terrain, DemError> {
+    let file = File::open(path).map_err(|source| DemError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    read_geotiff_from(BufReader::new(file), path, policy)
+}
+
+/// [`read_geotiff`] from any seekable reader (`path` names it in errors): the same checks,
+/// limits and policies.
+pub fn read_geotiff_from<R: std::io::Read + std::io::Seek>(
+    reader: R,
+    path: &Path,
+    policy: &NodataPolicy,
+) -> Result<Terrain, DemError> {
     let p = || path.to_path_buf();
-    let file = File::open(path).map_err(|source| DemError::Io { path: p(), source })?;
-    let mut dec = Decoder::new(BufReader::new(file))
+    let mut dec = Decoder::new(reader)
         .map_err(|e| DemError::NotTiff {
             path: p(),
             detail: e.to_string(),
