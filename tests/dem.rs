@@ -272,7 +272,14 @@ fn nodata_small_voids_filled_large_refused() {
     }
     let p2 = dir.path().join("large.tif");
     write_with_nodata(&p2, &z2, 20, 20, "-9999");
-    let e = read_geotiff(&p2, &NodataPolicy { max_fill_cells: 50 }).unwrap_err();
+    let e = read_geotiff(
+        &p2,
+        &NodataPolicy {
+            max_fill_cells: 50,
+            ..NodataPolicy::default()
+        },
+    )
+    .unwrap_err();
     assert!(
         matches!(e, DemError::VoidTooLarge { cells: 100, .. }),
         "{e}"

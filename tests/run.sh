@@ -2,8 +2,11 @@
 # Runs every check and test of the project: Rust (fmt, clippy, unit/integration/property tests,
 # doc tests, benches compile) and the ROS 2 tests against a real rclpy peer (tests/ros/run.sh:
 # creates the Python venv from PyPI on first use, needs python3.11 or 3.12, cmake via pip, a C
-# compiler, and root for `unshare -n`). Installs rustfmt/clippy if rustup is present and they
-# are missing. RISK_GUIDANCE_SKIP_ROS=1 skips the ROS part (not allowed with CI=true).
+# compiler, and root for `unshare -n`), and a short fuzz run of every cargo-fuzz target
+# (tests/fuzz/smoke.sh: installs cargo-fuzz from crates.io when missing; nightly, or stable with
+# RUSTC_BOOTSTRAP=1). Installs rustfmt/clippy if rustup is present and they are missing.
+# RISK_GUIDANCE_SKIP_FUZZ=1 skips the fuzz smoke, RISK_GUIDANCE_SKIP_ROS=1 the ROS part (neither
+# is allowed with CI=true).
 # The real-DEM tests read ../shared/data/dem (or $RISK_GUIDANCE_DATA_DIR); with CI=true their
 # absence is a failure, otherwise they are skipped with a printed reason.
 set -euo pipefail
@@ -30,6 +33,12 @@ echo "== doc tests"
 cargo test --release --locked --doc
 echo "== benches compile"
 cargo bench --locked --no-run
+if [ "${RISK_GUIDANCE_SKIP_FUZZ:-0}" = "1" ] && [ "${CI:-}" != "true" ]; then
+  echo "== fuzz smoke skipped (RISK_GUIDANCE_SKIP_FUZZ=1)"
+else
+  echo "== fuzz smoke (cargo fuzz, 4 targets x 25 s)"
+  tests/fuzz/smoke.sh 25
+fi
 if [ "${RISK_GUIDANCE_SKIP_ROS:-0}" = "1" ] && [ "${CI:-}" != "true" ]; then
   echo "== ROS 2 tests skipped (RISK_GUIDANCE_SKIP_ROS=1)"
 else

@@ -356,6 +356,7 @@ impl Scenario {
     ) -> Result<Scenario, ConfigError> {
         let policy = NodataPolicy {
             max_fill_cells: raw.terrain.nodata_max_fill_cells,
+            ..NodataPolicy::default()
         };
         let load_dem = |f: &Path| -> Result<(Terrain, String), ConfigError> {
             let p = resolve_data_file(f, data_dir)?;

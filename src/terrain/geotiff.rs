@@ -175,18 +175,22 @@ pub enum DemError {
     },
 }
 
-/// What to do with no-data voids.
+/// How a DEM is read: what to do with no-data voids, and how large it may be.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodataPolicy {
     /// Largest void (4-connected cells) that is filled from its neighbours; larger voids are
     /// refused. Default 256 cells (0.23 km² at 30 m).
     pub max_fill_cells: usize,
+    /// Most cells the DEM may have, declared or after resampling (default and upper bound
+    /// [`MAX_CELLS`]); a larger one is refused before any image data is decoded.
+    pub max_cells: usize,
 }
 
 impl Default for NodataPolicy {
     fn default() -> Self {
         NodataPolicy {
             max_fill_cells: 256,
+            max_cells: MAX_CELLS,
         }
     }
 }
@@ -227,22 +231,27 @@ const PIXEL_RANGE_M: (f64, f64) = (0.01, 100_000.0);
 
 /// The decoder's limits: the largest image allowed as 64-bit samples; tag values (GeoKeys,
 /// tiepoints) stay small.
-fn decoder_limits() -> Limits {
+fn decoder_limits(max_cells: usize) -> Limits {
     let mut l = Limits::default();
-    l.decoding_buffer_size = MAX_CELLS * 8;
+    l.decoding_buffer_size = max_cells.saturating_mul(8);
     l.ifd_value_size = 1 << 20;
     l.intermediate_buffer_size = 1 << 28;
     l
 }
 
-fn too_large(path: &Path, rows: usize, cols: usize, after: &'static str) -> Option<DemError> {
+fn too_large(
+    path: &Path,
+    (rows, cols): (usize, usize),
+    max: usize,
+    after: &'static str,
+) -> Option<DemError> {
     let cells = rows as u128 * cols as u128;
-    (cells > MAX_CELLS as u128).then(|| DemError::TooLarge {
+    (cells > max as u128).then(|| DemError::TooLarge {
         path: path.to_path_buf(),
         rows,
         cols,
         cells,
-        max: MAX_CELLS,
+        max,
         after,
     })
 }
@@ -264,12 +273,13 @@ pub fn read_geotiff_from<R: std::io::Read + std::io::Seek>(
     policy: &NodataPolicy,
 ) -> Result<Terrain, DemError> {
     let p = || path.to_path_buf();
+    let max_cells = policy.max_cells.min(MAX_CELLS);
     let mut dec = Decoder::new(reader)
         .map_err(|e| DemError::NotTiff {
             path: p(),
             detail: e.to_string(),
         })?
-        .with_limits(decoder_limits());
+        .with_limits(decoder_limits(max_cells));
     let (width, height) = dec.dimensions().map_err(|e| DemError::Decode {
         path: p(),
         detail: e.to_string(),
@@ -278,7 +288,7 @@ pub fn read_geotiff_from<R: std::io::Read + std::io::Seek>(
     if rows < 2 || cols < 2 {
         return Err(DemError::TooSmall { rows, cols });
     }
-    if let Some(e) = too_large(path, rows, cols, "") {
+    if let Some(e) = too_large(path, (rows, cols), max_cells, "") {
         return Err(e);
     }
     match dec.colortype() {
@@ -507,7 +517,12 @@ pub fn read_geotiff_from<R: std::io::Read + std::io::Seek>(
         });
     }
     let (rows2, cols2) = square_dims(rows, cols, dy_m, dx_m);
-    if let Some(e) = too_large(path, rows2, cols2, " after resampling to square cells") {
+    if let Some(e) = too_large(
+        path,
+        (rows2, cols2),
+        max_cells,
+        " after resampling to square cells",
+    ) {
         return Err(e);
     }
     let (z, rows2, cols2, s) = resample_to_square(z, rows, cols, dy_m, dx_m);
