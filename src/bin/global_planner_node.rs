@@ -29,6 +29,7 @@ use risk_guidance::sim::Scenario;
 type Finished = (PlanJob, Result<PlanOutcome, PlanError>, f64);
 
 fn main() {
+    catch_signals().or_exit();
     let (setup, params) = setup("global_planner_node").or_exit();
     let (p, model) = PlannerNodeParams::read(params)
         .map_err(params_error)

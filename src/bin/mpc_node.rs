@@ -26,6 +26,7 @@ use risk_guidance::ros::{
 use risk_guidance::terrain::Terrain;
 
 fn main() {
+    catch_signals().or_exit();
     let (setup, params) = setup("mpc_node").or_exit();
     let (p, model) = MpcNodeParams::read(params).map_err(params_error).or_exit();
     let steps = format!(

@@ -10,7 +10,7 @@ mod synthetic;
 pub use bounds::{TerrainBounds, arc_pad_cells};
 pub use geotiff::{
     DemError, DemSampleFormat, ELEVATION_RANGE_M, MAX_CELLS, NodataPolicy, WriteCompression,
-    read_geotiff, write_geotiff,
+    read_geotiff, read_geotiff_from, write_geotiff,
 };
 pub use synthetic::{SyntheticTerrain, SyntheticTerrainError};
 

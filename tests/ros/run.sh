@@ -41,4 +41,6 @@ unshare -n bash -c '
     --export "$OUT/export" --msg-dir msg/msg --out "$OUT" ${DEM_EXPORT:+--dem-export $DEM_EXPORT} \
     --data-dir "${RISK_GUIDANCE_DATA_DIR:-$ROOT/../shared/data/dem}" \
     ${RISK_GUIDANCE_ROS_CASE:+--case $RISK_GUIDANCE_ROS_CASE}
+  echo "== clean shutdown: SIGINT and SIGTERM, 20 each, within 1 s"
+  tests/ros/signals.sh target/release config/params.yaml
 '

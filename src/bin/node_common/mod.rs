@@ -92,30 +92,51 @@ pub fn model_line(
     )
 }
 
-/// SIGINT and SIGTERM, registered once at start-up: a signal that arrives while the node is
-/// busy is kept until the loop next polls [`Shutdown::recv`] (a `ctrl_c()` future created
-/// anew in every loop iteration loses a signal that arrives between two of them).
-pub struct Shutdown {
-    interrupt: tokio::signal::unix::Signal,
-    terminate: tokio::signal::unix::Signal,
+/// Set until the node's main loop runs: a signal then exits at once.
+static STARTING: std::sync::LazyLock<Arc<std::sync::atomic::AtomicBool>> =
+    std::sync::LazyLock::new(|| Arc::new(std::sync::atomic::AtomicBool::new(true)));
+/// Set by the first SIGINT or SIGTERM once the main loop runs.
+static STOP: std::sync::LazyLock<Arc<std::sync::atomic::AtomicBool>> =
+    std::sync::LazyLock::new(|| Arc::new(std::sync::atomic::AtomicBool::new(false)));
+
+/// Catches SIGINT and SIGTERM with plain signal handlers (signal-hook), first thing in `main`:
+/// during start-up (parameters, terrain, DDS) a signal exits at once (status 128 + signal);
+/// once the main loop runs, the first one asks it to stop ([`Shutdown`]) and a second one exits
+/// at once. A node started in the background by a non-interactive shell inherits SIGINT as
+/// *ignored*; without a handler from the first instruction on, a SIGINT during start-up was
+/// lost and the node ran on (found by `tests/ros/signals.sh`).
+pub fn catch_signals() -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    for sig in [SIGINT, SIGTERM] {
+        // Handlers run in registration order.
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&STARTING))?;
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&STOP))?;
+        signal_hook::flag::register(sig, Arc::clone(&STOP))?;
+    }
+    Ok(())
 }
 
+/// The main loop's view of SIGINT / SIGTERM (see [`catch_signals`]).
+pub struct Shutdown(());
+
 impl Shutdown {
-    /// Registers the handlers.
+    /// The main loop starts: from now on a signal asks it to stop instead of exiting at once.
     pub fn new() -> Result<Self> {
-        use tokio::signal::unix::{SignalKind, signal};
-        Ok(Shutdown {
-            interrupt: signal(SignalKind::interrupt())?,
-            terminate: signal(SignalKind::terminate())?,
-        })
+        STARTING.store(false, std::sync::atomic::Ordering::SeqCst);
+        Ok(Shutdown(()))
     }
 
-    /// Completes when SIGINT or SIGTERM has arrived (since start-up or the last call).
+    /// Whether SIGINT or SIGTERM has arrived.
+    pub fn requested(&self) -> bool {
+        STOP.load(std::sync::atomic::Ordering::SeqCst)
+    }
+
+    /// Completes within 10 ms of SIGINT or SIGTERM (at once if one has already arrived).
     pub async fn recv(&mut self) {
-        tokio::select! {
-            _ = self.interrupt.recv() => log::info!("SIGINT: shutting down"),
-            _ = self.terminate.recv() => log::info!("SIGTERM: shutting down"),
+        while !self.requested() {
+            tokio::time::sleep(std::time::Duration::from_millis(10)).await;
         }
+        log::info!("SIGINT or SIGTERM: shutting down");
     }
 }
 
