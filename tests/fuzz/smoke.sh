@@ -30,7 +30,7 @@ for t in geotiff cdr_messages params_file scenario; do
   "${FUZZ[@]}" run --fuzz-dir tests/fuzz "$t" "tests/fuzz/corpus/$t" "tests/fuzz/seeds/$t" ${EXTRA[$t]} -- \
     -max_total_time="$SECS" -timeout=20 -rss_limit_mb=4096 -max_len=65536 -print_final_stats=1 \
     >"$LOG" 2>&1 || rc=$?
-  grep -E "^(#[0-9]+ +DONE|stat::number_of_executed_units|stat::peak_rss_mb|==[0-9]+== ERROR|SUMMARY|Test unit written|.*panicked)" "$LOG" || true
+  grep -E "^(#[0-9]+[[:space:]]+DONE|stat::number_of_executed_units|stat::peak_rss_mb|==[0-9]+== ERROR|SUMMARY|Test unit written|.*panicked)" "$LOG" || true
   if [ "$rc" -ne 0 ]; then
     tail -40 "$LOG"
     echo "fuzz $t: failed with exit $rc (crash input in tests/fuzz/artifacts/$t/)"
