@@ -220,28 +220,7 @@ fn unsupported_sample_format_is_refused() {
 }
 
 fn write_with_nodata(path: &std::path::Path, z: &[f32], rows: u32, cols: u32, nodata: &str) {
-    use tiff::encoder::{TiffEncoder, colortype};
-    use tiff::tags::Tag;
-    let f = std::fs::File::create(path).unwrap();
-    let mut enc = TiffEncoder::new(f).unwrap();
-    let mut img = enc.new_image::<colortype::Gray32Float>(cols, rows).unwrap();
-    img.encoder()
-        .write_tag(Tag::ModelPixelScaleTag, &[30.0f64, 30.0, 0.0][..])
-        .unwrap();
-    img.encoder()
-        .write_tag(
-            Tag::ModelTiepointTag,
-            &[0.0f64, 0.0, 0.0, 500_000.0, 4_000_000.0, 0.0][..],
-        )
-        .unwrap();
-    img.encoder()
-        .write_tag(
-            Tag::GeoKeyDirectoryTag,
-            &[1u16, 1, 0, 2, 1024, 0, 1, 1, 3072, 0, 1, 32613][..],
-        )
-        .unwrap();
-    img.encoder().write_tag(Tag::GdalNodata, nodata).unwrap();
-    img.write_data(z).unwrap();
+    common::write_f32_geotiff(path, z, (rows, cols), (30.0, 30.0), Some(nodata));
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! Hostile inputs found by mutating scenarios and DEMs: each is refused with a typed error that
 //! names the field and the value — no panic, no unbounded allocation, no unbounded run.
 
+mod common;
+
 use risk_guidance::sim::{DEFAULT_SCENARIO_YAML, Scenario};
 use risk_guidance::terrain::{DemError, NodataPolicy, read_geotiff};
 
@@ -156,27 +158,7 @@ fn too_many_radars_are_refused_before_any_work() {
 
 /// A float32 GeoTIFF (UTM 13N) of `cols` x `rows` with pixel size `(sx, sy)`.
 fn write_tiff(path: &std::path::Path, z: &[f32], rows: u32, cols: u32, sx: f64, sy: f64) {
-    use tiff::encoder::{TiffEncoder, colortype};
-    use tiff::tags::Tag;
-    let f = std::fs::File::create(path).unwrap();
-    let mut enc = TiffEncoder::new(f).unwrap();
-    let mut img = enc.new_image::<colortype::Gray32Float>(cols, rows).unwrap();
-    img.encoder()
-        .write_tag(Tag::ModelPixelScaleTag, &[sx, sy, 0.0][..])
-        .unwrap();
-    img.encoder()
-        .write_tag(
-            Tag::ModelTiepointTag,
-            &[0.0f64, 0.0, 0.0, 500_000.0, 4_000_000.0, 0.0][..],
-        )
-        .unwrap();
-    img.encoder()
-        .write_tag(
-            Tag::GeoKeyDirectoryTag,
-            &[1u16, 1, 0, 2, 1024, 0, 1, 1, 3072, 0, 1, 32613][..],
-        )
-        .unwrap();
-    img.write_data(z).unwrap();
+    common::write_f32_geotiff(path, z, (rows, cols), (sx, sy), None);
 }
 
 /// Rewrites the value of IFD entry `tag` (first IFD, little-endian TIFF) as the LONG `value`.

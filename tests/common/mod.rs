@@ -50,3 +50,38 @@ pub fn hills(
     )
     .unwrap()
 }
+
+/// Writes a float32 GeoTIFF (UTM 13N, tie point at 500000 E, 4000000 N) of `cols` x `rows`
+/// with pixel size `(sx, sy)` [m] and an optional GDAL_NODATA text.
+pub fn write_f32_geotiff(
+    path: &std::path::Path,
+    z: &[f32],
+    (rows, cols): (u32, u32),
+    (sx, sy): (f64, f64),
+    nodata: Option<&str>,
+) {
+    use tiff::encoder::{TiffEncoder, colortype};
+    use tiff::tags::Tag;
+    let f = std::fs::File::create(path).unwrap();
+    let mut enc = TiffEncoder::new(f).unwrap();
+    let mut img = enc.new_image::<colortype::Gray32Float>(cols, rows).unwrap();
+    img.encoder()
+        .write_tag(Tag::ModelPixelScaleTag, &[sx, sy, 0.0][..])
+        .unwrap();
+    img.encoder()
+        .write_tag(
+            Tag::ModelTiepointTag,
+            &[0.0f64, 0.0, 0.0, 500_000.0, 4_000_000.0, 0.0][..],
+        )
+        .unwrap();
+    img.encoder()
+        .write_tag(
+            Tag::GeoKeyDirectoryTag,
+            &[1u16, 1, 0, 2, 1024, 0, 1, 1, 3072, 0, 1, 32613][..],
+        )
+        .unwrap();
+    if let Some(nd) = nodata {
+        img.encoder().write_tag(Tag::GdalNodata, nd).unwrap();
+    }
+    img.write_data(z).unwrap();
+}
