@@ -463,7 +463,7 @@ impl Scenario {
             "start is in terrain or above the band: ",
         )?;
         in_band("mission.goal.agl_m", m.goal.agl_m, "")?;
-        positive("mission.goal_radius_m", m.goal_radius_m)?;
+        positive_at_most("mission.goal_radius_m", m.goal_radius_m, 1e6)?;
         let yaw = match m.start.heading_deg {
             Some(h) => finite("mission.start.heading_deg", h)?.to_radians(),
             None => (m.goal.y_m - m.start.y_m).atan2(m.goal.x_m - m.start.x_m),
@@ -501,13 +501,6 @@ impl Scenario {
             positive_at_most(&f("speed_m_s"), r.speed_m_s, 1000.0)?;
             in_range(&f("start_offset_m"), r.start_offset_m, -1e7, 1e7)?;
             count_in_range(&f("route (waypoints)"), r.route.len(), 2, 10_000)?;
-            if r.route.len() < 2 {
-                return Err(ConfigError::invalid(
-                    f("route"),
-                    format!("{} waypoints", r.route.len()),
-                    "need at least 2 waypoints",
-                ));
-            }
             let mut route = Vec::new();
             for (k, w) in r.route.iter().enumerate() {
                 in_map(&f(&format!("route[{k}]")), w[0], w[1])?;
@@ -560,7 +553,6 @@ impl Scenario {
         in_range("sim.max_time_s", s.max_time_s, 0.0, 1e6)?;
         in_range("sim.replan_deviation_m", s.replan_deviation_m, 0.0, 1e7)?;
         in_range("sim.heatmap_agl_m", s.heatmap_agl_m, 0.0, 20_000.0)?;
-        positive_at_most("mission.goal_radius_m", m.goal_radius_m, 1e6)?;
         Ok(Scenario {
             name: raw.name,
             terrain,
