@@ -123,8 +123,7 @@ pub fn plan_figure(
     Ok(())
 }
 
-/// An experiment's figures: box plots of T and LOS-visible time per (variant, method), and
-/// (except for the sensitivity suite) every method's executed path of trial 0.
+/// An experiment's figures: [`experiment_boxplots`] and [`experiment_paths`].
 pub fn experiment_figures(
     sc: &Scenario,
     suite: Suite,
@@ -132,6 +131,13 @@ pub fn experiment_figures(
     rows: &[ExperimentRow],
     out: &Path,
 ) -> Result<(), AppError> {
+    experiment_boxplots(rows, out)?;
+    experiment_paths(sc, suite, seed, out)
+}
+
+/// `box_total_time.png` and `box_los_visible.png`: T and LOS-visible time per (variant,
+/// method), drawn from the rows alone (so a merge of shards draws them too).
+pub fn experiment_boxplots(rows: &[ExperimentRow], out: &Path) -> Result<(), AppError> {
     let mut keys: Vec<(&str, &str)> = Vec::new();
     for r in rows {
         let k = (r.variant.as_str(), r.method.as_str());
@@ -168,6 +174,17 @@ pub fn experiment_figures(
         "LOS-visible [s]",
         &group(|r| r.los_visible_s),
     )?;
+    Ok(())
+}
+
+/// `paths.png`: every method's executed path of trial 0 (seed `seed`), flown again; nothing
+/// for the sensitivity suite (its variants change the scenario).
+pub fn experiment_paths(
+    sc: &Scenario,
+    suite: Suite,
+    seed: u64,
+    out: &Path,
+) -> Result<(), AppError> {
     if suite == Suite::Sensitivity {
         return Ok(());
     }

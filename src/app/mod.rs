@@ -17,9 +17,13 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-pub use experiment::{ExperimentOptions, ExperimentOutcome, experiment};
+pub use experiment::{
+    ExperimentOptions, ExperimentOutcome, SHARD_FORMAT, ShardManifest, experiment, experiment_merge,
+};
 pub use export::{ExportOutcome, ScenarioExport, export};
-pub use figures::{experiment_figures, plan_figure, trial_figures};
+pub use figures::{
+    experiment_boxplots, experiment_figures, experiment_paths, plan_figure, trial_figures,
+};
 pub use mpc_step::{
     HistoryUpdate, MpcStepReport, MpcStepRequest, PredictedRadar, PredictedRadars, RolloutReport,
     StepState, mpc_step, nominal_or_realized_tracks, request_from_trajectory,
@@ -56,6 +60,16 @@ pub enum AppError {
         path: PathBuf,
         /// The cause.
         source: std::io::Error,
+    },
+    /// Shard directories cannot be merged.
+    #[error("{dir}: {field}: {message}")]
+    Merge {
+        /// The shard directory at fault.
+        dir: PathBuf,
+        /// The file or manifest field.
+        field: &'static str,
+        /// Why, with the values.
+        message: String,
     },
     /// JSON could not be written.
     #[error("{path}: JSON: {source}")]

@@ -11,7 +11,7 @@ use risk_guidance::kinematics::{AltitudeModel, UavState};
 use risk_guidance::mpc::Control;
 use risk_guidance::report;
 use risk_guidance::sim::Scenario;
-use risk_guidance::sim::experiment::Suite;
+use risk_guidance::sim::experiment::{Shard, Suite};
 
 #[derive(Parser)]
 #[command(
@@ -56,6 +56,20 @@ impl ScenarioArgs {
 }
 
 #[derive(Subcommand)]
+enum ExperimentCmd {
+    /// Merges shard directories (every shard 0..N once, from one campaign) into the tables,
+    /// trials.csv and summary.json of the whole campaign.
+    Merge {
+        /// Shard directories written by `experiment --shard I/N --out DIR`.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/experiment")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
 enum Cmd {
     /// Closed-loop simulation: Risk-A* reference, MPC every control period, independent evaluation.
     Simulate {
@@ -91,11 +105,16 @@ enum Cmd {
         #[arg(long, default_value = "out/plan")]
         out: PathBuf,
     },
-    /// Experiment suites: methods compared on identical radar realizations per trial.
+    /// Experiment suites: methods compared on identical radar realizations per trial. With
+    /// --shard I/N a deterministic slice of the trials; `experiment merge DIR...` joins the
+    /// shards into the tables of the whole campaign.
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Experiment {
+        #[command(subcommand)]
+        action: Option<ExperimentCmd>,
         /// compare | ablation | sensitivity.
-        #[arg(long, value_parser = parse_suite)]
-        suite: Suite,
+        #[arg(long, value_parser = parse_suite, required = true)]
+        suite: Option<Suite>,
         #[command(flatten)]
         scenario: ScenarioArgs,
         /// Trials (radar realizations) per method.
@@ -107,6 +126,10 @@ enum Cmd {
         /// Parallel trials (0 = one per core).
         #[arg(long, default_value_t = 0)]
         jobs: usize,
+        /// Run only shard I of N (0-based): the trials k with k % N == I; writes shard.json
+        /// for `experiment merge`.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<Shard>,
         /// Output directory.
         #[arg(long, default_value = "out/experiment")]
         out: PathBuf,
@@ -197,6 +220,10 @@ fn parse_suite(s: &str) -> Result<Suite, String> {
     }
 }
 
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    Shard::parse(s).map_err(|e| format!("--shard: {e}"))
+}
+
 fn parse_altitude_model(s: &str) -> Result<AltitudeModel, String> {
     match s {
         "clip" => Ok(AltitudeModel::Clip),
@@ -278,16 +305,34 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {}", opts.out.display());
         }
         Cmd::Experiment {
+            action: Some(ExperimentCmd::Merge { dirs, out }),
+            ..
+        } => {
+            let o = app::experiment_merge(&dirs, &out)?;
+            println!("{}", o.markdown);
+            println!(
+                "merged {} shards ({} rows) in {:.1} s; wrote {}",
+                dirs.len(),
+                o.rows.len(),
+                o.wall_s,
+                out.display()
+            );
+        }
+        Cmd::Experiment {
+            action: None,
             suite,
             scenario,
             trials,
             seed,
             jobs,
+            shard,
             out,
         } => {
+            let suite = suite.expect("clap requires --suite without a subcommand");
             let sc = scenario.load(data_dir, None)?;
+            let in_shard = shard.map_or(trials, |s| s.trials(trials).len());
             let pb = bar(
-                trials as u64,
+                in_shard as u64,
                 "{elapsed_precise} [{bar:40}] {pos}/{len} trials",
             );
             let opts = app::ExperimentOptions {
@@ -297,6 +342,7 @@ fn run(cli: Cli) -> Result<()> {
                 jobs,
                 out,
                 figures: true,
+                shard,
             };
             let o = app::experiment(&sc, &opts, &|| pb.inc(1));
             pb.finish_and_clear();

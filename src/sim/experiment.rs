@@ -8,7 +8,8 @@ use super::stats::{describe, welch_p};
 use super::{Method, Scenario, run_method_trial};
 
 /// Which experiment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Suite {
     /// Risk-A*-MPC vs Theta*-, D* Lite- and RRT*-MPC (Tables 1–3).
     Compare,
@@ -102,12 +103,94 @@ pub struct ExperimentRow {
     pub error: Option<String>,
 }
 
+/// A deterministic slice of a campaign's trials: shard `index` of `count` runs the trials
+/// `k` with `k % count == index` (interleaved, so that slow and fast trials spread evenly).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Which slice, `0 ≤ index < count`.
+    pub index: usize,
+    /// How many slices.
+    pub count: usize,
+}
+
+/// Why a shard specification is unusable.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("shard {value:?}: {reason}")]
+pub struct ShardSpecError {
+    /// The text as given.
+    pub value: String,
+    /// Why.
+    pub reason: &'static str,
+}
+
+/// The largest shard count accepted (one shard per trial of the largest campaign is far below).
+pub const MAX_SHARDS: usize = 100_000;
+
+impl Shard {
+    /// The whole campaign as one shard.
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `i/N` (0-based `i`, `0 ≤ i < N ≤` [`MAX_SHARDS`]).
+    pub fn parse(text: &str) -> Result<Shard, ShardSpecError> {
+        let err = |reason| ShardSpecError {
+            value: text.to_string(),
+            reason,
+        };
+        let (i, n) = text
+            .split_once('/')
+            .ok_or_else(|| err("expected INDEX/COUNT, e.g. 0/4"))?;
+        let index: usize = i
+            .trim()
+            .parse()
+            .map_err(|_| err("INDEX is not a non-negative integer"))?;
+        let count: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| err("COUNT is not a positive integer"))?;
+        if count == 0 || count > MAX_SHARDS {
+            return Err(err("COUNT must be in [1, 100000]"));
+        }
+        if index >= count {
+            return Err(err(
+                "INDEX must be below COUNT (shards are numbered from 0)",
+            ));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The trials of this shard among `0..trials`, ascending.
+    pub fn trials(&self, trials: usize) -> Vec<usize> {
+        (self.index..trials).step_by(self.count).collect()
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
 /// Runs `suite` on `sc`: `trials` trials with seeds `seed + k`, on `jobs` threads (0 = all).
 /// `progress()` is called after every finished trial.
 pub fn run_experiment(
     sc: &Scenario,
     suite: Suite,
     trials: usize,
+    seed: u64,
+    jobs: usize,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<ExperimentRow> {
+    let all: Vec<usize> = (0..trials).collect();
+    run_experiment_trials(sc, suite, &all, seed, jobs, progress)
+}
+
+/// Runs the trials `trial_indices` (each with seed `seed + k`) of `suite` on `sc`; the rows are
+/// those [`run_experiment`] gives for these trials, in the same order. `progress()` is called
+/// after every finished trial.
+pub fn run_experiment_trials(
+    sc: &Scenario,
+    suite: Suite,
+    trial_indices: &[usize],
     seed: u64,
     jobs: usize,
     progress: &(dyn Fn() + Sync),
@@ -119,9 +202,9 @@ pub fn run_experiment(
         .build()
         .expect("thread pool");
     let mut rows: Vec<ExperimentRow> = pool.install(|| {
-        (0..trials)
-            .into_par_iter()
-            .flat_map_iter(|k| {
+        trial_indices
+            .par_iter()
+            .flat_map_iter(|&k| {
                 let s = seed + k as u64;
                 let mut out = Vec::new();
                 for (label, vsc) in &variants {

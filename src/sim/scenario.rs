@@ -317,6 +317,39 @@ impl Scenario {
 }
 
 impl Scenario {
+    /// A fingerprint of everything that decides a trial: the terrain samples, grid and LOS mode,
+    /// and every other field at full precision (not where the DEM file was found: the same
+    /// samples read from another directory give the same fingerprint). Two shards of one campaign must agree on it.
+    /// It is stable for one build of this crate (std's SipHash with fixed keys), not across
+    /// compiler releases: merge shards produced by the same binary.
+    pub fn fingerprint(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        let t = &self.terrain;
+        (t.rows(), t.cols(), t.cell_size_m().to_bits()).hash(&mut h);
+        format!("{:?}", t.los_mode()).hash(&mut h);
+        for z in t.samples() {
+            z.to_bits().hash(&mut h);
+        }
+        format!(
+            "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}",
+            self.name,
+            self.limits,
+            self.detection,
+            self.start,
+            self.goal,
+            self.goal_agl_m,
+            self.goal_radius_m,
+            self.radars,
+            self.randomization,
+            self.planner,
+            self.mpc,
+            self.sim,
+        )
+        .hash(&mut h);
+        h.finish()
+    }
+
     /// The embedded default scenario.
     pub fn embedded_default() -> Result<Scenario, ConfigError> {
         Self::from_yaml(DEFAULT_SCENARIO_YAML, "<embedded default>", None, None)
