@@ -5,8 +5,10 @@
 # compiler, and root for `unshare -n`), and a short fuzz run of every cargo-fuzz target
 # (tests/fuzz/smoke.sh: installs cargo-fuzz from crates.io when missing; nightly, or stable with
 # RUSTC_BOOTSTRAP=1). Installs rustfmt/clippy if rustup is present and they are missing.
-# RISK_GUIDANCE_SKIP_FUZZ=1 skips the fuzz smoke, RISK_GUIDANCE_SKIP_ROS=1 the ROS part (neither
-# is allowed with CI=true).
+# Then the Ray campaign test (tests/ray/run.sh: a venv with Ray from PyPI, a local two-worker
+# cluster in `unshare -n`). RISK_GUIDANCE_SKIP_FUZZ=1 skips the fuzz smoke,
+# RISK_GUIDANCE_SKIP_ROS=1 the ROS part, RISK_GUIDANCE_SKIP_RAY=1 the Ray test (none is allowed
+# with CI=true).
 # The real-DEM tests read ../shared/data/dem (or $RISK_GUIDANCE_DATA_DIR); with CI=true their
 # absence is a failure, otherwise they are skipped with a printed reason.
 set -euo pipefail
@@ -44,5 +46,11 @@ if [ "${RISK_GUIDANCE_SKIP_ROS:-0}" = "1" ] && [ "${CI:-}" != "true" ]; then
 else
   echo "== ROS 2 tests (rclpy peer, loopback-only network namespace)"
   tests/ros/run.sh
+fi
+if [ "${RISK_GUIDANCE_SKIP_RAY:-0}" = "1" ] && [ "${CI:-}" != "true" ]; then
+  echo "== Ray campaign test skipped (RISK_GUIDANCE_SKIP_RAY=1)"
+else
+  echo "== Ray campaign test (local two-worker cluster, loopback-only network namespace)"
+  tests/ray/run.sh
 fi
 echo "all tests passed"
