@@ -1,0 +1,163 @@
+//! Many radars (issue 14 part 4): one MPC update's p50 / p99 / max with 3, 10 and 30 radars at
+//! the paper's configuration (clip, 9 × 5 rates per segment = 2025 rollouts, 12 steps of 3 s,
+//! checks ≤ 100 m apart) on Big Tujunga, and Risk-A* with the same radars.
+//!
+//! Two layouts of the extra radars (static, on a deterministic lattice over the map):
+//! - *unknown to the planner*: the reference is planned around the scenario's 3 radars only, so
+//!   the aircraft is in view of the lattice from most states and nearly every update is a
+//!   fallback that evaluates every check of every rollout (the worst case);
+//! - *known to the planner*: the reference is planned around all of them (the product's case).
+//!
+//! `cargo bench --bench many_radars`; a bench binary printing Markdown tables. Each layout: 48
+//! states along the reference at their ETAs × 3 timed passes (after one untimed pass) = 144
+//! updates; p99 is the nearest-rank 99th percentile of those. Figures are reported in
+//! docs/PERFORMANCE.md, never asserted.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use risk_guidance::kinematics::{AltitudeModel, UavState};
+use risk_guidance::mpc::{Control, Mpc, MpcInput};
+use risk_guidance::planner::ReferencePath;
+use risk_guidance::radar::{RadarTrack, TrackForecast};
+use risk_guidance::sim::{Scenario, lattice_tracks, plan_from, radar_truth, tracks_at};
+
+const STATES: usize = 48;
+const PASSES: usize = 3;
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[k - 1]
+}
+
+/// States along `reference` (evenly spaced, heading along the path) with their ETAs.
+fn states_along(reference: &ReferencePath) -> Vec<(UavState, f64)> {
+    let n = reference.points.len();
+    (1..=STATES)
+        .map(|k| {
+            let i = (k * (n - 2) / (STATES + 1)).min(n - 2);
+            let (p, q) = (reference.points[i], reference.points[i + 1]);
+            (
+                UavState {
+                    r: p.r,
+                    c: p.c,
+                    psi_rad: (q.r - p.r).atan2(q.c - p.c),
+                    h_asl_m: p.h_asl_m,
+                },
+                p.eta_s,
+            )
+        })
+        .collect()
+}
+
+/// The scenario's radars at `t` plus `extra` lattice radars.
+fn radars_at(sc: &Scenario, extra: usize, t: f64) -> Vec<RadarTrack> {
+    let truth = radar_truth(sc, 1);
+    let mut tracks = tracks_at(sc, &truth, t);
+    tracks.extend(lattice_tracks(sc, extra, t));
+    tracks
+}
+
+struct Figures {
+    p50: f64,
+    p99: f64,
+    max: f64,
+    fallbacks: usize,
+    updates: usize,
+}
+
+fn mpc_figures(sc: &Scenario, reference: &ReferencePath, extra: usize) -> Figures {
+    let states = states_along(reference);
+    let mut mpc = Mpc::new(sc.mpc);
+    let mut times = Vec::new();
+    let mut fallbacks = 0;
+    for pass in 0..=PASSES {
+        for &(state, t) in &states {
+            let tracks = radars_at(sc, extra, t);
+            let fc = TrackForecast::new(&sc.terrain, &tracks);
+            mpc.reset_tracking();
+            let t0 = Instant::now();
+            let out = mpc.update(&MpcInput {
+                terrain: &sc.terrain,
+                detection: &sc.detection,
+                limits: sc.limits,
+                altitude_model: sc.sim.altitude_model,
+                state,
+                time_s: t,
+                prev_control: Control::default(),
+                reference,
+                forecast: &fc,
+            });
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            if pass > 0 {
+                times.push(ms);
+                fallbacks += (!out.feasible) as usize;
+            }
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    Figures {
+        p50: percentile(&times, 0.5),
+        p99: percentile(&times, 0.99),
+        max: times[times.len() - 1],
+        fallbacks,
+        updates: times.len(),
+    }
+}
+
+fn main() {
+    // `cargo test --all-targets` runs bench binaries without `--bench`: nothing to measure then.
+    if !std::env::args().any(|a| a == "--bench") {
+        println!("many_radars: run with `cargo bench --bench many_radars`");
+        return;
+    }
+    let dir = std::env::var_os("RISK_GUIDANCE_DATA_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/dem"));
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/bigtujunga.yaml");
+    let mut sc = match Scenario::load(&f, Some(&dir), None) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("SKIP many_radars bench: {e}");
+            return;
+        }
+    };
+    sc.sim.altitude_model = AltitudeModel::Clip;
+    let threads = rayon::current_num_threads();
+    println!(
+        "## MPC update with many radars (Big Tujunga, clip, 2025 rollouts, {} updates per row, {threads} threads)\n",
+        STATES * PASSES
+    );
+    println!(
+        "| radars | layout | p50 [ms] | p99 [ms] | max [ms] | fallback updates | Risk-A* [s] (expansions) |\n|---|---|---|---|---|---|---|"
+    );
+    let truth = radar_truth(&sc, 1);
+    let own = plan_from(&sc, &tracks_at(&sc, &truth, 0.0), sc.start, 0.0)
+        .expect("plan around the scenario's radars")
+        .path;
+    for total in [3usize, 10, 30] {
+        let extra = total - 3;
+        if extra > 0 {
+            let fg = mpc_figures(&sc, &own, extra);
+            println!(
+                "| {total} | lattice unknown to the planner | {:.2} | {:.2} | {:.2} | {}/{} | — |",
+                fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates
+            );
+        }
+        let t0 = Instant::now();
+        let planned = plan_from(&sc, &radars_at(&sc, extra, 0.0), sc.start, 0.0);
+        let plan_s = t0.elapsed().as_secs_f64();
+        match planned {
+            Ok(o) => {
+                let fg = mpc_figures(&sc, &o.path, extra);
+                println!(
+                    "| {total} | known to the planner | {:.2} | {:.2} | {:.2} | {}/{} | {plan_s:.2} ({}) |",
+                    fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates, o.expansions
+                );
+            }
+            Err(e) => println!(
+                "| {total} | known to the planner | — | — | — | — | {plan_s:.2}: {e} |"
+            ),
+        }
+    }
+}
