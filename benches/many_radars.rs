@@ -155,9 +155,9 @@ fn main() {
                     fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates, o.expansions
                 );
             }
-            Err(e) => println!(
-                "| {total} | known to the planner | — | — | — | — | {plan_s:.2}: {e} |"
-            ),
+            Err(e) => {
+                println!("| {total} | known to the planner | — | — | — | — | {plan_s:.2}: {e} |")
+            }
         }
     }
 }

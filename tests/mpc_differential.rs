@@ -27,9 +27,13 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
         ..sc.mpc
     };
     let (mut fast, mut slow) = (Mpc::new(sc.mpc), Mpc::new(oracle));
+    // The oracle's fallback evaluates every rollout exactly; the fast path only those that can
+    // still be chosen (two passes with a violation-count cutoff).
+    slow.set_exhaustive_fallback(true);
     let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
     let mut compared = 0;
     let mut fallbacks = 0;
+    let mut pruned_total = 0;
     let mut prev = Control::default();
     for (k, s) in r.samples.iter().enumerate().step_by(per_update * stride) {
         let mut tracks = tracks_at(sc, &truth, s.t_s);
@@ -54,23 +58,60 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
         assert_eq!(outs[0].feasible, outs[1].feasible);
         assert_eq!(outs[0].status.best_cost, outs[1].status.best_cost);
         assert_eq!(outs[0].status.feasible_count, outs[1].status.feasible_count);
+        assert_eq!(outs[0].status.min_margin, outs[1].status.min_margin);
+        assert_eq!(outs[0].status.mode, outs[1].status.mode);
+        assert_eq!(outs[0].status.reason, outs[1].status.reason);
+        assert_eq!(
+            outs[0].status.min_agl_bound_m,
+            outs[1].status.min_agl_bound_m
+        );
+        assert_eq!(outs[0].predicted, outs[1].predicted);
         let (a, b) = (fast.last_rollouts(), slow.last_rollouts());
         assert_eq!(a.len(), b.len());
         fallbacks += (!outs[0].feasible) as usize;
+        let pruned = a.iter().filter(|x| x.pruned).count();
+        pruned_total += pruned;
+        assert!(
+            b.iter().all(|y| !y.pruned),
+            "the exhaustive oracle prunes nothing"
+        );
         for (x, y) in a.iter().zip(b) {
             assert_eq!(
-                (x.feasible, x.reject, x.violations, x.terrain_violations),
-                (y.feasible, y.reject, y.violations, y.terrain_violations),
+                (x.feasible, x.reject),
+                (y.feasible, y.reject),
                 "rollout {}/{} at t={}",
                 x.first,
                 x.second,
                 s.t_s
             );
-            assert_eq!(x.peak_ratio, y.peak_ratio);
+            if outs[0].feasible {
+                assert_eq!(x.peak_ratio, y.peak_ratio);
+            }
+            if !x.pruned {
+                // Counted exactly in the fallback's first pass (and in normal updates, up to
+                // the first violation on both paths).
+                assert_eq!(
+                    (x.violations, x.terrain_violations, x.min_agl_bound_m),
+                    (y.violations, y.terrain_violations, y.min_agl_bound_m),
+                    "rollout {}/{} at t={}",
+                    x.first,
+                    x.second,
+                    s.t_s
+                );
+            } else {
+                // A pruned rollout had more detection violations than the one flown.
+                assert!(
+                    y.violations - y.terrain_violations > 0,
+                    "pruned rollout {}/{} without detections",
+                    x.first,
+                    x.second
+                );
+            }
         }
         prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
         compared += 1;
     }
+    eprintln!("{compared} updates, {fallbacks} fallbacks, {pruned_total} rollouts pruned");
     (compared, fallbacks)
 }
 
@@ -115,4 +156,62 @@ fn mpc_fallback_is_identical_with_the_reference_los_and_many_radars() {
         "no fallback update among {n}: the case is not exercised"
     );
     eprintln!("{n} updates compared, {fallbacks} fallbacks");
+}
+
+/// The fallback's pruning (a counting pass with a violation cutoff, then exact evaluation of
+/// the rollouts that can still be chosen) against the exhaustive fallback, both on the fast
+/// path, with the paper's full candidate set (2025 rollouts) and 10 and 30 radars: the same
+/// command, status, prediction and verdicts in every update, and rollouts were pruned.
+#[test]
+fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
+    let sc = Scenario::embedded_default().unwrap();
+    let r = run_trial(&sc, 4, &|_| {}).unwrap();
+    let truth = radar_truth(&sc, 4);
+    let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
+    let (mut fallbacks, mut pruned) = (0, 0);
+    for extra in [7, 27] {
+        let (mut fast, mut full) = (Mpc::new(sc.mpc), Mpc::new(sc.mpc));
+        full.set_exhaustive_fallback(true);
+        let mut prev = Control::default();
+        for (k, s) in r.samples.iter().enumerate().step_by(per_update * 8) {
+            let mut tracks = tracks_at(&sc, &truth, s.t_s);
+            tracks.extend(lattice_tracks(&sc, extra, s.t_s));
+            let fc = TrackForecast::new(&sc.terrain, &tracks);
+            let inp = MpcInput {
+                terrain: &sc.terrain,
+                detection: &sc.detection,
+                limits: sc.limits,
+                altitude_model: sc.sim.altitude_model,
+                state: s.state,
+                time_s: s.t_s,
+                prev_control: prev,
+                reference: &r.reference,
+                forecast: &fc,
+            };
+            let (a, b) = (fast.update(&inp), full.update(&inp));
+            assert_eq!(a.control, b.control, "t={} extra={extra}", s.t_s);
+            assert_eq!(a.status.reason, b.status.reason, "t={}", s.t_s);
+            assert_eq!(a.status.best_cost, b.status.best_cost);
+            assert_eq!(a.status.min_margin, b.status.min_margin);
+            assert_eq!(a.predicted, b.predicted);
+            for (x, y) in fast.last_rollouts().iter().zip(full.last_rollouts()) {
+                assert_eq!((x.feasible, x.reject), (y.feasible, y.reject));
+                if !x.pruned {
+                    assert_eq!(
+                        (x.violations, x.terrain_violations),
+                        (y.violations, y.terrain_violations)
+                    );
+                }
+            }
+            fallbacks += (!a.feasible) as usize;
+            pruned += fast.last_rollouts().iter().filter(|x| x.pruned).count();
+            prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
+        }
+    }
+    eprintln!("{fallbacks} fallback updates, {pruned} rollouts pruned");
+    assert!(fallbacks >= 3, "only {fallbacks} fallback updates");
+    assert!(
+        pruned > 0,
+        "nothing was pruned: the cutoff is not exercised"
+    );
 }

@@ -330,6 +330,8 @@ pub fn mpc_step(sc: &Scenario, req: &MpcStepRequest) -> Result<MpcStepReport, Ap
         }
     };
     let mut mpc = Mpc::new(sc.mpc);
+    // The report lists every rollout's values: evaluate them all exactly in a fallback.
+    mpc.set_exhaustive_fallback(true);
     let mut run = |t: f64, st: UavState, prev: Control, tracks: &[RadarTrack]| {
         let fc = TrackForecast::new(&sc.terrain, tracks);
         mpc.update(&sc.mpc_input(st, t, prev, reference, &fc))

@@ -95,12 +95,16 @@ pub struct RolloutEval {
     pub cost: CostBreakdown,
     /// Minimum `η − M` over the control instants checked.
     pub min_margin: f64,
-    /// Peak `M/η` over every check (only in full evaluation, for the fallback).
+    /// Peak `M/η` over every check (only in full evaluation, for the fallback; after the
+    /// counting pass only, a lower bound).
     pub peak_ratio: f64,
     /// Number of violating checks (only in full evaluation).
     pub violations: usize,
     /// Of those, terrain (map or AGL) violations.
     pub terrain_violations: usize,
+    /// The fallback stopped evaluating it: it had more detection violations than a terrain-safe
+    /// rollout already evaluated, so it cannot be chosen (its counts are partial).
+    pub pruned: bool,
     /// Lower bound of the AGL over the evaluated path [m] (strict; `+∞` under clip).
     pub min_agl_bound_m: f64,
     /// Climb rate of the first step [m/s] (the command when this rollout is chosen).
@@ -125,6 +129,7 @@ impl RolloutEval {
             min_agl_bound_m: f64::INFINITY,
             first_climb_m_s: 0.0,
             first_heading_rate_rad_s: 0.0,
+            pruned: false,
         }
     }
 
@@ -138,6 +143,7 @@ impl RolloutEval {
         self.peak_ratio = fa.peak_ratio.max(sb.peak_ratio);
         self.violations = fa.violations + sb.violations;
         self.terrain_violations = fa.terrain_violations + sb.terrain_violations;
+        self.pruned = fa.pruned || sb.pruned;
     }
 }
 
@@ -230,6 +236,20 @@ pub(crate) struct UpdateCtx<'a> {
     pub replay: &'a [(f64, f64)],
 }
 
+/// How far [`UpdateCtx::propagate`] evaluates a segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Depth {
+    /// Stop at the first violation (the normal search for feasible rollouts).
+    FirstViolation,
+    /// Every check, counting violations exactly (detection: `M ≥ hard`), but the metric's value
+    /// only where it reaches `hard`: `peak_ratio`, `min_margin` and the risk cost are not exact.
+    /// The fallback's first pass: enough to rank by terrain safety and detection count. Stops
+    /// (`pruned`) as soon as the segment has more detection violations than the value given.
+    Count(usize),
+    /// Every check, every value exact (the fallback ranking of the rollouts that remain).
+    Full,
+}
+
 /// Optional outputs and shared workspaces of [`UpdateCtx::propagate`]; none changes an answer.
 #[derive(Default)]
 pub(crate) struct PropagateIo<'x> {
@@ -263,6 +283,8 @@ pub(crate) struct SegOut {
     /// Heading rate of the first / last step [rad/s].
     pub first_omega: f64,
     pub last_omega: f64,
+    /// Stopped by a [`Depth::Count`] cutoff.
+    pub pruned: bool,
 }
 
 impl SegOut {
@@ -281,6 +303,7 @@ impl SegOut {
             last_vz: 0.0,
             first_omega: 0.0,
             last_omega: 0.0,
+            pruned: false,
         }
     }
 }
@@ -379,7 +402,7 @@ impl UpdateCtx<'_> {
         fa: &SegOut,
         (n1, n2): (usize, usize),
         u: (Horizontal, Vertical),
-        full: bool,
+        depth: Depth,
         io: PropagateIo,
     ) -> SegOut {
         self.propagate(
@@ -389,15 +412,14 @@ impl UpdateCtx<'_> {
             u,
             (fa.last_omega, fa.last_vz),
             true,
-            full,
+            depth,
             io,
         )
     }
 
     /// Propagates `n_steps` steps of control `u` from `start` (steps `first_step+1 ..`),
-    /// with `u_prev` the (heading rate, climb rate) before the segment. With `full == false` it
-    /// stops at the first violation; with `full == true` it evaluates every check (fallback
-    /// ranking). `io` holds the optional outputs and shared workspaces ([`PropagateIo`]).
+    /// with `u_prev` the (heading rate, climb rate) before the segment, as deep as `depth` says
+    /// ([`Depth`]). `io` holds the optional outputs and shared workspaces ([`PropagateIo`]).
     #[allow(clippy::too_many_arguments)]
     pub fn propagate(
         &self,
@@ -407,9 +429,10 @@ impl UpdateCtx<'_> {
         u: (Horizontal, Vertical),
         u_prev: (f64, f64),
         terminal: bool,
-        full: bool,
+        depth: Depth,
         io: PropagateIo,
     ) -> SegOut {
+        let full = depth != Depth::FirstViolation;
         let PropagateIo {
             mut states,
             mut memo,
@@ -439,6 +462,8 @@ impl UpdateCtx<'_> {
             self.limits.h_max_agl_m - self.agl_margin_m,
         );
         let mut st = *start;
+        // The highest metric of this call so far (its `peak_ratio` times η, exactly).
+        let mut peak_m = 0.0_f64;
         for k in 0..n_steps {
             let step = first_step + k + 1;
             let omega = match (u.0, track) {
@@ -555,15 +580,27 @@ impl UpdateCtx<'_> {
                     .as_deref_mut()
                     .map(|m| &mut m[check * self.memo_stride..(check + 1) * self.memo_stride]);
                 if full || instant {
-                    let m = match mm.as_deref_mut() {
-                        Some(m) => self
-                            .det
-                            .max_metric_memo(self.terrain, p, Some(psi), sites, m),
-                        None => self.det.max_metric(self.terrain, p, Some(psi), sites),
+                    // Between instants only a metric that is a violation (≥ hard) or a new
+                    // peak matters: below both, its exact value is not needed.
+                    let floor = match depth {
+                        Depth::Count(_) => self.hard,
+                        _ if instant => 0.0,
+                        _ => self.hard.min(peak_m),
                     };
-                    out.peak_ratio = out.peak_ratio.max(m / self.eta);
-                    if violation.is_none() && m >= self.hard {
-                        violation = Some(RejectReason::Detected);
+                    let m = self.det.max_metric_from(
+                        self.terrain,
+                        p,
+                        Some(psi),
+                        sites,
+                        mm.as_deref_mut().unwrap_or(&mut []),
+                        floor,
+                    );
+                    if m >= floor {
+                        peak_m = peak_m.max(m);
+                        out.peak_ratio = out.peak_ratio.max(m / self.eta);
+                        if violation.is_none() && m >= self.hard {
+                            violation = Some(RejectReason::Detected);
+                        }
                     }
                     if instant {
                         metric_end = m;
@@ -579,6 +616,12 @@ impl UpdateCtx<'_> {
                 if let Some(reason) = violation {
                     violation_at(&mut out, reason, sub);
                     if !full {
+                        return out;
+                    }
+                    if let Depth::Count(cut) = depth
+                        && out.violations - out.terrain_violations > cut
+                    {
+                        out.pruned = true;
                         return out;
                     }
                 }

@@ -6,8 +6,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::rollout::{
-    Horizontal, PropagateIo, RolloutEval, SegOut, TerrainFollowParams, TerrainTrack, UpdateCtx,
-    Vertical,
+    Depth, Horizontal, PropagateIo, RolloutEval, SegOut, TerrainFollowParams, TerrainTrack,
+    UpdateCtx, Vertical,
 };
 use super::stall::{StallDetector, StallParams};
 use super::{CandidateGrid, CostWeights};
@@ -365,6 +365,8 @@ pub struct Mpc {
     replay: Vec<(f64, f64)>,
     /// Whether the last update flew the shifted previous plan.
     last_replayed: bool,
+    /// Evaluate every rollout exactly in a fallback (for reports), not only those that can win.
+    exhaustive_fallback: bool,
 }
 
 impl Mpc {
@@ -390,12 +392,21 @@ impl Mpc {
             last_plan_t: f64::NAN,
             replay: Vec::with_capacity(steps),
             last_replayed: false,
+            exhaustive_fallback: false,
         }
     }
 
     /// Parameters.
     pub fn params(&self) -> &MpcParams {
         &self.params
+    }
+
+    /// With `true`, a fallback evaluates every rollout exactly, so that [`Mpc::last_rollouts`]
+    /// holds exact peak ratios, margins and costs for all of them (reports such as `mpc-step`).
+    /// The default (`false`) evaluates exactly only the rollouts that can still be chosen; the
+    /// command and status are the same either way.
+    pub fn set_exhaustive_fallback(&mut self, on: bool) {
+        self.exhaustive_fallback = on;
     }
 
     /// Forgets tracker and stall state (call when the reference path changes).
@@ -557,7 +568,7 @@ impl Mpc {
         let (n_omega, n_vz) = (n_h, grid.n_vz);
         // Every first segment into `out`: stopping at the first violation, or (`full`) every
         // check evaluated with a LOS memo of `memo_len` entries (the fallback ranking).
-        let segments = |out: &mut Vec<SegOut>, full: bool, memo_len: usize| {
+        let segments = |out: &mut Vec<SegOut>, depth: Depth, memo_len: usize| {
             first_segments(
                 out,
                 &ctx,
@@ -566,12 +577,12 @@ impl Mpc {
                 n_vz,
                 p.n1,
                 u_prev,
-                full,
+                depth,
                 memo_len,
                 p.share_los,
             )
         };
-        segments(&mut self.first, false, 0);
+        segments(&mut self.first, Depth::FirstViolation, 0);
         let first = &self.first;
         let n_evals = np * np;
         // Rollouts with the same two heading rates fly the same horizontal track (the climb
@@ -617,8 +628,13 @@ impl Mpc {
                     ev.cost = fa.cost;
                     return;
                 }
-                let sb =
-                    ctx.propagate_after(fa, (p.n1, p.n2), controls[b], false, shared(memo, track));
+                let sb = ctx.propagate_after(
+                    fa,
+                    (p.n1, p.n2),
+                    controls[b],
+                    Depth::FirstViolation,
+                    shared(memo, track),
+                );
                 ev.join(fa, &sb);
                 ev.reject = sb.reject;
                 ev.feasible = sb.reject.is_none();
@@ -644,7 +660,7 @@ impl Mpc {
 
         // The replay candidate (normal evaluation).
         const REPLAY: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
-        let eval_replay = |full: bool| -> RolloutEval {
+        let eval_replay = |depth: Depth| -> RolloutEval {
             let fa = ctx.propagate(
                 &state,
                 0,
@@ -652,7 +668,7 @@ impl Mpc {
                 REPLAY,
                 u_prev,
                 false,
-                full,
+                depth,
                 PropagateIo::default(),
             );
             let mut ev = RolloutEval {
@@ -669,16 +685,16 @@ impl Mpc {
                 terrain_violations: fa.terrain_violations,
                 ..RolloutEval::empty()
             };
-            if fa.reject.is_some() && !full {
+            if fa.reject.is_some() && depth == Depth::FirstViolation {
                 return ev;
             }
-            let sb = ctx.propagate_after(&fa, (p.n1, p.n2), REPLAY, full, PropagateIo::default());
+            let sb = ctx.propagate_after(&fa, (p.n1, p.n2), REPLAY, depth, PropagateIo::default());
             ev.join(&fa, &sb);
             ev.reject = fa.reject.or(sb.reject);
             ev.feasible = ev.reject.is_none();
             ev
         };
-        let replay_ev = replay_on.then(|| eval_replay(false));
+        let replay_ev = replay_on.then(|| eval_replay(Depth::FirstViolation));
         let replay_wins = replay_ev.is_some_and(|r| {
             r.feasible && best.is_none_or(|i| r.cost.total() < self.evals[i].cost.total())
         });
@@ -699,40 +715,155 @@ impl Mpc {
                 // band/map violations, cost, index; if none is terrain-safe, the one with the
                 // highest clearance bound (the climb-out). First segments are evaluated once
                 // each (in groups of one heading rate), then every rollout's second segment.
-                segments(&mut self.first_full, true, memo_len);
-                let first_full = &self.first_full;
-                each_rollout(
-                    &mut self.grouped[..n_evals],
-                    first_full,
-                    &|_, b, fa, ev, memo, track| {
+                // Two passes, the same choice as evaluating everything exactly: first every
+                // rollout with exact terrain safety and violation counts (`Depth::Count`: the
+                // metric only where it reaches the hard limit); then exactly (`Depth::Full`)
+                // only those that can still win — the terrain-safe ones with the fewest
+                // detection violations, or if none is terrain-safe the ones with the highest
+                // clearance bound. Every other rollout ranks below one of these on a key the
+                // first pass computed exactly. `exhaustive_fallback` evaluates all exactly.
+                // Second segments of every rollout (`keep`: only those) after the first
+                // segments `first_full`; in the counting pass (`cutoff`: Some) a rollout stops
+                // once its detection violations exceed the cutoff.
+                let second = |grouped: &mut [RolloutEval],
+                              first_full: &[SegOut],
+                              cutoff: Option<usize>,
+                              keep: Option<&[bool]>| {
+                    each_rollout(grouped, first_full, &|a, b, fa, ev, memo, track| {
+                        if keep.is_some_and(|k| !k[a * np + b]) {
+                            return;
+                        }
+                        let depth = match cutoff {
+                            None => Depth::Full,
+                            Some(cut) => {
+                                let first_det = fa.violations - fa.terrain_violations;
+                                if first_det > cut {
+                                    let stop = SegOut {
+                                        pruned: true,
+                                        ..SegOut::placeholder(&fa.end)
+                                    };
+                                    ev.join(fa, &stop);
+                                    return;
+                                }
+                                Depth::Count(cut - first_det)
+                            }
+                        };
                         let sb = ctx.propagate_after(
                             fa,
                             (p.n1, p.n2),
                             controls[b],
-                            true,
+                            depth,
                             shared(memo, track),
                         );
                         ev.join(fa, &sb);
-                    },
-                );
-                for gidx in 0..n_evals / group {
-                    for m in 0..group {
-                        let (a, b) = member(gidx, m);
-                        let g = self.grouped[gidx * group + m];
-                        let ev = &mut self.evals[a * np + b];
-                        ev.cost = g.cost;
-                        ev.peak_ratio = g.peak_ratio;
-                        ev.violations = g.violations;
-                        ev.terrain_violations = g.terrain_violations;
-                        ev.min_margin = g.min_margin;
-                        ev.min_agl_bound_m = g.min_agl_bound_m;
+                    });
+                };
+                let copy_back = |grouped: &[RolloutEval], evals: &mut [RolloutEval]| {
+                    for gidx in 0..n_evals / group {
+                        for m in 0..group {
+                            let (a, b) = member(gidx, m);
+                            let g = grouped[gidx * group + m];
+                            let ev = &mut evals[a * np + b];
+                            ev.cost = g.cost;
+                            ev.peak_ratio = g.peak_ratio;
+                            ev.violations = g.violations;
+                            ev.terrain_violations = g.terrain_violations;
+                            ev.min_margin = g.min_margin;
+                            ev.min_agl_bound_m = g.min_agl_bound_m;
+                            ev.pruned = g.pruned;
+                        }
                     }
-                }
+                };
+                let safe = |e: &RolloutEval| e.min_agl_bound_m >= h_min;
+                let det = |e: &RolloutEval| e.violations - e.terrain_violations;
+                // Pass 1. The cutoff: the detection violations of a pilot, the rollout that
+                // repeats the terrain-safe first segment with the fewest (lowest index on a
+                // tie), when it is terrain-safe; no rollout with more can be chosen.
+                segments(&mut self.first_full, Depth::Count(usize::MAX), memo_len);
+                let ff = &self.first_full;
+                let seg_det = |x: &SegOut| x.violations - x.terrain_violations;
+                let pilot = (0..ff.len())
+                    .filter(|&a| ff[a].min_agl_bound_m >= h_min)
+                    .min_by_key(|&a| (seg_det(&ff[a]), a));
+                let cutoff = match pilot {
+                    Some(a) if !self.exhaustive_fallback => {
+                        let sb = ctx.propagate_after(
+                            &ff[a],
+                            (p.n1, p.n2),
+                            controls[a],
+                            Depth::Count(usize::MAX),
+                            PropagateIo::default(),
+                        );
+                        if ff[a].min_agl_bound_m.min(sb.min_agl_bound_m) >= h_min {
+                            seg_det(&ff[a]) + seg_det(&sb)
+                        } else {
+                            usize::MAX
+                        }
+                    }
+                    _ => usize::MAX,
+                };
+                // A tighter cutoff from the rollouts after the PILOTS terrain-safe first
+                // segments with the fewest violations (every second segment of each), counted
+                // with the pilot's cutoff: the fewest violations of a terrain-safe one there.
+                let cutoff = if cutoff == usize::MAX {
+                    cutoff
+                } else {
+                    const PILOTS: usize = 3;
+                    let mut firsts: Vec<usize> = (0..ff.len())
+                        .filter(|&a| ff[a].min_agl_bound_m >= h_min)
+                        .collect();
+                    firsts.sort_by_key(|&a| (seg_det(&ff[a]), a));
+                    firsts.truncate(PILOTS);
+                    let mut mask = vec![false; n_evals];
+                    for &a in &firsts {
+                        mask[a * np..(a + 1) * np].fill(true);
+                    }
+                    second(&mut self.grouped[..n_evals], ff, Some(cutoff), Some(&mask));
+                    let mut tight = cutoff;
+                    for gidx in 0..n_evals / group {
+                        for m in 0..group {
+                            let (a, b) = member(gidx, m);
+                            let g = &self.grouped[gidx * group + m];
+                            if mask[a * np + b] && !g.pruned && safe(g) {
+                                tight = tight.min(det(g));
+                            }
+                        }
+                    }
+                    tight
+                };
+                second(&mut self.grouped[..n_evals], ff, Some(cutoff), None);
+                copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
+                let evals = &self.evals[..n_evals];
+                let keep: Vec<bool> = if self.exhaustive_fallback {
+                    vec![true; n_evals]
+                } else if evals.iter().any(|e| safe(e) && !e.pruned) {
+                    let fewest = evals.iter().filter(|e| safe(e) && !e.pruned).map(det).min();
+                    evals
+                        .iter()
+                        .map(|e| safe(e) && !e.pruned && Some(det(e)) == fewest)
+                        .collect()
+                } else {
+                    let best = evals
+                        .iter()
+                        .map(|e| e.min_agl_bound_m)
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    evals.iter().map(|e| e.min_agl_bound_m == best).collect()
+                };
+                // Pass 2: exactly, the rollouts that can still be chosen.
+                segments(&mut self.first_full, Depth::Full, memo_len);
+                second(
+                    &mut self.grouped[..n_evals],
+                    &self.first_full,
+                    None,
+                    Some(&keep),
+                );
+                copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
                 let evals = &self.evals[..n_evals];
                 let mut i = (0..n_evals)
+                    .filter(|&i| keep[i])
                     .min_by(|&i, &j| fallback_order(&evals[i], &evals[j], h_min).then(i.cmp(&j)))
                     .unwrap_or(0);
-                let replay_full = replay_on.then(|| eval_replay(true));
+                let replay_full = replay_on.then(|| eval_replay(Depth::Full));
                 let mut e = &evals[i];
                 if let Some(r) = &replay_full
                     && fallback_order(r, e, h_min) == std::cmp::Ordering::Less
@@ -783,14 +914,14 @@ impl Mpc {
             ua,
             u_prev,
             false,
-            true,
+            Depth::Full,
             recorded(&mut predicted, &mut plan),
         );
         let sb = ctx.propagate_after(
             &fa,
             (p.n1, p.n2),
             ub,
-            true,
+            Depth::Full,
             recorded(&mut predicted, &mut plan),
         );
         let e = RolloutEval {
@@ -860,7 +991,7 @@ fn first_segments(
     n_vz: usize,
     n1: usize,
     u_prev: (f64, f64),
-    full: bool,
+    depth: Depth,
     memo_len: usize,
     share: bool,
 ) {
@@ -874,9 +1005,9 @@ fn first_segments(
             controls[ia * n_vz + m],
             u_prev,
             false,
-            full,
+            depth,
             PropagateIo {
-                memo: if full { Some(memo) } else { None },
+                memo: (depth != Depth::FirstViolation).then_some(memo),
                 track: Some(track),
                 ..PropagateIo::default()
             },

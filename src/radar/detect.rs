@@ -61,6 +61,22 @@ pub struct LosMemo {
     pub visible_from: f64,
     /// Highest altitude found blocked [m ASL] (−∞: none yet).
     pub blocked_to: f64,
+    /// The radar's metric without LOS (`K σ / r⁴`, −∞ outside its range gate) at the
+    /// horizontal position and heading of its key: it does not depend on the altitude.
+    pub metric: Option<MemoMetric>,
+    /// A sample that blocked the ray at some altitude (0: none): tried first at the next
+    /// altitude the bounds do not answer (one elevation instead of a ray walk when it blocks
+    /// again; when it does not, the full test runs).
+    pub witness: usize,
+}
+
+/// A metric remembered by a [`LosMemo`], with the exact position and heading it holds for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemoMetric {
+    /// Bits of `r`, `c` and the heading (`u64::MAX`: none, `σ_max`).
+    pub key: [u64; 3],
+    /// `K σ / r⁴`, or −∞ outside the range gate.
+    pub metric: f64,
 }
 
 impl Default for LosMemo {
@@ -68,6 +84,8 @@ impl Default for LosMemo {
         LosMemo {
             visible_from: f64::INFINITY,
             blocked_to: f64::NEG_INFINITY,
+            metric: None,
+            witness: 0,
         }
     }
 }
@@ -90,7 +108,19 @@ impl LosMemo {
         if h <= self.blocked_to {
             return false;
         }
-        let v = terrain.line_of_sight(site.point(), uav, clearance_m);
+        let v = if self.witness != 0
+            && terrain.blocks_at_sample(site.point(), uav, clearance_m, self.witness)
+        {
+            false
+        } else {
+            match terrain.line_of_sight_witness(site.point(), uav, clearance_m) {
+                Ok(()) => true,
+                Err(i) => {
+                    self.witness = i;
+                    false
+                }
+            }
+        };
         if v {
             self.visible_from = h;
         } else {
@@ -198,8 +228,25 @@ impl DetectionModel {
         sites: &[RadarSite],
         memo: &mut [LosMemo],
     ) -> f64 {
-        let mut los = self.los_via(terrain, sites, uav, memo);
+        self.max_metric_from(terrain, uav, psi_rad, sites, memo, 0.0)
+    }
+
+    /// [`DetectionModel::max_metric_memo`] when only values of at least `floor` matter: the
+    /// same value when it is `≥ floor`; otherwise some value below `floor` (0). Radars whose
+    /// bound with `σ_max` is below `floor` are skipped before their aspect angle is computed,
+    /// and those whose metric is below it before their LOS (`k σ / r⁴ ≤ k σ_max / r⁴` holds in
+    /// floating point too: both products and the division are monotone).
+    pub fn max_metric_from(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        memo: &mut [LosMemo],
+        floor: f64,
+    ) -> f64 {
         let s = terrain.cell_size_m();
+        let sigma_max = self.rcs.sigma_max();
         // Bounds on the stack for up to 64 sites (no allocation per check), else on the heap.
         let mut stack: [(f64, usize); 64] = [(0.0, 0); 64];
         let mut heap = Vec::new();
@@ -209,24 +256,68 @@ impl DetectionModel {
             heap.resize(sites.len(), (0.0, 0));
             &mut heap[..]
         };
+        // Metrics without LOS depend on the horizontal position and heading only: rollouts of
+        // one horizontal track share them through the memo (checked against the exact key).
+        let key = [
+            uav.r.to_bits(),
+            uav.c.to_bits(),
+            psi_rad.map_or(u64::MAX, f64::to_bits),
+        ];
+        let use_memo = memo.len() >= sites.len();
         let mut n = 0;
         for (i, site) in sites.iter().enumerate() {
-            let (dr, dc) = (uav.r - site.r, uav.c - site.c);
-            let range = (dr * dr + dc * dc).sqrt() * s;
-            let (gate, k) = self.gate_and_constant(site);
-            if range > gate {
+            let cached = if use_memo {
+                memo[i].metric.filter(|c| c.key == key).map(|c| c.metric)
+            } else {
+                None
+            };
+            let m = match cached {
+                Some(m) => m,
+                None => {
+                    let (dr, dc) = (uav.r - site.r, uav.c - site.c);
+                    let range = (dr * dr + dc * dc).sqrt() * s;
+                    let (gate, k) = self.gate_and_constant(site);
+                    let m = if range > gate {
+                        f64::NEG_INFINITY
+                    } else {
+                        let r4 = range.max(1.0).powi(4);
+                        if k * sigma_max / r4 < floor {
+                            // Below the floor with any aspect: not worth the angle.
+                            continue;
+                        }
+                        k * self.sigma_towards(uav, psi_rad, site) / r4
+                    };
+                    if use_memo {
+                        memo[i].metric = Some(MemoMetric { key, metric: m });
+                    }
+                    m
+                }
+            };
+            if m == f64::NEG_INFINITY || m < floor {
                 continue;
             }
-            let sigma = self.sigma_towards(uav, psi_rad, site);
-            cand[n] = (k * sigma / range.max(1.0).powi(4), i);
+            cand[n] = (m, i);
             n += 1;
         }
-        let cand = &mut cand[..n];
-        cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        // The largest bound that is visible is the max: every later bound is smaller.
-        cand.iter()
-            .find(|&&(_, i)| los(i))
-            .map_or(0.0, |&(bound, _)| bound)
+        let mut los = self.los_via(terrain, sites, uav, memo);
+        // The largest metric that is visible is the max: take them from the largest down (ties:
+        // lowest index first), by selection — usually the first one or two are the answer.
+        let mut live = n;
+        while live > 0 {
+            let mut b = 0;
+            for j in 1..live {
+                if cand[j].0 > cand[b].0 || (cand[j].0 == cand[b].0 && cand[j].1 < cand[b].1) {
+                    b = j;
+                }
+            }
+            let (m, i) = cand[b];
+            if los(i) {
+                return m;
+            }
+            live -= 1;
+            cand.swap(b, live);
+        }
+        0.0
     }
 
     /// [`DetectionModel::exceeds`] with LOS answers shared through `memo` (as in

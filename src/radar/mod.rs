@@ -5,7 +5,7 @@ mod equation;
 mod forecast;
 mod patrol;
 
-pub use detect::{DetectionModel, FusedDetection, LosMemo, RadarSite};
+pub use detect::{DetectionModel, FusedDetection, LosMemo, MemoMetric, RadarSite};
 pub use equation::{RadarEquation, RadarEquationError};
 pub use forecast::{Forecast, StaticForecast, TrackForecast};
 pub use patrol::{PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory};
