@@ -58,6 +58,29 @@ fn radars_at(sc: &Scenario, extra: usize, t: f64) -> Vec<RadarTrack> {
     tracks
 }
 
+/// The scenario's radars at `t` plus `extra` static radars evenly spaced along the north and
+/// south edges of the map (3 % inside), alternating: an air-defence belt on both sides of
+/// the corridor that a hidden route can still pass.
+fn perimeter_at(sc: &Scenario, extra: usize, t: f64) -> Vec<RadarTrack> {
+    let truth = radar_truth(sc, 1);
+    let mut tracks = tracks_at(sc, &truth, t);
+    let (xm, ym) = sc.terrain.geometry().extent_m();
+    let template = lattice_tracks(sc, 1, t).remove(0);
+    for k in 0..extra {
+        let side = k % 2;
+        let slot = k / 2;
+        let per_side = extra.div_ceil(2);
+        tracks.push(RadarTrack {
+            position: risk_guidance::geo::MapPoint {
+                x_m: xm * (0.03 + 0.94 * (slot as f64 + 0.5) / per_side as f64),
+                y_m: if side == 0 { 0.03 * ym } else { 0.97 * ym },
+            },
+            ..template.clone()
+        });
+    }
+    tracks
+}
+
 struct Figures {
     p50: f64,
     p99: f64,
@@ -66,14 +89,16 @@ struct Figures {
     updates: usize,
 }
 
-fn mpc_figures(sc: &Scenario, reference: &ReferencePath, extra: usize) -> Figures {
+type Layout = fn(&Scenario, usize, f64) -> Vec<RadarTrack>;
+
+fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: usize) -> Figures {
     let states = states_along(reference);
     let mut mpc = Mpc::new(sc.mpc);
     let mut times = Vec::new();
     let mut fallbacks = 0;
     for pass in 0..=PASSES {
         for &(state, t) in &states {
-            let tracks = radars_at(sc, extra, t);
+            let tracks = layout(sc, extra, t);
             let fc = TrackForecast::new(&sc.terrain, &tracks);
             mpc.reset_tracking();
             let t0 = Instant::now();
@@ -138,25 +163,32 @@ fn main() {
     for total in [3usize, 10, 30] {
         let extra = total - 3;
         if extra > 0 {
-            let fg = mpc_figures(&sc, &own, extra);
+            let fg = mpc_figures(&sc, &own, radars_at, extra);
             println!(
-                "| {total} | lattice unknown to the planner | {:.2} | {:.2} | {:.2} | {}/{} | — |",
+                "| {total} | lattice, unknown to the planner | {:.2} | {:.2} | {:.2} | {}/{} | — |",
                 fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates
             );
         }
-        let t0 = Instant::now();
-        let planned = plan_from(&sc, &radars_at(&sc, extra, 0.0), sc.start, 0.0);
-        let plan_s = t0.elapsed().as_secs_f64();
-        match planned {
-            Ok(o) => {
-                let fg = mpc_figures(&sc, &o.path, extra);
-                println!(
-                    "| {total} | known to the planner | {:.2} | {:.2} | {:.2} | {}/{} | {plan_s:.2} ({}) |",
-                    fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates, o.expansions
-                );
+        let layouts: [(&str, Layout); 2] = [
+            ("lattice, known to the planner", radars_at),
+            ("north/south belts, known to the planner", perimeter_at),
+        ];
+        for (name, layout) in layouts {
+            if extra == 0 && name.starts_with("lattice") {
+                continue;
             }
-            Err(e) => {
-                println!("| {total} | known to the planner | — | — | — | — | {plan_s:.2}: {e} |")
+            let t0 = Instant::now();
+            let planned = plan_from(&sc, &layout(&sc, extra, 0.0), sc.start, 0.0);
+            let plan_s = t0.elapsed().as_secs_f64();
+            match planned {
+                Ok(o) => {
+                    let fg = mpc_figures(&sc, &o.path, layout, extra);
+                    println!(
+                        "| {total} | {name} | {:.2} | {:.2} | {:.2} | {}/{} | {plan_s:.2} ({}) |",
+                        fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates, o.expansions
+                    );
+                }
+                Err(e) => println!("| {total} | {name} | — | — | — | — | {plan_s:.2}: {e} |"),
             }
         }
     }

@@ -802,10 +802,11 @@ impl Mpc {
                     }
                     _ => usize::MAX,
                 };
-                // A tighter cutoff from the rollouts after the PILOTS terrain-safe first
-                // segments with the fewest violations (every second segment of each), counted
-                // with the pilot's cutoff: the fewest violations of a terrain-safe one there.
-                let cutoff = if cutoff == usize::MAX {
+                // A tighter cutoff (or a first one when the pilot is not terrain-safe) from the
+                // rollouts after the PILOTS terrain-safe first segments with the fewest
+                // violations (every second segment of each), counted with the pilot's cutoff:
+                // the fewest violations of a terrain-safe one there.
+                let cutoff = if self.exhaustive_fallback {
                     cutoff
                 } else {
                     const PILOTS: usize = 3;
