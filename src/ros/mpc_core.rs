@@ -48,18 +48,26 @@ pub struct MpcNodeParams {
 impl MpcNodeParams {
     /// Reads the node's keys and the model (consumes the set; unknown keys are errors).
     pub fn read(mut p: ParamSet) -> Result<(MpcNodeParams, Scenario), ParamError> {
+        // −1 (the default): the scenario's goal radius; else a radius in [0, 100 km].
+        fn goal_radius(p: &mut ParamSet) -> Result<f64, ParamError> {
+            let r = p.in_range("goal_radius_m", -1.0, -1.0, 100_000.0)?;
+            if r < 0.0 && r != -1.0 {
+                return p.in_range("goal_radius_m", r, 0.0, 100_000.0);
+            }
+            Ok(r)
+        }
         let common = CommonParams::read(&mut p)?;
-        let control_period_s = p.positive("control_period_s", 3.0)?;
+        let control_period_s = p.positive_at_most("control_period_s", 3.0, 60.0)?;
         let out = MpcNodeParams {
             control_period_s,
-            state_timeout_s: p.positive("state_timeout_s", 1.0)?,
-            track_timeout_s: p.positive("track_timeout_s", 30.0)?,
+            state_timeout_s: p.positive_at_most("state_timeout_s", 1.0, 3600.0)?,
+            track_timeout_s: p.positive_at_most("track_timeout_s", 30.0, 86_400.0)?,
             publish_twist: p.bool("publish_twist", false)?,
             twist_topic: p.string("twist_topic", "cmd_vel")?,
-            loiter_turn_fraction: p.f64("loiter_turn_fraction", 0.5)?,
-            goal_radius_m: p.f64("goal_radius_m", -1.0)?,
+            loiter_turn_fraction: p.positive_at_most("loiter_turn_fraction", 0.5, 1.0)?,
+            goal_radius_m: goal_radius(&mut p)?,
             tracks: super::planner_core::read_gate(&mut p)?,
-            startup_wait_s: p.non_negative("startup_wait_s", 5.0)?,
+            startup_wait_s: p.in_range("startup_wait_s", 5.0, 0.0, 600.0)?,
             common,
         };
         if !(0.0..=1.0).contains(&out.loiter_turn_fraction) {

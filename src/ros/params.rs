@@ -273,6 +273,45 @@ impl ParamSet {
         }
     }
 
+    /// A number in `[lo, hi]` (the error states the range).
+    pub fn in_range(
+        &mut self,
+        key: &str,
+        default: f64,
+        lo: f64,
+        hi: f64,
+    ) -> Result<f64, ParamError> {
+        let x = self.f64(key, default)?;
+        if (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(Self::bad(
+                key,
+                &Value::from(x),
+                &format!("must be in [{lo}, {hi}]"),
+            ))
+        }
+    }
+
+    /// A number in `(0, hi]` (the error states the range).
+    pub fn positive_at_most(
+        &mut self,
+        key: &str,
+        default: f64,
+        hi: f64,
+    ) -> Result<f64, ParamError> {
+        let x = self.f64(key, default)?;
+        if x > 0.0 && x <= hi {
+            Ok(x)
+        } else {
+            Err(Self::bad(
+                key,
+                &Value::from(x),
+                &format!("must be in (0, {hi}]"),
+            ))
+        }
+    }
+
     /// A string.
     pub fn string(&mut self, key: &str, default: &str) -> Result<String, ParamError> {
         match self.take(key) {
@@ -472,6 +511,37 @@ mod tests {
         let tree = p.take_tree(MODEL_SECTIONS);
         assert_eq!(tree["mpc"]["weights"]["risk"].as_f64(), Some(2.5));
         p.finish().unwrap();
+    }
+
+    #[test]
+    fn node_parameters_have_bounded_ranges() {
+        let mut p = set(
+            "mpc_node:\n  ros__parameters:\n    control_period_s: 1.0e9\n    startup_wait_s: 601\n    loiter_turn_fraction: 0.5\n",
+            &[],
+        )
+        .unwrap();
+        let e = p
+            .positive_at_most("control_period_s", 3.0, 60.0)
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("(0, 60]") && e.to_string().contains("1000000000"),
+            "{e}"
+        );
+        let e = p.in_range("startup_wait_s", 5.0, 0.0, 600.0).unwrap_err();
+        assert!(
+            e.to_string().contains("[0, 600]") && e.to_string().contains("601"),
+            "{e}"
+        );
+        assert_eq!(
+            p.positive_at_most("loiter_turn_fraction", 0.5, 1.0)
+                .unwrap(),
+            0.5
+        );
+        // Absent keys take their defaults.
+        assert_eq!(
+            p.in_range("replan_deviation_m", 1000.0, 0.0, 1e6).unwrap(),
+            1000.0
+        );
     }
 
     #[test]

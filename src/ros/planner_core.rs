@@ -38,12 +38,12 @@ impl PlannerNodeParams {
     pub fn read(mut p: ParamSet) -> Result<(PlannerNodeParams, Scenario), ParamError> {
         let common = CommonParams::read(&mut p)?;
         let out = PlannerNodeParams {
-            replan_deviation_m: p.non_negative("replan_deviation_m", 1000.0)?,
-            replan_min_interval_s: p.non_negative("replan_min_interval_s", 1.0)?,
-            goal_agl_m: p.positive("goal_agl_m", 80.0)?,
-            state_timeout_s: p.positive("state_timeout_s", 5.0)?,
+            replan_deviation_m: p.in_range("replan_deviation_m", 1000.0, 0.0, 1e6)?,
+            replan_min_interval_s: p.in_range("replan_min_interval_s", 1.0, 0.0, 3600.0)?,
+            goal_agl_m: p.positive_at_most("goal_agl_m", 80.0, 10_000.0)?,
+            state_timeout_s: p.positive_at_most("state_timeout_s", 5.0, 3600.0)?,
             tracks: read_gate(&mut p)?,
-            startup_wait_s: p.non_negative("startup_wait_s", 5.0)?,
+            startup_wait_s: p.in_range("startup_wait_s", 5.0, 0.0, 600.0)?,
             common,
         };
         let model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
@@ -67,7 +67,7 @@ pub fn read_gate(p: &mut ParamSet) -> Result<TrackGateParams, ParamError> {
     let d = TrackGateParams::default();
     Ok(TrackGateParams {
         accept_empty: p.bool("accept_empty_track_array", d.accept_empty)?,
-        id_churn_dwell_s: p.non_negative("id_churn_dwell_s", d.id_churn_dwell_s)?,
+        id_churn_dwell_s: p.in_range("id_churn_dwell_s", d.id_churn_dwell_s, 0.0, 86_400.0)?,
     })
 }
 

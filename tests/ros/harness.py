@@ -49,9 +49,13 @@ def secs(s):
 class NodeProcs:
     """Starts and restarts the two Rust nodes."""
 
-    def __init__(self, bin_dir, params, export_dir, log_dir, extra=(), external=False, sim_time=True):
+    def __init__(self, bin_dir, params, export_dir, log_dir, extra=(), external=False, sim_time=True,
+                 netns=None):
         # external: the nodes run elsewhere (docker compose); start/stop are no-ops.
+        # netns: node name -> network namespace to start it in (`ip netns exec`, which execs:
+        # the process is the node itself, so signals reach it).
         self.external = external
+        self.netns = dict(netns or {})
         self.bin_dir, self.params, self.log_dir = Path(bin_dir), params, Path(log_dir)
         self.dem = str(Path(export_dir) / "terrain.tif")
         self.extra = dict(extra)  # node name -> extra arguments
@@ -65,7 +69,15 @@ class NodeProcs:
         log = open(self.log_dir / f"{name}.{self.starts[name]}.log", "w")
         cmd = [str(self.bin_dir / name), "--ros-args", "--params-file", self.params,
                "-p", f"use_sim_time:={'true' if self.sim_time else 'false'}", "-p", f"dem:={self.dem}"] + list(self.extra.get(name, ()))
+        if name in self.netns:
+            cmd = ["ip", "netns", "exec", self.netns[name]] + cmd
         self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    def kill9(self, name):
+        """SIGKILL: no shutdown code runs (a crash or a power loss)."""
+        p = self.procs.pop(name, None)
+        if p is not None:
+            p.kill()
+            p.wait()
 
     def stop(self, name):
         p = self.procs.pop(name, None)
@@ -191,6 +203,7 @@ class Flight:
         self.holds = []    # wall seconds spent waiting per command
         self.extra_tracks = []
         self.events = []
+        self.on_step = None  # called with the flight at every step and while the clock is held
 
     def radar_positions(self, t):
         return [(*p.state(t)[0], p.antenna) for p in self.radars]
@@ -209,6 +222,8 @@ class Flight:
         """Holds the clock (republishing clock, state and tracks) until pred() or timeout."""
         t0 = last = last_tracks = time.monotonic()
         while not pred():
+            if self.on_step:
+                self.on_step(self)
             if time.monotonic() - t0 > timeout:
                 raise AssertionError(f"timed out after {timeout} s waiting for {what} at t={self.t:.1f}")
             self.h.spin_for(0.02)
@@ -233,6 +248,8 @@ class Flight:
         wall0 = start_wall = time.monotonic()
         reached = False
         while self.t < t_max:
+            if self.on_step:
+                self.on_step(self)
             for ev in list(self.events):
                 if self.t >= ev[0]:
                     self.events.remove(ev)

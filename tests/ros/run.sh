@@ -44,3 +44,5 @@ unshare -n bash -c '
   echo "== clean shutdown: SIGINT and SIGTERM, 20 each, within 1 s"
   tests/ros/signals.sh target/release config/params.yaml
 '
+echo "== split deployment under network faults (4 namespaces of its own, veths, userspace lossy link)"
+tests/ros/split.sh target/release config/params.yaml "$OUT/export" "$OUT/split" "$VENV"
