@@ -7,7 +7,7 @@
 # anywhere else, runs the test from rg_sim, and deletes every namespace on exit (the veths go
 # with them). Nothing is bridged to the machine's own interfaces. Needs root, the release binaries, the ROS venv and an
 # exported scenario.
-# Usage: tests/ros/split.sh BIN_DIR PARAMS EXPORT_DIR OUT_DIR VENV
+# Usage: tests/ros/split.sh BIN_DIR PARAMS EXPORT_DIR OUT_DIR VENV [test_split.py options]
 set -euo pipefail
 BIN="$1" PARAMS="$2" EXPORT="$3" OUT="$4" VENV="$5"
 mkdir -p "$OUT"
@@ -47,4 +47,4 @@ SWITCH_PID=$!
 timeout 900 ip netns exec "$SIM" "$VENV/bin/python" -u tests/ros/test_split.py \
   --bin-dir "$BIN" --params "$PARAMS" --export "$EXPORT" --out "$OUT" \
   --ground-ns "$GS" --air-ns "$AIR" \
-  --link-control "$CONTROL"
+  --link-control "$CONTROL" "${@:6}"
