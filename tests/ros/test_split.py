@@ -10,7 +10,10 @@ in simulated time:
   * t = 90 s: cut the ground<->air link for 30 s (wall); 2 s into the cut kill -9 and restart
     the MPC, which has then no path: it must keep commanding a terrain-safe fallback whose
     status says why, and take the latched path once the link is back.
-Each restart follows its kill after --restart-after-s (5 s: a supervisor's back-off).
+Each restart follows its kill at once (--restart-after-s 0). A restarted node that shows no
+sign of life within --health-s is restarted again by the harness's supervisor (at most
+--max-restarts times; the count is reported): an immediately restarted Rust node is sometimes
+never served by the Fast DDS peer (README, known defect).
 Judged by the harness's own detection and AGL-band check (world.py); recovery times are
 reported in split.json.
 """
@@ -60,9 +63,11 @@ def main():
     ap.add_argument("--link-control", required=True, help="netem_switch.py's control file")
     ap.add_argument("--rate", type=float, default=2.0)
     ap.add_argument("--cut-s", type=float, default=30.0)
-    ap.add_argument("--restart-after-s", type=float, default=5.0,
-                    help="wall seconds between kill -9 and the restart (a supervisor's back-off); "
-                         "an immediate restart is not served by the Fast DDS peer (see README)")
+    ap.add_argument("--restart-after-s", type=float, default=0.0,
+                    help="wall seconds between kill -9 and the restart (a supervisor's back-off)")
+    ap.add_argument("--health-s", type=float, default=20.0,
+                    help="wall seconds a restarted node has to show life before it is restarted again")
+    ap.add_argument("--max-restarts", type=int, default=3)
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -81,6 +86,11 @@ def main():
     f = Flight(h, world, procs, radars_of(world), args.rate, hold_timeout=90.0)
     marks = {}
 
+    # A supervisor: a node restarted after kill -9 that shows no sign of life (the MPC: a
+    # status; the planner: a path) within --health-s is killed and started again, at most
+    # --max-restarts times. The attempts are reported (see the README's known defect).
+    sup = {}
+
     def kill_restart(name, key):
         def ev(fl):
             marks[key] = {"sim_t": fl.t, "wall": time.monotonic(), "refs": len(h.refs),
@@ -89,7 +99,23 @@ def main():
             # A supervisor's restart back-off (systemd RestartSec=, a launch respawn delay).
             time.sleep(args.restart_after_s)
             procs.start(name)
+            n_refs, n_stat = len(h.refs), len(h.mstat)
+            alive = (lambda: len(h.mstat) > n_stat) if name == "mpc_node" else (lambda: len(h.refs) > n_refs)
+            sup[key] = {"name": name, "t": time.monotonic(), "starts": 1, "alive": alive, "done": False}
         return ev
+
+    def supervise():
+        for st in sup.values():
+            if st["done"]:
+                continue
+            if st["alive"]():
+                st["done"] = True
+            elif time.monotonic() - st["t"] > args.health_s and st["starts"] <= args.max_restarts:
+                print(f"  supervisor: {st['name']} silent for {args.health_s} s: kill -9 and start again",
+                      flush=True)
+                procs.kill9(st["name"])
+                procs.start(st["name"])
+                st["t"], st["starts"] = time.monotonic(), st["starts"] + 1
 
     def cut(fl):
         marks["cut"] = {"sim_t": fl.t, "wall": time.monotonic(), "mstat": len(h.mstat)}
@@ -99,6 +125,7 @@ def main():
         kill_restart("mpc_node", "mpc_in_cut")(fl)
 
     def restore_when_due(fl):
+        supervise()
         # The cut lasts cut_s of wall time, whatever the simulated time does meanwhile.
         if "cut" in marks and "restored" not in marks and time.monotonic() - marks["cut"]["wall"] >= args.cut_s:
             link.impair(*lossy)
@@ -146,7 +173,8 @@ def main():
         in_cut = [m for m in h.mstat if a <= wall_of(m) < b]
         m = first_after(h.mstat, marks["restored"], following)
         rec_t["after_cut_path_following_wall_s"] = round(wall_of(m) - b, 3) if m else None
-    print(f"  flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall; recovery {rec_t}", flush=True)
+    print(f"  flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall; recovery {rec_t}; "
+          f"starts per restart {({k: v['starts'] for k, v in sup.items()})}", flush=True)
     check(reached, f"the aircraft reached the goal (t = {f.t:.1f} s)")
     check(s["exposed_samples"] == 0,
           f"no flown sample detected by the harness's own check ({s['samples']} samples, "
@@ -169,7 +197,8 @@ def main():
               "recovery": rec_t, "cut_statuses": len(in_cut),
               "cut_reason": in_cut[0].reason if in_cut else None,
               "link": {"loss": lossy[0], "delay_ms": lossy[1], "cut_s": args.cut_s},
-              "restart_after_s": args.restart_after_s}
+              "restart_after_s": args.restart_after_s,
+              "starts_per_restart": {k: v["starts"] for k, v in sup.items()}}
     (out / "split.json").write_text(json.dumps(report, indent=2, default=float))
     h.destroy_node()
     rclpy.shutdown()
