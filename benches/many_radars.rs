@@ -148,6 +148,7 @@ fn main() {
         }
     };
     sc.sim.altitude_model = AltitudeModel::Clip;
+    planner_rows();
     let threads = rayon::current_num_threads();
     println!(
         "## MPC update with many radars (Big Tujunga, clip, 2025 rollouts, {} updates per row, {threads} threads)\n",
@@ -192,4 +193,28 @@ fn main() {
             }
         }
     }
+}
+
+/// Risk-A* alone on the embedded default scenario (48 × 36 km) with its 3 radars plus radar
+/// belts along the north and south edges (known to the planner): time and expansions.
+fn planner_rows() {
+    let mut sc = Scenario::embedded_default().expect("default scenario");
+    sc.sim.altitude_model = AltitudeModel::Clip;
+    println!("## Risk-A* with many radars (default scenario, clip, north/south belts)\n");
+    println!("| radars | time [s] | expansions | path [km] |\n|---|---|---|---|");
+    for total in [3usize, 10, 30] {
+        let tracks = perimeter_at(&sc, total - 3, 0.0);
+        let t0 = Instant::now();
+        let r = plan_from(&sc, &tracks, sc.start, 0.0);
+        let t = t0.elapsed().as_secs_f64();
+        match r {
+            Ok(o) => println!(
+                "| {total} | {t:.2} | {} | {:.1} |",
+                o.expansions,
+                o.path.length_m() / 1000.0
+            ),
+            Err(e) => println!("| {total} | {t:.2} | — | {e} |"),
+        }
+    }
+    println!();
 }
