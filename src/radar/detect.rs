@@ -64,10 +64,6 @@ pub struct LosMemo {
     /// The radar's metric without LOS (`K σ / r⁴`, −∞ outside its range gate) at the
     /// horizontal position and heading of its key: it does not depend on the altitude.
     pub metric: Option<MemoMetric>,
-    /// A sample that blocked the ray at some altitude (0: none): tried first at the next
-    /// altitude the bounds do not answer (one elevation instead of a ray walk when it blocks
-    /// again; when it does not, the full test runs).
-    pub witness: usize,
 }
 
 /// A metric remembered by a [`LosMemo`], with the exact position and heading it holds for.
@@ -85,7 +81,6 @@ impl Default for LosMemo {
             visible_from: f64::INFINITY,
             blocked_to: f64::NEG_INFINITY,
             metric: None,
-            witness: 0,
         }
     }
 }
@@ -108,19 +103,7 @@ impl LosMemo {
         if h <= self.blocked_to {
             return false;
         }
-        let v = if self.witness != 0
-            && terrain.blocks_at_sample(site.point(), uav, clearance_m, self.witness)
-        {
-            false
-        } else {
-            match terrain.line_of_sight_witness(site.point(), uav, clearance_m) {
-                Ok(()) => true,
-                Err(i) => {
-                    self.witness = i;
-                    false
-                }
-            }
-        };
+        let v = terrain.line_of_sight(site.point(), uav, clearance_m);
         if v {
             self.visible_from = h;
         } else {

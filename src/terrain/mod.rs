@@ -263,59 +263,6 @@ impl Terrain {
         target: GridPoint3,
         clearance_m: f64,
     ) -> bool {
-        self.los_fast_witness(radar, target, clearance_m).is_ok()
-    }
-
-    /// [`Terrain::line_of_sight`] with a witness: `Err(i)` names a sample `i` that blocks the
-    /// ray (for [`Terrain::blocks_at_sample`]), `Ok(())` is a clear ray.
-    pub fn line_of_sight_witness(
-        &self,
-        radar: GridPoint3,
-        target: GridPoint3,
-        clearance_m: f64,
-    ) -> Result<(), usize> {
-        match self.los_mode {
-            LosMode::Fast => self.los_fast_witness(radar, target, clearance_m),
-            LosMode::Reference => {
-                let ray = RaySamples::new(radar, target);
-                match (1..=ray.n).find(|&i| {
-                    let (r, c, h) = ray.at(i);
-                    self.elevation(r, c) + clearance_m >= h
-                }) {
-                    Some(i) => Err(i),
-                    None => Ok(()),
-                }
-            }
-        }
-    }
-
-    /// Whether sample `i` of the ray from `radar` to `target` is blocked: the predicate of
-    /// MODEL §1 at that one sample, evaluated exactly as the full test does (so `true` proves
-    /// the ray blocked). The samples' positions depend on the horizontal geometry only, so a
-    /// witness found at one target altitude can be tried at another. `i` beyond the ray's
-    /// samples is `false`.
-    #[inline]
-    pub fn blocks_at_sample(
-        &self,
-        radar: GridPoint3,
-        target: GridPoint3,
-        clearance_m: f64,
-        i: usize,
-    ) -> bool {
-        let ray = RaySamples::new(radar, target);
-        if i == 0 || i > ray.n {
-            return false;
-        }
-        let (r, c, h) = ray.at(i);
-        self.elevation(r, c) + clearance_m >= h
-    }
-
-    fn los_fast_witness(
-        &self,
-        radar: GridPoint3,
-        target: GridPoint3,
-        clearance_m: f64,
-    ) -> Result<(), usize> {
         let samples = RaySamples::new(radar, target);
         let RaySamples {
             dr, dc, dh, n, inv, ..
@@ -371,11 +318,11 @@ impl Terrain {
                 continue;
             }
             if self.elevation(r, c) + clearance_m >= ray {
-                return Err(i);
+                return false;
             }
             i -= 1;
         }
-        Ok(())
+        true
     }
 
     /// A copy of this terrain on a coarser grid: every `factor`-th sample. Used for figures.
