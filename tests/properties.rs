@@ -231,11 +231,14 @@ fn risk_astar_paths_satisfy_constraints() {
     );
 }
 
-/// A radar driving east at constant speed (a time-dependent forecast for the planner).
+/// A radar driving east at constant speed (a time-dependent forecast for the planner), its
+/// antenna at a constant altitude; on the 30 m grids of these tests.
 struct MovingRadar {
     start: RadarSite,
     cols_per_s: f64,
 }
+
+const MOVING_RADAR_CELL_M: f64 = 30.0;
 
 impl Forecast for MovingRadar {
     fn sites_at(&self, t_s: f64, out: &mut Vec<RadarSite>) {
@@ -244,6 +247,10 @@ impl Forecast for MovingRadar {
             c: self.start.c + self.cols_per_s * t_s,
             ..self.start
         });
+    }
+
+    fn speed_bound_m_s(&self, _index: usize) -> f64 {
+        self.cols_per_s.abs() * MOVING_RADAR_CELL_M
     }
 }
 

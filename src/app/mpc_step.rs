@@ -247,6 +247,9 @@ pub struct MpcStepReport {
     pub min_agl_bound_m: f64,
     /// Whether it replays the previous plan.
     pub replayed_previous_plan: bool,
+    /// Cheaper rollouts, feasible at their checks, that were not certified detection-free
+    /// between them (continuous check) and so not chosen.
+    pub uncertified_count: usize,
     /// Predicted states at the control instants.
     pub predicted_states: Vec<UavState>,
     /// Predicted radars at the control instants.
@@ -417,6 +420,7 @@ pub fn mpc_step(sc: &Scenario, req: &MpcStepRequest) -> Result<MpcStepReport, Ap
         terrain_safe: out.status.terrain_safe,
         min_agl_bound_m: out.status.min_agl_bound_m,
         replayed_previous_plan: mpc.last_replayed(),
+        uncertified_count: out.status.uncertified,
         predicted_states: out.predicted,
         predicted_radars,
         rollouts,

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use super::cost::{CostBreakdown, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
-use crate::radar::{DetectionModel, LosMemo, RadarSite};
+use crate::radar::{Certifier, DetectionModel, LosMemo, PathPiece, RadarSite};
 use crate::terrain::{GridPoint3, Terrain, arc_pad_cells};
 
 /// Why a rollout was rejected.
@@ -26,6 +26,9 @@ pub enum RejectReason {
     AglAboveMax,
     /// `M ≥ η` at a checked point.
     Detected,
+    /// Detection between two checks could not be excluded (continuous certification,
+    /// [`crate::radar::certify`]): the sub-step ending at the reported check.
+    Uncertified,
 }
 
 /// The first violation of a rollout.
@@ -201,6 +204,10 @@ pub(crate) struct UpdateCtx<'a> {
     pub n_sub: usize,
     /// Radar sites per check: index `(step − 1) · n_sub + (substep − 1)`.
     pub sites: &'a [Vec<RadarSite>],
+    /// Radar sites at the update's time (the start of the first piece).
+    pub sites_start: &'a [RadarSite],
+    /// The update's time [s] (`τ = 0` of step 1).
+    pub t0_s: f64,
     /// Tracking reference `(r, c, h_asl)` per step (index `step − 1`).
     pub refs: &'a [(f64, f64, f64)],
     pub lookahead: (f64, f64),
@@ -263,6 +270,9 @@ pub(crate) struct PropagateIo<'x> {
     pub track: Option<&'x mut TerrainTrack>,
     /// Receives `(ω, v_z)` of every step.
     pub controls: Option<&'x mut Vec<(f64, f64)>>,
+    /// Certify every piece between consecutive checks (a failure is a
+    /// [`RejectReason::Uncertified`] violation at the piece's end).
+    pub certify: Option<&'x Certifier<'x>>,
 }
 
 /// Result of propagating one segment.
@@ -438,6 +448,7 @@ impl UpdateCtx<'_> {
             mut memo,
             track,
             mut controls,
+            certify,
         } = io;
         let s = self.terrain.cell_size_m();
         let speed_px = self.limits.speed_mps / s;
@@ -503,7 +514,7 @@ impl UpdateCtx<'_> {
             out.last_vz = vz;
             let violation_at = |out: &mut SegOut, reason: RejectReason, sub: usize| {
                 out.violations += 1;
-                if reason != RejectReason::Detected {
+                if !matches!(reason, RejectReason::Detected | RejectReason::Uncertified) {
                     out.terrain_violations += 1;
                 }
                 if out.reject.is_none() {
@@ -551,6 +562,7 @@ impl UpdateCtx<'_> {
             let mut metric_end = 0.0;
             // Under `clip` the altitude is clipped sub-step by sub-step, as the plant does.
             let mut h_seq = st.h_asl_m;
+            let mut h_prev = st.h_asl_m;
             for sub in 1..=self.n_sub {
                 let tau = self.dt * sub as f64 / self.n_sub as f64;
                 let (r, c, psi) = advance_horizontal(&st, omega, speed_px, tau, self.integration);
@@ -613,6 +625,28 @@ impl UpdateCtx<'_> {
                 {
                     violation = Some(RejectReason::Detected);
                 }
+                if violation.is_none()
+                    && let Some(cert) = certify
+                {
+                    let piece = PathPiece {
+                        origin: st,
+                        omega_rad_s: omega,
+                        tau0_s: self.dt * (sub - 1) as f64 / self.n_sub as f64,
+                        tau1_s: tau,
+                        h0_asl_m: h_prev,
+                        h1_asl_m: h,
+                        t_origin_s: self.t0_s + (step - 1) as f64 * self.dt,
+                    };
+                    let before = if check == 0 {
+                        self.sites_start
+                    } else {
+                        &self.sites[check - 1][..]
+                    };
+                    if cert.certify_piece(&piece, before, sites).is_err() {
+                        violation = Some(RejectReason::Uncertified);
+                    }
+                }
+                h_prev = h;
                 if let Some(reason) = violation {
                     violation_at(&mut out, reason, sub);
                     if !full {

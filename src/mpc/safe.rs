@@ -1,6 +1,13 @@
 //! Terrain-checked safe manoeuvres for when the MPC cannot run (no state, stale state, no
-//! reference path, goal reached): a holding circle only where the whole circle keeps `h_min`
-//! over the terrain, otherwise a climb-out at `v_z,max` on the heading with the most clearance.
+//! reference path, goal reached). In order of preference:
+//!
+//! 1. a level **holding circle** whose whole path keeps `h_min` over the terrain (the gentle
+//!    `turn_fraction · ω_max` circle first, then the tightest one at `ω_max`); above the band
+//!    ceiling it descends towards the band while the circle keeps `h_min + margin`;
+//! 2. a **climbing holding circle**: no level circle clears, but one climbing at up to
+//!    `v_z,max` clears on its way up to the altitude where the level circle keeps `h_min` —
+//!    the climb stops there (the lowest such altitude is chosen: least exposure);
+//! 3. a **climb-out** at `v_z,max` on the heading with the most clearance.
 //!
 //! The checks use the conservative terrain bounds of [`Terrain::bounds_along`]: a circle
 //! called clear keeps `h_min` at every point of its continuous path.
@@ -15,10 +22,22 @@ use crate::terrain::{Terrain, arc_pad_cells};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SafeKind {
-    /// A level holding circle whose whole path keeps `h_min` (turn sign: +1 / −1).
+    /// A holding circle whose whole path keeps `h_min` (turn sign: +1 / −1); level, or
+    /// descending towards the band when above its ceiling.
     Hold {
         /// +1: positive grid heading rate (clockwise on a north-up map), −1: the other way.
         direction: i8,
+        /// Circle radius [m].
+        radius_m: f64,
+    },
+    /// No level circle clears: circling while climbing until the circle keeps `h_min`.
+    ClimbHold {
+        /// +1 / −1 as for [`SafeKind::Hold`].
+        direction: i8,
+        /// Circle radius [m].
+        radius_m: f64,
+        /// Altitude where the climb stops [m ASL].
+        target_h_asl_m: f64,
     },
     /// No clear circle: climbing at `v_z,max` towards the heading with the most clearance.
     ClimbOut {
@@ -34,8 +53,8 @@ pub struct SafeManoeuvre {
     pub control: Control,
     /// What it is.
     pub kind: SafeKind,
-    /// Lower bound of the AGL along the checked path [m] (the circle, or the climb-out's
-    /// first `climb_out_horizon_s`).
+    /// Lower bound of the AGL along the checked path [m] (the circle, including the descent or
+    /// climb this command starts, or the climb-out's first [`CLIMB_OUT_HORIZON_S`]).
     pub min_agl_bound_m: f64,
 }
 
@@ -43,6 +62,9 @@ pub struct SafeManoeuvre {
 pub const CLIMB_OUT_HORIZON_S: f64 = 60.0;
 /// Candidate climb-out headings.
 const CLIMB_OUT_HEADINGS: usize = 16;
+/// A hold above the band ceiling descends while its circle keeps `h_min` plus this fraction of
+/// the band width `h_max − h_min`.
+pub const HOLD_DESCENT_MARGIN_FRACTION: f64 = 0.25;
 
 /// Lower bound of the AGL along `duration_s` of heading rate `omega` and climb rate `vz`
 /// from `s` [m] (pieces of at most one DEM cell).
@@ -78,9 +100,22 @@ fn clearance(
     worst
 }
 
-/// The safe manoeuvre from `s`: a level circle at `turn_fraction · ω_max` (the preferred sign
-/// first) if its whole path keeps `h_min`, else a climb-out at `v_z,max`. `dt_s` is the
-/// period the command is held for (the turn towards the climb-out heading is sized to it).
+/// The holding-circle turn rates tried, gentlest first [rad/s, magnitude].
+fn hold_rates(lim: &UavLimits, turn_fraction: f64) -> Vec<f64> {
+    let gentle = (turn_fraction * lim.omega_max_rad_s).abs();
+    let mut rates = Vec::with_capacity(2);
+    if gentle > 1e-9 && gentle < lim.omega_max_rad_s - 1e-9 {
+        rates.push(gentle);
+    }
+    if lim.omega_max_rad_s > 1e-9 {
+        rates.push(lim.omega_max_rad_s);
+    }
+    rates
+}
+
+/// The safe manoeuvre from `s` (see the module docs for the order of preference).
+/// `turn_fraction` sizes the gentle holding circle; `dt_s` is the period the command is held
+/// for (descents, climb stops and the turn towards the climb-out heading are sized to it).
 pub fn safe_manoeuvre(
     terrain: &Terrain,
     lim: &UavLimits,
@@ -88,29 +123,88 @@ pub fn safe_manoeuvre(
     turn_fraction: f64,
     dt_s: f64,
 ) -> SafeManoeuvre {
-    let omega_l = (turn_fraction * lim.omega_max_rad_s).abs();
-    if omega_l > 1e-9 {
-        let full = std::f64::consts::TAU / omega_l;
-        let mut best: Option<SafeManoeuvre> = None;
-        for dir in [1i8, -1] {
-            let w = dir as f64 * omega_l;
-            let cl = clearance(terrain, lim, s, w, 0.0, full);
-            if cl >= lim.h_min_agl_m && best.is_none_or(|b| cl > b.min_agl_bound_m + 1e-9) {
-                best = Some(SafeManoeuvre {
+    let dt = dt_s.max(1e-3);
+    let rates = hold_rates(lim, turn_fraction);
+    // Level circle clearance per (rate, direction).
+    let circles: Vec<(f64, i8, f64)> = rates
+        .iter()
+        .flat_map(|&w| [1i8, -1].map(move |d| (w, d)))
+        .map(|(w, d)| {
+            let full = std::f64::consts::TAU / w;
+            (w, d, clearance(terrain, lim, s, d as f64 * w, 0.0, full))
+        })
+        .collect();
+    let radius_m = |w: f64| lim.speed_mps / w;
+    // 1. Level holds: the gentlest rate with a clear circle; the clearer direction.
+    for &w in &rates {
+        let best = circles
+            .iter()
+            .filter(|c| c.0 == w && c.2 >= lim.h_min_agl_m)
+            .fold(None::<(i8, f64)>, |b, c| match b {
+                Some((_, cl)) if cl + 1e-9 >= c.2 => b,
+                _ => Some((c.1, c.2)),
+            });
+        if let Some((dir, cl)) = best {
+            let agl_here = s.h_asl_m - terrain.elevation(s.r, s.c);
+            let keep = lim.h_min_agl_m
+                + HOLD_DESCENT_MARGIN_FRACTION * (lim.h_max_agl_m - lim.h_min_agl_m).max(0.0);
+            let vz = if agl_here > lim.h_max_agl_m && cl > keep {
+                -((cl - keep) / dt).min(lim.vz_max_mps)
+            } else {
+                0.0
+            };
+            return SafeManoeuvre {
+                control: Control {
+                    heading_rate_rad_s: dir as f64 * w,
+                    climb_rate_m_s: vz,
+                },
+                kind: SafeKind::Hold {
+                    direction: dir,
+                    radius_m: radius_m(w),
+                },
+                min_agl_bound_m: cl + vz * dt,
+            };
+        }
+    }
+    // 2. Climbing holds: the lowest altitude at which a circle clears, if the climb there
+    //    (circling at up to v_z,max) clears on its way.
+    let mut climb: Option<SafeManoeuvre> = None;
+    if lim.vz_max_mps > 1e-9 {
+        for &(w, dir, cl) in &circles {
+            let deficit = lim.h_min_agl_m - cl;
+            if !deficit.is_finite() || deficit <= 0.0 {
+                continue;
+            }
+            let vz = (deficit / dt).min(lim.vz_max_mps);
+            let climb_s = deficit / vz;
+            let on_way = clearance(terrain, lim, s, dir as f64 * w, vz, climb_s);
+            if on_way < lim.h_min_agl_m {
+                continue;
+            }
+            let target = s.h_asl_m + deficit;
+            if climb.is_none_or(|b| match b.kind {
+                SafeKind::ClimbHold { target_h_asl_m, .. } => target < target_h_asl_m - 1e-9,
+                _ => false,
+            }) {
+                climb = Some(SafeManoeuvre {
                     control: Control {
-                        heading_rate_rad_s: w,
-                        climb_rate_m_s: 0.0,
+                        heading_rate_rad_s: dir as f64 * w,
+                        climb_rate_m_s: vz,
                     },
-                    kind: SafeKind::Hold { direction: dir },
-                    min_agl_bound_m: cl,
+                    kind: SafeKind::ClimbHold {
+                        direction: dir,
+                        radius_m: radius_m(w),
+                        target_h_asl_m: target,
+                    },
+                    min_agl_bound_m: on_way.min(lim.h_min_agl_m),
                 });
             }
         }
-        if let Some(b) = best {
-            return b;
-        }
     }
-    // Climb-out: turn at ω_max onto each candidate heading, then straight, climbing.
+    if let Some(m) = climb {
+        return m;
+    }
+    // 3. Climb-out: turn at ω_max onto each candidate heading, then straight, climbing.
     let vz = lim.vz_max_mps;
     let mut best = (f64::NEG_INFINITY, 0.0f64, s.psi_rad);
     for k in 0..CLIMB_OUT_HEADINGS {
@@ -149,8 +243,7 @@ pub fn safe_manoeuvre(
     let (cl, d, target) = best;
     SafeManoeuvre {
         control: Control {
-            heading_rate_rad_s: (d / dt_s.max(1e-3))
-                .clamp(-lim.omega_max_rad_s, lim.omega_max_rad_s),
+            heading_rate_rad_s: (d / dt).clamp(-lim.omega_max_rad_s, lim.omega_max_rad_s),
             climb_rate_m_s: vz,
         },
         kind: SafeKind::ClimbOut {
@@ -171,8 +264,42 @@ mod tests {
         Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap()
     }
 
+    /// Flies `secs` of safe manoeuvres re-chosen every `dt` with the strict plant in 0.1 s
+    /// steps; returns (lowest bilinear AGL, highest altitude ASL, final state, kinds seen).
+    fn fly(
+        t: &Terrain,
+        lim: &UavLimits,
+        s0: UavState,
+        secs: f64,
+    ) -> (f64, f64, UavState, Vec<SafeKind>) {
+        use crate::kinematics::{AltitudeModel, step};
+        let dt = 3.0;
+        let (mut s, mut lo, mut hi, mut kinds) = (s0, f64::INFINITY, s0.h_asl_m, Vec::new());
+        for _ in 0..(secs / dt) as usize {
+            let m = safe_manoeuvre(t, lim, &s, 0.5, dt);
+            assert!(m.min_agl_bound_m >= lim.h_min_agl_m, "{m:?} from {s:?}");
+            kinds.push(m.kind);
+            for _ in 0..30 {
+                s = step(
+                    &s,
+                    m.control.heading_rate_rad_s,
+                    m.control.climb_rate_m_s,
+                    0.1,
+                    t,
+                    lim,
+                    AltitudeModel::Strict,
+                    Integration::Arc,
+                )
+                .0;
+                lo = lo.min(s.h_asl_m - t.elevation(s.r, s.c));
+                hi = hi.max(s.h_asl_m);
+            }
+        }
+        (lo, hi, s, kinds)
+    }
+
     #[test]
-    fn holds_over_flat_ground_and_climbs_out_towards_the_low_side() {
+    fn holds_over_flat_ground_and_climbs_out_along_a_canyon() {
         let lim = UavLimits::default();
         let flat = terrain(|_, _| 100.0);
         let s = UavState {
@@ -182,20 +309,115 @@ mod tests {
             h_asl_m: 200.0,
         };
         let m = safe_manoeuvre(&flat, &lim, &s, 0.5, 3.0);
-        assert!(matches!(m.kind, SafeKind::Hold { direction: 1 }), "{m:?}");
+        assert!(
+            matches!(m.kind, SafeKind::Hold { direction: 1, .. }),
+            "{m:?}"
+        );
         assert_eq!(m.control.climb_rate_m_s, 0.0);
-        // A wall rising 600 m east of the aircraft (columns > 170): no circle of radius 764 m fits
-        // at 100 m AGL; the climb-out turns away from the wall (no eastward component) and keeps
-        // h_min along its checked path.
-        let wall = terrain(|_, c| if c > 170 { 600.0 } else { 100.0 });
-        let m = safe_manoeuvre(&wall, &lim, &s, 0.5, 3.0);
+        assert!((m.control.heading_rate_rad_s - 0.5 * lim.omega_max_rad_s).abs() < 1e-12);
+        // A canyon 480 m wide running north-south with walls 500 m high: no circle fits, not
+        // even a climbing one (the walls are reached a quarter turn in); the climb-out goes
+        // straight on along the canyon and keeps h_min along its checked path.
+        let canyon = terrain(|_, c| {
+            if (c as i32 - 150).abs() > 8 {
+                600.0
+            } else {
+                100.0
+            }
+        });
+        let north = UavState {
+            psi_rad: -std::f64::consts::FRAC_PI_2,
+            ..s
+        };
+        let m = safe_manoeuvre(&canyon, &lim, &north, 0.5, 3.0);
         match m.kind {
             SafeKind::ClimbOut { heading_rad } => {
-                assert!(heading_rad.cos() < 1e-6, "{m:?}");
+                assert!((heading_rad - north.psi_rad).abs() < 1e-9, "{m:?}");
                 assert!(m.min_agl_bound_m >= lim.h_min_agl_m, "{m:?}");
+                assert_eq!(m.control.heading_rate_rad_s, 0.0);
             }
             k => panic!("expected a climb-out, got {k:?}"),
         }
         assert_eq!(m.control.climb_rate_m_s, lim.vz_max_mps);
+    }
+
+    #[test]
+    fn the_tightest_circle_holds_where_the_gentle_one_would_hit_the_wall() {
+        let lim = UavLimits::default();
+        // 600 m east of the aircraft: the gentle circle (radius ~1020 m) reaches it, the
+        // tightest (v/ω_max ~ 510 m) does not.
+        let wall = terrain(|_, c| if c > 170 { 600.0 } else { 100.0 });
+        let s = UavState {
+            r: 150.0,
+            c: 150.0,
+            psi_rad: 0.0,
+            h_asl_m: 200.0,
+        };
+        let m = safe_manoeuvre(&wall, &lim, &s, 0.5, 3.0);
+        match m.kind {
+            SafeKind::Hold { radius_m, .. } => {
+                assert!(
+                    (radius_m - lim.speed_mps / lim.omega_max_rad_s).abs() < 1e-6,
+                    "{m:?}"
+                )
+            }
+            k => panic!("expected the tight hold, got {k:?}"),
+        }
+        assert_eq!(m.control.climb_rate_m_s, 0.0);
+        let (lo, hi, _, _) = fly(&wall, &lim, s, 120.0);
+        assert!(lo >= lim.h_min_agl_m, "lowest AGL {lo}");
+        assert_eq!(hi, s.h_asl_m);
+    }
+
+    #[test]
+    fn a_circle_climbs_until_it_clears_and_then_levels() {
+        let lim = UavLimits::default();
+        // A valley along the heading whose sides rise 0.1 m per m: the level tight circle
+        // misses h_min by ~37 m at its far side; circling up at v_z,max clears on the way.
+        let valley = terrain(|_, c| 100.0 + 0.1 * 30.0 * (c as f32 - 150.0).abs());
+        let s = UavState {
+            r: 150.0,
+            c: 150.0,
+            psi_rad: -std::f64::consts::FRAC_PI_2,
+            h_asl_m: 200.0,
+        };
+        let m = safe_manoeuvre(&valley, &lim, &s, 0.5, 3.0);
+        let target = match m.kind {
+            SafeKind::ClimbHold { target_h_asl_m, .. } => target_h_asl_m,
+            k => panic!("expected a climbing hold, got {k:?}"),
+        };
+        assert!(target > s.h_asl_m && target < s.h_asl_m + 60.0, "{m:?}");
+        assert!(m.control.climb_rate_m_s > 0.0);
+        let (lo, hi, end, kinds) = fly(&valley, &lim, s, 180.0);
+        assert!(lo >= lim.h_min_agl_m, "lowest AGL {lo}");
+        // The climb stopped near where the level circle clears (not a climb without end).
+        assert!(hi <= target + 1.0, "highest {hi} vs target {target}");
+        assert!(
+            matches!(kinds.last(), Some(SafeKind::Hold { .. })),
+            "{kinds:?}"
+        );
+        assert!((end.h_asl_m - hi).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_hold_above_the_band_descends_into_it_and_never_below_h_min() {
+        let lim = UavLimits::default();
+        let flat = terrain(|_, _| 100.0);
+        let s = UavState {
+            r: 150.0,
+            c: 150.0,
+            psi_rad: 0.0,
+            h_asl_m: 100.0 + lim.h_max_agl_m + 350.0,
+        };
+        let m = safe_manoeuvre(&flat, &lim, &s, 0.5, 3.0);
+        assert!(matches!(m.kind, SafeKind::Hold { .. }), "{m:?}");
+        assert!(m.control.climb_rate_m_s < 0.0, "{m:?}");
+        let (lo, _, end, _) = fly(&flat, &lim, s, 300.0);
+        let agl = end.h_asl_m - 100.0;
+        assert!(lo >= lim.h_min_agl_m, "lowest AGL {lo}");
+        assert!(
+            agl <= lim.h_max_agl_m && agl >= lim.h_min_agl_m,
+            "final AGL {agl}"
+        );
     }
 }

@@ -13,7 +13,7 @@ use super::stall::{StallDetector, StallParams};
 use super::{CandidateGrid, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
 use crate::planner::ReferencePath;
-use crate::radar::{DetectionModel, Forecast, LosMemo, RadarSite};
+use crate::radar::{Certifier, DetectionModel, Forecast, LosMemo, RadarSite};
 use crate::terrain::Terrain;
 
 /// How the tracking term picks its reference points.
@@ -77,6 +77,23 @@ pub enum AltitudeReference {
     /// that starts climbing before ridges beyond the horizon).
     Path,
 }
+
+/// Whether the chosen rollout must be certified detection-free between its checks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContinuousCheck {
+    /// `off` under the clip model (the paper: checks at samples), `on` under strict.
+    Auto,
+    /// A rollout is chosen only if [`crate::radar::certify`] proves every piece between its
+    /// checks detection-free; the cheapest feasible rollouts are certified in cost order (at
+    /// most [`MAX_CERTIFY_ATTEMPTS`] per update, then the update falls back).
+    On,
+    /// Checks at the sampled points only (the paper).
+    Off,
+}
+
+/// Feasible rollouts certified per update at most before the update falls back.
+pub const MAX_CERTIFY_ATTEMPTS: usize = 64;
 
 /// MPC parameters (MODEL §7; inferred values marked in `docs/MODEL.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -143,6 +160,8 @@ pub struct MpcParams {
     /// Strict model: the AGL ceiling is checked at this rate along each predicted step (10 =
     /// the plant's sample instants); the floor is proven over the continuous path [Hz].
     pub band_check_hz: f64,
+    /// Detection freedom of the chosen rollout proven between checks too.
+    pub continuous_check: ContinuousCheck,
 }
 
 impl MpcParams {
@@ -161,6 +180,15 @@ impl MpcParams {
             (AltitudeReference::Auto, AltitudeModel::Clip) => AltitudeReference::Agl,
             (AltitudeReference::Auto, AltitudeModel::Strict) => AltitudeReference::Path,
             (r, _) => r,
+        }
+    }
+
+    /// Whether the chosen rollout is certified between checks under `model`.
+    pub fn continuous_check_for(&self, model: AltitudeModel) -> bool {
+        match self.continuous_check {
+            ContinuousCheck::Auto => model == AltitudeModel::Strict,
+            ContinuousCheck::On => true,
+            ContinuousCheck::Off => false,
         }
     }
 
@@ -255,6 +283,7 @@ impl Default for MpcParams {
             band_check_hz: 10.0,
             replay_previous: true,
             ceiling: Ceiling::Soft,
+            continuous_check: ContinuousCheck::Auto,
         }
     }
 }
@@ -305,6 +334,9 @@ pub struct MpcStatus {
     /// The chosen rollout keeps the terrain floor `h_min` along its whole predicted path
     /// (always true under clip).
     pub terrain_safe: bool,
+    /// Rollouts feasible at their checks but not certified detection-free between them
+    /// (continuous check; they were not chosen).
+    pub uncertified: usize,
 }
 
 /// Everything an update returns.
@@ -352,6 +384,8 @@ pub struct Mpc {
     /// The same evaluations in group order (groups of rollouts flying one horizontal track).
     grouped: Vec<RolloutEval>,
     sites: Vec<Vec<RadarSite>>,
+    /// Radar sites at the update's time.
+    sites_start: Vec<RadarSite>,
     stall: StallDetector,
     last_s: Option<f64>,
     n_evals: usize,
@@ -382,6 +416,7 @@ impl Mpc {
             evals: vec![RolloutEval::empty(); max_pairs * max_pairs],
             grouped: vec![RolloutEval::empty(); max_pairs * max_pairs],
             sites: vec![Vec::new(); steps * 64],
+            sites_start: Vec::new(),
             stall: StallDetector::default(),
             last_s: None,
             n_evals: 0,
@@ -480,7 +515,8 @@ impl Mpc {
             TrackingMode::Lookahead => (lr, lc, lh),
         }));
 
-        // Radar sites at every check time.
+        // Radar sites at the update's time and at every check time.
+        inp.forecast.sites_at(inp.time_s, &mut self.sites_start);
         for j in 0..steps {
             for k in 1..=n_sub {
                 let t = inp.time_s + j as f64 * p.dt_s + p.dt_s * k as f64 / n_sub as f64;
@@ -527,6 +563,8 @@ impl Mpc {
             dt: p.dt_s,
             n_sub,
             sites: &self.sites[..steps * n_sub],
+            sites_start: &self.sites_start,
+            t0_s: inp.time_s,
             refs: &self.refs,
             lookahead: (lr, lc),
             p0: (inp.state.r, inp.state.c),
@@ -649,14 +687,15 @@ impl Mpc {
         self.n_evals = n_evals;
 
         // Deterministic argmin: cost, then candidate index.
-        let evals = &self.evals[..n_evals];
-        let feasible_count = evals.iter().filter(|e| e.feasible).count();
-        let best = evals
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| e.feasible)
-            .min_by(|(i, x), (j, y)| x.cost.total().total_cmp(&y.cost.total()).then(i.cmp(j)))
-            .map(|(i, _)| i);
+        let argmin = |evals: &[RolloutEval]| {
+            evals
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| e.feasible)
+                .min_by(|(i, x), (j, y)| x.cost.total().total_cmp(&y.cost.total()).then(i.cmp(j)))
+                .map(|(i, _)| i)
+        };
+        let mut best = argmin(&self.evals[..n_evals]);
 
         // The replay candidate (normal evaluation).
         const REPLAY: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
@@ -694,10 +733,71 @@ impl Mpc {
             ev.feasible = ev.reject.is_none();
             ev
         };
-        let replay_ev = replay_on.then(|| eval_replay(Depth::FirstViolation));
-        let replay_wins = replay_ev.is_some_and(|r| {
-            r.feasible && best.is_none_or(|i| r.cost.total() < self.evals[i].cost.total())
-        });
+        let mut replay_ev = replay_on.then(|| eval_replay(Depth::FirstViolation));
+        let wins = |replay_ev: &Option<RolloutEval>, best: Option<usize>, evals: &[RolloutEval]| {
+            replay_ev.is_some_and(|r| {
+                r.feasible && best.is_none_or(|i| r.cost.total() < evals[i].cost.total())
+            })
+        };
+        let mut replay_wins = wins(&replay_ev, best, &self.evals);
+        // Continuous check: the winner must be certified detection-free between its checks;
+        // one that is not is marked infeasible and the next cheapest is tried.
+        let mut uncertified = 0usize;
+        if p.continuous_check_for(inp.altitude_model) {
+            let cert = Certifier {
+                terrain: inp.terrain,
+                det: &det,
+                forecast: inp.forecast,
+                hard: ctx.hard,
+                speed_mps: lim.speed_mps,
+                integration: p.integration,
+                heading_aware: true,
+                min_interval_s: 0.25 / lim.speed_mps.max(1e-3),
+            };
+            let certify = |ua: (Horizontal, Vertical), ub: (Horizontal, Vertical)| {
+                let io = || PropagateIo {
+                    certify: Some(&cert),
+                    ..PropagateIo::default()
+                };
+                let fa = ctx.propagate(&state, 0, p.n1, ua, u_prev, false, Depth::FirstViolation, io());
+                fa.reject.or_else(|| {
+                    ctx.propagate_after(&fa, (p.n1, p.n2), ub, Depth::FirstViolation, io())
+                        .reject
+                })
+            };
+            const REPLAY_PAIR: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
+            loop {
+                let pair = if replay_wins {
+                    (REPLAY_PAIR, REPLAY_PAIR)
+                } else if let Some(i) = best {
+                    (controls[self.evals[i].first], controls[self.evals[i].second])
+                } else {
+                    break;
+                };
+                let Some(reject) = certify(pair.0, pair.1) else {
+                    break;
+                };
+                uncertified += 1;
+                let target = if replay_wins {
+                    replay_ev.as_mut().expect("replay evaluated")
+                } else {
+                    &mut self.evals[best.expect("a candidate")]
+                };
+                target.feasible = false;
+                target.reject = Some(reject);
+                if uncertified >= MAX_CERTIFY_ATTEMPTS {
+                    for e in &mut self.evals[..n_evals] {
+                        e.feasible = false;
+                    }
+                    if let Some(r) = replay_ev.as_mut() {
+                        r.feasible = false;
+                    }
+                }
+                best = argmin(&self.evals[..n_evals]);
+                replay_wins = wins(&replay_ev, best, &self.evals);
+            }
+        }
+        let feasible_count = self.evals[..n_evals].iter().filter(|e| e.feasible).count();
         let h_min = lim.h_min_agl_m;
         let feasible_mode = if stalled {
             MpcMode::Stall
@@ -892,6 +992,13 @@ impl Mpc {
                 } else {
                     why
                 };
+                let why = if uncertified > 0 {
+                    format!(
+                        "{why}; {uncertified} rollouts feasible at their checks could not be certified detection-free between them"
+                    )
+                } else {
+                    why
+                };
                 (i, MpcMode::Fallback, Some(why))
             }
         };
@@ -951,6 +1058,7 @@ impl Mpc {
                 progress_m: s0,
                 min_agl_bound_m,
                 terrain_safe: min_agl_bound_m >= h_min,
+                uncertified,
             },
             predicted,
         }

@@ -7,6 +7,9 @@ use crate::terrain::Terrain;
 pub trait Forecast: Sync {
     /// Fills `out` with the radar sites at time `t_s` (cleared first).
     fn sites_at(&self, t_s: f64, out: &mut Vec<RadarSite>);
+    /// A bound of how fast site `index` moves horizontally [m/s] (its antenna stays at a
+    /// constant height above the terrain); used by [`crate::radar::certify`].
+    fn speed_bound_m_s(&self, index: usize) -> f64;
 }
 
 /// A forecast from tracks: each track's prediction, placed on the terrain. Predicted positions
@@ -37,6 +40,13 @@ impl Forecast for TrackForecast<'_> {
             );
         }
     }
+
+    fn speed_bound_m_s(&self, index: usize) -> f64 {
+        // Clamping to the map edge only slows a prediction down.
+        self.tracks
+            .get(index)
+            .map_or(0.0, RadarTrack::speed_bound_m_s)
+    }
 }
 
 /// A fixed set of sites (static radars; tests).
@@ -46,5 +56,9 @@ impl Forecast for StaticForecast {
     fn sites_at(&self, _t_s: f64, out: &mut Vec<RadarSite>) {
         out.clear();
         out.extend_from_slice(&self.0);
+    }
+
+    fn speed_bound_m_s(&self, _index: usize) -> f64 {
+        0.0
     }
 }

@@ -289,6 +289,20 @@ impl RadarTrack {
             },
         }
     }
+
+    /// A bound of the speed of [`RadarTrack::predict`] [m/s]: the route speed plus the decay
+    /// rate of the observed offset (`|offset| / 60 s`), or the observed speed.
+    pub fn speed_bound_m_s(&self) -> f64 {
+        match &self.route {
+            Some((path, speed)) => {
+                let s0 = path.project(self.position, self.velocity_mps);
+                let (p0, _) = path.at(s0);
+                let off = (self.position.x_m - p0.x_m).hypot(self.position.y_m - p0.y_m);
+                (speed.abs() + off / 60.0) * (1.0 + 1e-9)
+            }
+            None => self.velocity_mps.0.hypot(self.velocity_mps.1) * (1.0 + 1e-9),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -192,10 +192,10 @@ impl MpcCore {
         }
     }
 
-    /// The safe behaviour, checked against the terrain: from a known (or propagated) state a
-    /// holding circle only where the whole circle keeps `h_min`, else a climb-out at
-    /// `v_z,max` on the heading with the most clearance; without any state a climbing
-    /// holding turn (the terrain cannot be checked). The reason says which.
+    /// The safe behaviour, checked against the terrain: from a known (or propagated) state
+    /// [`safe_manoeuvre`] (a clear holding circle, a circle climbing until it clears, or a
+    /// climb-out); without any state a climbing holding turn (the terrain cannot be checked).
+    /// The reason says which.
     fn safe(&mut self, now_s: f64, state: Option<UavState>, reason: String) -> StepOutput {
         let lim = self.model.limits;
         let p = self.model.mpc;
@@ -204,9 +204,23 @@ impl MpcCore {
             Some(s) => {
                 let m = safe_manoeuvre(&self.model.terrain, &lim, &s, frac, p.dt_s);
                 let what = match m.kind {
-                    SafeKind::Hold { .. } => format!(
-                        "holding circle clear of the terrain (AGL bound {:.0} m)",
+                    SafeKind::Hold { radius_m, .. } if m.control.climb_rate_m_s < 0.0 => {
+                        format!(
+                            "holding circle (radius {radius_m:.0} m) clear of the terrain, descending at {:.1} m/s towards the band (AGL bound {:.0} m)",
+                            -m.control.climb_rate_m_s, m.min_agl_bound_m
+                        )
+                    }
+                    SafeKind::Hold { radius_m, .. } => format!(
+                        "holding circle (radius {radius_m:.0} m) clear of the terrain (AGL bound {:.0} m)",
                         m.min_agl_bound_m
+                    ),
+                    SafeKind::ClimbHold {
+                        radius_m,
+                        target_h_asl_m,
+                        ..
+                    } => format!(
+                        "no level holding circle clears the terrain: circling (radius {radius_m:.0} m) while climbing at {:.1} m/s up to {target_h_asl_m:.0} m ASL, where it clears (AGL bound {:.0} m)",
+                        m.control.climb_rate_m_s, m.min_agl_bound_m
                     ),
                     SafeKind::ClimbOut { heading_rad } => format!(
                         "no holding circle clears the terrain: climbing out at {:.1} m/s towards ENU yaw {:.0} deg (AGL bound {:.0} m over {:.0} s)",

@@ -5,6 +5,7 @@
 mod bounds;
 mod geotiff;
 mod nodata;
+mod slope;
 mod synthetic;
 
 pub use bounds::{TerrainBounds, arc_pad_cells};
@@ -12,6 +13,7 @@ pub use geotiff::{
     DemError, DemSampleFormat, ELEVATION_RANGE_M, MAX_CELLS, NodataPolicy, WriteCompression,
     read_geotiff, read_geotiff_from, write_geotiff,
 };
+pub use slope::RayMotion;
 pub use synthetic::{SyntheticTerrain, SyntheticTerrainError};
 
 use crate::geo::{Georef, GridGeometry};
@@ -42,6 +44,11 @@ pub struct Terrain {
     /// The same over `COARSE` x `COARSE` blocks.
     coarse_max: Vec<f64>,
     coarse_cols: usize,
+    /// Per block, the largest cell slope bound over the block and its 8 neighbours
+    /// [m per cell] (`slope.rs`).
+    block_slope: Vec<f64>,
+    /// The largest cell slope bound of the grid [m per cell].
+    max_slope: f64,
     los_mode: LosMode,
 }
 
@@ -118,6 +125,8 @@ impl Terrain {
                 coarse_max[k] = coarse_max[k].max(block_max[bi * block_cols + bj]);
             }
         }
+        let (block_slope, max_slope) =
+            slope::dilated_block_slopes(&z, rows, cols, block_rows, block_cols);
         Ok(Terrain {
             geometry: GridGeometry {
                 rows,
@@ -132,6 +141,8 @@ impl Terrain {
             block_cols,
             coarse_max,
             coarse_cols,
+            block_slope,
+            max_slope,
             los_mode: LosMode::Fast,
         })
     }

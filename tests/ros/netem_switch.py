@@ -7,7 +7,9 @@ frames between the two impaired ports drops a seeded-random fraction and delays 
 The impairment is read from a small JSON control file ({"loss": 0.2, "delay_ms": 200}; loss 1
 is a cut) that the test rewrites; it applies to both directions. UDP checksums of forwarded
 IPv4 frames are zeroed (legal for IPv4 UDP): frames taken from a veth can carry a checksum
-the sender's stack left to offload.
+the sender's stack left to offload. Only a datagram's first fragment carries the UDP header:
+later fragments of a large (IP-fragmented) datagram, e.g. Fast DDS's discovery data, are
+forwarded untouched (zeroing "their checksum" would corrupt two payload bytes).
 
 Bounded: exits after --max-s seconds, or when the control file says {"stop": true}.
 Usage: netem_switch.py --ports p_gs,p_air,p_sim --impair p_gs,p_air --control FILE
@@ -29,6 +31,9 @@ PACKET_OUTGOING = 4
 def zero_udp_checksum(frame):
     # Ethernet (14 bytes, no VLAN) + IPv4 + UDP: checksum at UDP offset 6.
     if len(frame) < 42 or frame[12:14] != b"\x08\x00" or frame[23] != 17:
+        return frame
+    # Fragment offset (low 13 bits of IPv4 bytes 6-7): only offset 0 holds the UDP header.
+    if ((frame[20] & 0x1F) << 8 | frame[21]) != 0:
         return frame
     ihl = (frame[14] & 0x0F) * 4
     off = 14 + ihl + 6

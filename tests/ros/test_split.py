@@ -12,8 +12,7 @@ in simulated time:
     status says why, and take the latched path once the link is back.
 Each restart follows its kill at once (--restart-after-s 0). A restarted node that shows no
 sign of life within --health-s is restarted again by the harness's supervisor (at most
---max-restarts times; the count is reported): an immediately restarted Rust node is sometimes
-never served by the Fast DDS peer (README, known defect).
+--max-restarts times; the count is reported), as a deployment's supervisor would.
 Judged by the harness's own detection and AGL-band check (world.py); recovery times are
 reported in split.json.
 """
@@ -88,7 +87,7 @@ def main():
 
     # A supervisor: a node restarted after kill -9 that shows no sign of life (the MPC: a
     # status; the planner: a path) within --health-s is killed and started again, at most
-    # --max-restarts times. The attempts are reported (see the README's known defect).
+    # --max-restarts times. The attempts are reported.
     sup = {}
 
     def kill_restart(name, key):
