@@ -38,9 +38,15 @@ struct Linear<'a> {
 impl Forecast for Linear<'_> {
     fn sites_at(&self, t_s: f64, out: &mut Vec<RadarSite>) {
         out.clear();
-        let (rmax, cmax) = ((self.terrain.rows() - 1) as f64, (self.terrain.cols() - 1) as f64);
+        let (rmax, cmax) = (
+            (self.terrain.rows() - 1) as f64,
+            (self.terrain.cols() - 1) as f64,
+        );
         for (&(r, c, ant), &(vr, vc)) in self.start.iter().zip(&self.vel_cells_s) {
-            let (r, c) = ((r + vr * t_s).clamp(0.0, rmax), (c + vc * t_s).clamp(0.0, cmax));
+            let (r, c) = (
+                (r + vr * t_s).clamp(0.0, rmax),
+                (c + vc * t_s).clamp(0.0, cmax),
+            );
             out.push(RadarSite::on_terrain(self.terrain, r, c, ant));
         }
     }
@@ -102,7 +108,10 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
         let rr = (r0 + d * ang.sin()).clamp(0.0, rows - 1.0);
         let rc = (c0 + d * ang.cos()).clamp(0.0, cols - 1.0);
         start.push((rr, rc, rng.random_range(5.0..30.0)));
-        let (va, vs) = (rng.random_range(0.0..std::f64::consts::TAU), rng.random_range(0.0..15.0));
+        let (va, vs) = (
+            rng.random_range(0.0..std::f64::consts::TAU),
+            rng.random_range(0.0..15.0),
+        );
         vel.push((vs * va.sin() / cell, vs * va.cos() / cell));
     }
     let forecast = Linear {
@@ -149,7 +158,11 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
         }
     }
     // Mostly the MPC's sub-step pieces (≤ 100 m), some as long as a planner edge and more.
-    let len_m = if rng.random_bool(0.8) { rng.random_range(1.0..120.0) } else { rng.random_range(120.0..400.0) };
+    let len_m = if rng.random_bool(0.8) {
+        rng.random_range(1.0..120.0)
+    } else {
+        rng.random_range(120.0..400.0)
+    };
     let duration = len_m / speed;
     let tau0 = rng.random_range(0.0..2.5);
     let omega = rng.random_range(-omega_max..omega_max);
@@ -191,7 +204,12 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
     forecast.sites_at(t_origin + tau0 + duration, &mut s1);
     let certified = cert.certify_piece(&piece, &s0, &s1).is_ok();
     // Dense: every ≤ 1 m of path (the Euler parametrisation moves faster: more samples).
-    let path_bound = len_m * if integration == Integration::Euler { 1.0 + omega.abs() * (tau0 + duration) } else { 1.0 };
+    let path_bound = len_m
+        * if integration == Integration::Euler {
+            1.0 + omega.abs() * (tau0 + duration)
+        } else {
+            1.0
+        };
     let n = (path_bound.ceil() as usize).max(1);
     let mut here = Vec::new();
     let mut exposed_at = Vec::new();
@@ -225,18 +243,29 @@ fn check(name: &str, t: &Terrain, seed: u64) -> Tally {
         .map(|k| one_piece(t, &oracle, &det, seed * 1_000_003 + k as u64))
         .reduce(Tally::default, Tally::add);
     println!("{name}: {tally:?}");
-    assert_eq!(tally.unsound, 0, "{name}: certified pieces found exposed by dense sampling: {tally:?}");
+    assert_eq!(
+        tally.unsound, 0,
+        "{name}: certified pieces found exposed by dense sampling: {tally:?}"
+    );
     // Not vacuous: both outcomes are common, many pieces start on the visibility boundary, and
     // the bound is useful: most clear pieces are certified.
     let clear = n - tally.exposed;
     assert!(clear * 5 > n, "{name}: only {clear} of {n} clear");
-    assert!(tally.exposed * 20 > n, "{name}: only {} of {n} exposed", tally.exposed);
+    assert!(
+        tally.exposed * 20 > n,
+        "{name}: only {} of {n} exposed",
+        tally.exposed
+    );
     assert!(
         tally.certified * 10 >= clear * 8,
         "{name}: only {} of {clear} clear pieces certified",
         tally.certified
     );
-    assert!(tally.on_boundary * 10 > n, "{name}: only {} on the boundary", tally.on_boundary);
+    assert!(
+        tally.on_boundary * 10 > n,
+        "{name}: only {} on the boundary",
+        tally.on_boundary
+    );
     tally
 }
 
@@ -247,7 +276,9 @@ fn certified_pieces_are_clear_when_sampled_every_metre() {
     total = total.add(check("synthetic default", &sc.terrain, 1));
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let (rows, cols) = (400, 500);
-    let z: Vec<f32> = (0..rows * cols).map(|_| rng.random_range(0.0..300.0)).collect();
+    let z: Vec<f32> = (0..rows * cols)
+        .map(|_| rng.random_range(0.0..300.0))
+        .collect();
     let noise = Terrain::new(rows, cols, 30.0, z, risk_guidance::geo::Georef::synthetic()).unwrap();
     total = total.add(check("white-noise terrain", &noise, 2));
     if let Some(dir) = common::dem_dir() {

@@ -19,7 +19,7 @@ pub use cost::{CostBreakdown, CostWeights};
 pub use rollout::{Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical};
 pub use safe::{CLIMB_OUT_HORIZON_S, SafeKind, SafeManoeuvre, safe_manoeuvre};
 pub use solver::{
-    AltitudeReference, Ceiling, ClimbLaw, Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams,
-    MpcStatus, PathFollowing, TrackingMode,
+    AltitudeReference, Ceiling, ClimbLaw, ContinuousCheck, Control, MAX_CERTIFY_ATTEMPTS, Mpc,
+    MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus, PathFollowing, TrackingMode,
 };
 pub use stall::StallParams;

@@ -96,7 +96,8 @@ pub struct RolloutEval {
     pub reject: Option<Reject>,
     /// Cost terms (feasible rollouts; partial up to the rejection otherwise).
     pub cost: CostBreakdown,
-    /// Minimum `η − M` over the control instants checked.
+    /// Minimum `η − M` over the control instants checked (in a full evaluation: over every
+    /// check, instants and between them).
     pub min_margin: f64,
     /// Peak `M/η` over every check (only in full evaluation, for the fallback; after the
     /// counting pass only, a lower bound).
@@ -610,6 +611,11 @@ impl UpdateCtx<'_> {
                     if m >= floor {
                         peak_m = peak_m.max(m);
                         out.peak_ratio = out.peak_ratio.max(m / self.eta);
+                        // Exact here (every value at or above the floor is): the margin
+                        // covers every check, not only the control instants.
+                        if depth == Depth::Full {
+                            out.min_margin = out.min_margin.min(self.eta - m);
+                        }
                         if violation.is_none() && m >= self.hard {
                             violation = Some(RejectReason::Detected);
                         }
@@ -619,8 +625,19 @@ impl UpdateCtx<'_> {
                     }
                 } else if violation.is_none()
                     && match mm {
-                        Some(m) => self.det.exceeds_memo(self.terrain, p, Some(psi), sites, m),
-                        None => self.det.exceeds(self.terrain, p, Some(psi), sites),
+                        // The hard threshold at every check, not only at the instants.
+                        Some(m) => {
+                            self.det
+                                .reaches_memo(self.terrain, p, Some(psi), sites, m, self.hard)
+                        }
+                        None => self.det.reaches_memo(
+                            self.terrain,
+                            p,
+                            Some(psi),
+                            sites,
+                            &mut [],
+                            self.hard,
+                        ),
                     }
                 {
                     violation = Some(RejectReason::Detected);

@@ -318,7 +318,8 @@ pub struct MpcStatus {
     pub feasible_count: usize,
     /// Cost of the chosen rollout.
     pub best_cost: f64,
-    /// Minimum `η − M` over the chosen rollout's control instants.
+    /// Minimum `η − M` over every check of the chosen rollout (control instants and the
+    /// sub-step checks between them).
     pub min_margin: f64,
     /// Mode.
     pub mode: MpcMode,
@@ -455,6 +456,16 @@ impl Mpc {
     /// `replay_previous`) instead of a grid rollout.
     pub fn last_replayed(&self) -> bool {
         self.last_replayed
+    }
+
+    /// `(ω, v_z)` of every step of the last update's chosen rollout.
+    pub fn last_plan(&self) -> &[(f64, f64)] {
+        &self.last_plan
+    }
+
+    /// Checks per control step of the last update (`⌈v Δt / max_check_spacing_m⌉`).
+    pub fn last_checks_per_step(&self) -> usize {
+        self.last_n_sub
     }
 
     /// Every candidate of the last update, in candidate order.
@@ -759,7 +770,16 @@ impl Mpc {
                     certify: Some(&cert),
                     ..PropagateIo::default()
                 };
-                let fa = ctx.propagate(&state, 0, p.n1, ua, u_prev, false, Depth::FirstViolation, io());
+                let fa = ctx.propagate(
+                    &state,
+                    0,
+                    p.n1,
+                    ua,
+                    u_prev,
+                    false,
+                    Depth::FirstViolation,
+                    io(),
+                );
                 fa.reject.or_else(|| {
                     ctx.propagate_after(&fa, (p.n1, p.n2), ub, Depth::FirstViolation, io())
                         .reject
@@ -770,7 +790,10 @@ impl Mpc {
                 let pair = if replay_wins {
                     (REPLAY_PAIR, REPLAY_PAIR)
                 } else if let Some(i) = best {
-                    (controls[self.evals[i].first], controls[self.evals[i].second])
+                    (
+                        controls[self.evals[i].first],
+                        controls[self.evals[i].second],
+                    )
                 } else {
                     break;
                 };

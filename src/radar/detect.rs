@@ -313,6 +313,21 @@ impl DetectionModel {
         sites: &[RadarSite],
         memo: &mut [LosMemo],
     ) -> bool {
+        self.reaches_memo(terrain, uav, psi_rad, sites, memo, self.eta)
+    }
+
+    /// Whether the fused metric reaches `threshold` (`max_metric(..) >= threshold`), with LOS
+    /// answers shared through `memo` (as in [`DetectionModel::max_metric_memo`]) and no LOS
+    /// test for a radar whose metric is below it.
+    pub fn reaches_memo(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        memo: &mut [LosMemo],
+        threshold: f64,
+    ) -> bool {
         let mut los = self.los_via(terrain, sites, uav, memo);
         let s2 = terrain.cell_size_m() * terrain.cell_size_m();
         sites.iter().enumerate().any(|(i, site)| {
@@ -323,8 +338,8 @@ impl DetectionModel {
                 return false;
             }
             let sigma = self.sigma_towards(uav, psi_rad, site);
-            // Metric ≥ η  <=>  r⁴ ≤ K σ / η.
-            if range2.max(1.0) * range2.max(1.0) > k * sigma / self.eta {
+            // Metric ≥ threshold  <=>  r⁴ ≤ K σ / threshold.
+            if range2.max(1.0) * range2.max(1.0) > k * sigma / threshold {
                 return false;
             }
             los(i)
