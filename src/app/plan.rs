@@ -18,6 +18,8 @@ pub struct PlanReport {
     pub outcome: PlanOutcome,
     /// The altitude model it was planned for.
     pub altitude_model: AltitudeModel,
+    /// Whether the reference was certified detection-free between its points.
+    pub certified: bool,
 }
 
 impl PlanReport {
@@ -25,9 +27,14 @@ impl PlanReport {
     pub fn line(&self, eta: f64) -> String {
         let o = &self.outcome;
         format!(
-            "Risk-A* ({:?} altitude model, {} search): {} expansions, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
+            "Risk-A* ({:?} altitude model, {} search{}): {} expansions, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
             self.altitude_model,
             if o.flyable { "flyable" } else { "paper's" },
+            match (self.certified, o.repairs) {
+                (false, _) => String::new(),
+                (true, 0) => ", certified between points".to_string(),
+                (true, n) => format!(", certified between points after {n} repairs"),
+            },
             o.expansions,
             o.planning_time_s,
             o.downsample,
@@ -49,6 +56,7 @@ pub fn plan(sc: &Scenario, seed: u64, out: &Path) -> Result<PlanReport, AppError
     let rep = PlanReport {
         outcome,
         altitude_model: sc.sim.altitude_model,
+        certified: sc.planner.continuous_check.resolve(sc.sim.altitude_model),
     };
     write_json_file(&out.join("reference.json"), &rep)?;
     report::write_csv(

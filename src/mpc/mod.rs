@@ -14,12 +14,14 @@ mod safe;
 mod solver;
 mod stall;
 
+/// Re-exported: the MPC's `continuous_check` parameter.
+pub use crate::radar::ContinuousCheck;
 pub use candidates::CandidateGrid;
 pub use cost::{CostBreakdown, CostWeights};
 pub use rollout::{Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical};
 pub use safe::{CLIMB_OUT_HORIZON_S, SafeKind, SafeManoeuvre, safe_manoeuvre};
 pub use solver::{
-    AltitudeReference, Ceiling, ClimbLaw, ContinuousCheck, Control, MAX_CERTIFY_ATTEMPTS, Mpc,
-    MpcInput, MpcMode, MpcOutput, MpcParams, MpcStatus, PathFollowing, TrackingMode,
+    AltitudeReference, Ceiling, ClimbLaw, Control, MAX_CERTIFY_ATTEMPTS, Mpc, MpcInput, MpcMode,
+    MpcOutput, MpcParams, MpcStatus, PathFollowing, TrackingMode,
 };
 pub use stall::StallParams;

@@ -13,7 +13,7 @@ use super::stall::{StallDetector, StallParams};
 use super::{CandidateGrid, CostWeights};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
 use crate::planner::ReferencePath;
-use crate::radar::{Certifier, DetectionModel, Forecast, LosMemo, RadarSite};
+use crate::radar::{Certifier, ContinuousCheck, DetectionModel, Forecast, LosMemo, RadarSite};
 use crate::terrain::Terrain;
 
 /// How the tracking term picks its reference points.
@@ -76,20 +76,6 @@ pub enum AltitudeReference {
     /// The reference path's altitude at each step's tracking point (a climb-feasible profile
     /// that starts climbing before ridges beyond the horizon).
     Path,
-}
-
-/// Whether the chosen rollout must be certified detection-free between its checks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ContinuousCheck {
-    /// `off` under the clip model (the paper: checks at samples), `on` under strict.
-    Auto,
-    /// A rollout is chosen only if [`crate::radar::certify`] proves every piece between its
-    /// checks detection-free; the cheapest feasible rollouts are certified in cost order (at
-    /// most [`MAX_CERTIFY_ATTEMPTS`] per update, then the update falls back).
-    On,
-    /// Checks at the sampled points only (the paper).
-    Off,
 }
 
 /// Feasible rollouts certified per update at most before the update falls back.
@@ -160,7 +146,9 @@ pub struct MpcParams {
     /// Strict model: the AGL ceiling is checked at this rate along each predicted step (10 =
     /// the plant's sample instants); the floor is proven over the continuous path [Hz].
     pub band_check_hz: f64,
-    /// Detection freedom of the chosen rollout proven between checks too.
+    /// Detection freedom of the chosen rollout proven between checks too: at most
+    /// [`MAX_CERTIFY_ATTEMPTS`] of the cheapest feasible rollouts are certified per update
+    /// (in cost order), then the update falls back.
     pub continuous_check: ContinuousCheck,
 }
 
@@ -185,11 +173,7 @@ impl MpcParams {
 
     /// Whether the chosen rollout is certified between checks under `model`.
     pub fn continuous_check_for(&self, model: AltitudeModel) -> bool {
-        match self.continuous_check {
-            ContinuousCheck::Auto => model == AltitudeModel::Strict,
-            ContinuousCheck::On => true,
-            ContinuousCheck::Off => false,
-        }
+        self.continuous_check.resolve(model)
     }
 
     /// Whether the pursuit law is a candidate under `model`.

@@ -22,8 +22,10 @@ use super::flyable::{
     sample_legs,
 };
 use super::{LayeredGrid, NodeId, ReferencePath};
-use crate::kinematics::{AltitudeModel, UavLimits, UavState};
-use crate::radar::{DetectionModel, Forecast, RadarSite};
+use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
+use crate::radar::{
+    Certifier, ContinuousCheck, DetectionModel, Forecast, PathPiece, RadarSite, Uncertified,
+};
 use crate::terrain::{GridPoint3, Terrain};
 
 /// Whether Risk-A* plans a reference the aircraft can fly without help (see
@@ -91,6 +93,15 @@ pub struct RiskAstarParams {
     /// Flyable search: turns are planned at this fraction of `ω_max` (radius
     /// `v / (fraction · ω_max)`: 477 m at 600 km/h and 25°/s with 0.8).
     pub turn_rate_fraction: f64,
+    /// The resampled reference is certified detection-free between its points
+    /// ([`crate::radar::certify`], `σ_max`, the pruning threshold; not within
+    /// `start_escape_m` of the start); where it is not, the search is repeated avoiding the 3 × 3
+    /// planning cells around the failure (every layer), at most `max_repairs` times, then the
+    /// plan is rejected.
+    pub continuous_check: ContinuousCheck,
+    /// Repairs (searches repeated without a failing node) before a reference that cannot be
+    /// certified is rejected.
+    pub max_repairs: usize,
 }
 
 impl Default for RiskAstarParams {
@@ -114,6 +125,8 @@ impl Default for RiskAstarParams {
             flyable: Flyable::Auto,
             climb_fraction: 0.9,
             turn_rate_fraction: 0.8,
+            continuous_check: ContinuousCheck::Auto,
+            max_repairs: 4,
         }
     }
 }
@@ -219,6 +232,8 @@ pub struct PlanOutcome {
     pub legs: Vec<FlightLeg>,
     /// Whether the flyable search ran.
     pub flyable: bool,
+    /// Searches repeated because the reference could not be certified between its points.
+    pub repairs: usize,
 }
 
 /// Why planning failed (maps 1:1 to wire error codes).
@@ -269,6 +284,18 @@ pub enum PlanError {
     /// Cancelled by the caller.
     #[error("cancelled")]
     Cancelled,
+    /// The reference could not be certified detection-free between its points.
+    #[error(
+        "the reference could not be certified detection-free between its points at s = {s_m:.0} m (radar {radar}) after {repairs} repairs"
+    )]
+    Uncertified {
+        /// Arc length of the failing piece's start [m].
+        s_m: f64,
+        /// Radar index.
+        radar: usize,
+        /// Repairs tried.
+        repairs: usize,
+    },
 }
 
 /// A queued move into a node.
@@ -313,9 +340,116 @@ impl SiteCache<'_> {
     }
 }
 
-/// Plans a reference path with Risk-A*.
+/// Plans a reference path with Risk-A*; with the continuous check, a reference that cannot be
+/// certified between its points is repaired (the search repeated avoiding the planning cells
+/// around the failure) or rejected ([`RiskAstarParams::continuous_check`]).
 pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOutcome, PlanError> {
     let t_start = Instant::now();
+    let mut forbidden: Vec<(usize, usize)> = Vec::new();
+    let mut repairs = 0;
+    loop {
+        let mut out = search(req, p, &forbidden, t_start)?;
+        out.repairs = repairs;
+        if !p.continuous_check.resolve(req.altitude_model) {
+            return Ok(out);
+        }
+        let Err((s_m, fail, at)) = certify_reference(req, p, &out.path) else {
+            out.planning_time_s = t_start.elapsed().as_secs_f64();
+            return Ok(out);
+        };
+        if repairs >= p.max_repairs {
+            return Err(PlanError::Uncertified {
+                s_m,
+                radar: fail.radar,
+                repairs,
+            });
+        }
+        // The visibility window lies near the failure: the next search avoids the planning
+        // cells around it at every altitude layer.
+        let f = out.downsample as f64;
+        let (ci, cj) = ((at.0 / f).round() as i64, (at.1 / f).round() as i64);
+        for di in -1..=1 {
+            for dj in -1..=1 {
+                let (i, j) = (ci + di, cj + dj);
+                if i >= 0 && j >= 0 && !forbidden.contains(&(i as usize, j as usize)) {
+                    forbidden.push((i as usize, j as usize));
+                }
+            }
+        }
+        repairs += 1;
+    }
+}
+
+/// Certifies every piece of the resampled reference (straight between its points, altitude
+/// linear, at the planned speed and ETAs) outside the start's escape radius; the first failure
+/// as (arc length [m], what failed, its grid position and altitude).
+#[allow(clippy::type_complexity)]
+fn certify_reference(
+    req: &PlanRequest,
+    p: &RiskAstarParams,
+    path: &ReferencePath,
+) -> Result<(), (f64, Uncertified, (f64, f64, f64))> {
+    let terrain = req.terrain;
+    let s = terrain.cell_size_m();
+    let det = req.detection.with_masking_margin(p.masking_margin_m);
+    let cert = Certifier {
+        terrain,
+        det: &det,
+        forecast: req.forecast,
+        hard: p.prune_fraction * det.eta(),
+        speed_mps: req.limits.speed_mps,
+        integration: Integration::Arc,
+        heading_aware: false,
+        min_interval_s: 0.25 / req.limits.speed_mps.max(1e-3),
+    };
+    let speed_px = req.limits.speed_mps / s;
+    let (sr, sc) = (req.start.r, req.start.c);
+    let escaping =
+        |r: f64, c: f64| ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
+    let (mut s0, mut s1) = (Vec::new(), Vec::new());
+    for w in path.points.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let d = (b.r - a.r).hypot(b.c - a.c);
+        if d < 1e-9 || escaping(a.r, a.c) || escaping(b.r, b.c) {
+            continue;
+        }
+        let piece = PathPiece {
+            origin: UavState {
+                r: a.r,
+                c: a.c,
+                psi_rad: (b.r - a.r).atan2(b.c - a.c),
+                h_asl_m: a.h_asl_m,
+            },
+            omega_rad_s: 0.0,
+            tau0_s: 0.0,
+            tau1_s: d / speed_px,
+            h0_asl_m: a.h_asl_m,
+            h1_asl_m: b.h_asl_m,
+            t_origin_s: a.eta_s,
+        };
+        req.forecast.sites_at(a.eta_s, &mut s0);
+        req.forecast.sites_at(a.eta_s + d / speed_px, &mut s1);
+        if let Err(u) = cert.certify_piece(&piece, &s0, &s1) {
+            let f = u.tau_s / piece.tau1_s;
+            let at = (
+                a.r + f * (b.r - a.r),
+                a.c + f * (b.c - a.c),
+                a.h_asl_m + f * (b.h_asl_m - a.h_asl_m),
+            );
+            return Err((a.s_m, u, at));
+        }
+    }
+    Ok(())
+}
+
+/// One Risk-A* search that never enters a planning cell of `forbidden` (any layer) other than
+/// the start's and the goal's.
+fn search(
+    req: &PlanRequest,
+    p: &RiskAstarParams,
+    forbidden: &[(usize, usize)],
+    t_start: Instant,
+) -> Result<PlanOutcome, PlanError> {
     let terrain = req.terrain;
     let lim = req.limits;
     let (sr, sc) = (req.start.r, req.start.c);
@@ -529,6 +663,12 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
             if closed[m as usize] {
                 return;
             }
+            if !forbidden.is_empty() {
+                let (i, j, _) = grid.decode(node_of(m));
+                if forbidden.contains(&(i, j)) && (i, j) != (gi, gj) && (i, j) != (si, sj) {
+                    return;
+                }
+            }
             let tm = tn + d_xy / lim.speed_mps;
             let base = gn + p.distance_weight * d3;
             let (cost, tested) = if p.lazy {
@@ -651,6 +791,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         nodes: node_list,
         legs,
         flyable,
+        repairs: 0,
     })
 }
 

@@ -28,8 +28,31 @@
 
 use super::{DetectionModel, Forecast, RadarSite};
 use crate::geo::wrap_angle;
-use crate::kinematics::{Integration, UavState, advance_horizontal};
+use crate::kinematics::{AltitudeModel, Integration, UavState, advance_horizontal};
 use crate::terrain::{GridPoint3, RayMotion, Terrain};
+
+/// Whether a path is certified between its checks ([`Certifier`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContinuousCheck {
+    /// `off` under the clip altitude model (the paper: checks at samples), `on` under strict.
+    Auto,
+    /// Only paths certified detection-free between their checks are accepted.
+    On,
+    /// Checks at the sampled points only (the paper).
+    Off,
+}
+
+impl ContinuousCheck {
+    /// Whether the check runs under `model`.
+    pub fn resolve(self, model: AltitudeModel) -> bool {
+        match self {
+            ContinuousCheck::Auto => model == AltitudeModel::Strict,
+            ContinuousCheck::On => true,
+            ContinuousCheck::Off => false,
+        }
+    }
+}
 
 /// The widest span of LOS sample counts `N` one interval is certified over; wider spans are
 /// bisected first.

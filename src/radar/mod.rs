@@ -6,7 +6,7 @@ mod equation;
 mod forecast;
 mod patrol;
 
-pub use certify::{Certifier, PathPiece, Uncertified};
+pub use certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
 pub use detect::{DetectionModel, FusedDetection, LosMemo, MemoMetric, RadarSite};
 pub use equation::{RadarEquation, RadarEquationError};
 pub use forecast::{Forecast, StaticForecast, TrackForecast};

@@ -223,7 +223,7 @@ impl PlanStatus {
             E::GoalOutsideMap { .. } => Self::GOAL_OUTSIDE_MAP,
             E::StartInTerrain { .. } => Self::START_OCCUPIED,
             E::GoalInTerrain { .. } => Self::GOAL_OCCUPIED,
-            E::NoValidPath { .. } => Self::NO_VALID_PATH,
+            E::NoValidPath { .. } | E::Uncertified { .. } => Self::NO_VALID_PATH,
             E::BudgetExhausted { .. } => Self::TIMEOUT,
             E::Cancelled => Self::CANCELED,
         }

@@ -619,6 +619,7 @@ impl Scenario {
 fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     in_range("planner.layer_spacing_m", p.layer_spacing_m, 0.5, 1000.0)?;
     count_in_range("planner.downsample", p.downsample, 0, 256)?;
+    count_in_range("planner.max_repairs", p.max_repairs, 0, 100)?;
     in_range("planner.distance_weight", p.distance_weight, 0.0, 1e6)?;
     in_range("planner.risk_weight", p.risk_weight, 0.0, 1e12)?;
     positive_at_most("planner.kappa_fraction", p.kappa_fraction, 100.0)?;
