@@ -29,7 +29,11 @@ fn terrain(slot_c: usize) -> Terrain {
             let corridor = (60..=80).contains(&r) || (140..=160).contains(&r);
             let connector = (60..=160).contains(&r) && (c <= 20 || c >= COLS - 21);
             let slot = r < 60 && (slot_c..=slot_c + 1).contains(&c);
-            if corridor || connector || slot { 100.0 } else { 900.0 }
+            if corridor || connector || slot {
+                100.0
+            } else {
+                900.0
+            }
         })
         .collect();
     Terrain::new(ROWS, COLS, 30.0, z, Georef::synthetic()).unwrap()
@@ -140,7 +144,10 @@ fn references_are_certified_repaired_or_rejected() {
     println!(
         "point checks: {exposed_off}/10 exposed; continuous: {certified} certified ({repaired} after repairs), {rejected} rejected"
     );
-    assert!(exposed_off > 0, "no reference slipped through the point checks: no teeth");
+    assert!(
+        exposed_off > 0,
+        "no reference slipped through the point checks: no teeth"
+    );
     assert!(repaired > 0, "no reference needed a repair");
     assert!(certified > 0);
 }

@@ -83,17 +83,28 @@ impl SimulateOutcome {
                 if m.terrain_contact {
                     why.push("reached the terrain".into());
                 }
+                if m.dense_exposure_time_s > 0.0 && m.exposure_time_s == 0.0 {
+                    why.push(format!(
+                        "detected for {:.2} s between samples (dense pass)",
+                        m.dense_exposure_time_s
+                    ));
+                }
                 format!("FAILED ({})", why.join(", "))
             };
             let _ = writeln!(
                 s,
-                "- trial {} (seed {}): {verdict}; {:.1} s, {:.1} km, LOS-visible {:.1} s, lowest {:.1} m AGL, {} replans, {} updates without a feasible rollout",
+                "- trial {} (seed {}): {verdict}; {:.1} s, {:.1} km, LOS-visible {:.1} s, lowest {:.1} m AGL; dense pass ({} points, <= {} m apart): peak M/eta {:.3}, exposed {:.2} s, lowest {:.1} m AGL; {} replans, {} updates without a feasible rollout",
                 t.trial,
                 t.seed,
                 m.total_time_s,
                 m.path_length_m / 1000.0,
                 m.los_visible_s,
                 m.min_agl_m,
+                m.dense_points,
+                crate::sim::DENSE_SPACING_M,
+                m.dense_peak_metric_ratio,
+                m.dense_exposure_time_s,
+                m.dense_min_agl_m,
                 t.replans,
                 t.infeasible_updates
             );
@@ -129,7 +140,7 @@ impl SimulateOutcome {
     /// The per-trial table and the success / solve-time line, as printed by the CLI.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>7} {:>6}\n",
+            "{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>10} {:>9} {:>7} {:>6}\n",
             "trial",
             "success",
             "goal",
@@ -138,6 +149,7 @@ impl SimulateOutcome {
             "LOS [s]",
             "Texp [s]",
             "min marg",
+            "dense M/η",
             "replan",
             "infeas"
         );
@@ -145,7 +157,7 @@ impl SimulateOutcome {
             let m = &t.metrics;
             let _ = writeln!(
                 s,
-                "{:>5} {:>8} {:>8} {:>8.1} {:>10.0} {:>8.1} {:>8.1} {:>10.1} {:>7} {:>6}",
+                "{:>5} {:>8} {:>8} {:>8.1} {:>10.0} {:>8.1} {:>8.1} {:>10.1} {:>9.3} {:>7} {:>6}",
                 t.trial,
                 m.success,
                 m.reached_goal,
@@ -154,6 +166,7 @@ impl SimulateOutcome {
                 m.los_visible_s,
                 m.exposure_time_s,
                 m.min_margin,
+                m.dense_peak_metric_ratio,
                 t.replans,
                 t.infeasible_updates
             );

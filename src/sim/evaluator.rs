@@ -19,8 +19,8 @@ use super::Sample;
 #[derive(Debug, Clone, Serialize)]
 pub struct TrialMetrics {
     /// Goal reached and no sample with `M ≥ η`; under strict also no sample below `h_min`
-    /// and no terrain contact (time above the stay-low ceiling `h_max` is reported in
-    /// `above_max_time_s`, not failed).
+    /// and no terrain contact, and the same for the dense pass (time above the stay-low ceiling
+    /// `h_max` is reported in `above_max_time_s`, not failed).
     pub success: bool,
     /// Goal reached.
     pub reached_goal: bool,
@@ -52,7 +52,20 @@ pub struct TrialMetrics {
     pub above_max_time_s: f64,
     /// Some sample was at or below the terrain (a crash under strict).
     pub terrain_contact: bool,
+    /// Dense pass: the executed path between consecutive samples, interpolated (position and
+    /// altitude linear, heading along the shorter way) at most [`DENSE_SPACING_M`] apart.
+    /// Peak `M/η` over the dense points.
+    pub dense_peak_metric_ratio: f64,
+    /// Dense pass: time with `M ≥ η` [s] (each point weighs its share of the interval).
+    pub dense_exposure_time_s: f64,
+    /// Dense pass: lowest AGL [m].
+    pub dense_min_agl_m: f64,
+    /// Dense pass: points evaluated.
+    pub dense_points: usize,
 }
+
+/// Largest spacing of the evaluator's dense pass along the executed path [m].
+pub const DENSE_SPACING_M: f64 = 5.0;
 
 /// Per-sample series for figures and CSV.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -165,6 +178,91 @@ impl<'a> Evaluator<'a> {
                 * from_db(p.losses_db))
     }
 
+    /// The fused metric at `(r, c, h)` with heading `psi`: (best metric, RCS towards that radar
+    /// (NaN when none), any in-range LOS, RCS towards the nearest radar).
+    fn detect(
+        &self,
+        r: f64,
+        c: f64,
+        h: f64,
+        psi: f64,
+        radars: &[(MapPoint, f64)],
+    ) -> (f64, f64, bool, f64) {
+        let (mut best, mut sigma_best, mut los_any) = (0.0f64, f64::NAN, false);
+        let mut nearest = (f64::INFINITY, 0.0);
+        for &(pos, antenna_agl) in radars {
+            let rr = (self.rows - 1) as f64 - pos.y_m / self.cell_m;
+            let rc = pos.x_m / self.cell_m;
+            let range = ((r - rr).powi(2) + (c - rc).powi(2)).sqrt() * self.cell_m;
+            // Aspect: azimuth of the radar from the UAV minus heading, folded into [0, π].
+            let mut a = (rr - r).atan2(rc - c) - psi;
+            while a > std::f64::consts::PI {
+                a -= std::f64::consts::TAU;
+            }
+            while a < -std::f64::consts::PI {
+                a += std::f64::consts::TAU;
+            }
+            let sigma = self.rcs.sigma_front_m2
+                + (self.rcs.sigma_side_m2 - self.rcs.sigma_front_m2) * a.sin().powi(2);
+            if range < nearest.0 {
+                nearest = (range, sigma);
+            }
+            if range > self.radar.r_max_m {
+                continue;
+            }
+            let antenna = self.height(rr, rc) + antenna_agl;
+            if !self.visible((rr, rc, antenna), (r, c, h)) {
+                continue;
+            }
+            los_any = true;
+            let metric = self.snr(range, sigma);
+            if metric > best {
+                best = metric;
+                sigma_best = sigma;
+            }
+        }
+        (best, sigma_best, los_any, nearest.1)
+    }
+
+    /// The dense pass from sample `a` (excluded) to sample `b` (included), each point weighing
+    /// `1/n` of the interval: updates the dense fields of `m`.
+    fn dense_between(
+        &self,
+        a: &Sample,
+        b: &Sample,
+        radars_at: &dyn Fn(f64) -> Vec<(MapPoint, f64)>,
+        eta: f64,
+        m: &mut TrialMetrics,
+    ) {
+        let (p, q) = (&a.state, &b.state);
+        let d = ((q.r - p.r).powi(2) + (q.c - p.c).powi(2)).sqrt() * self.cell_m;
+        let n = (d / DENSE_SPACING_M).ceil().max(1.0) as usize;
+        let mut turn = q.psi_rad - p.psi_rad;
+        while turn > std::f64::consts::PI {
+            turn -= std::f64::consts::TAU;
+        }
+        while turn < -std::f64::consts::PI {
+            turn += std::f64::consts::TAU;
+        }
+        let dt = (b.t_s - a.t_s) / n as f64;
+        for k in 1..=n {
+            let f = k as f64 / n as f64;
+            let (r, c, h) = (
+                p.r + f * (q.r - p.r),
+                p.c + f * (q.c - p.c),
+                p.h_asl_m + f * (q.h_asl_m - p.h_asl_m),
+            );
+            let radars = radars_at(a.t_s + f * (b.t_s - a.t_s));
+            let (best, _, _, _) = self.detect(r, c, h, p.psi_rad + f * turn, &radars);
+            m.dense_points += 1;
+            m.dense_peak_metric_ratio = m.dense_peak_metric_ratio.max(best / eta);
+            if best >= eta {
+                m.dense_exposure_time_s += dt;
+            }
+            m.dense_min_agl_m = m.dense_min_agl_m.min(h - self.height(r, c));
+        }
+    }
+
     /// Scores `samples` (uniformly spaced) with radar truth `radars_at(t) -> [(position, antenna AGL)]`.
     pub fn score(
         &self,
@@ -193,6 +291,10 @@ impl<'a> Evaluator<'a> {
             above_max_samples: 0,
             above_max_time_s: 0.0,
             terrain_contact: false,
+            dense_peak_metric_ratio: 0.0,
+            dense_exposure_time_s: 0.0,
+            dense_min_agl_m: f64::INFINITY,
+            dense_points: 0,
         };
         for (k, s) in samples.iter().enumerate() {
             let dt = if k == 0 {
@@ -204,6 +306,7 @@ impl<'a> Evaluator<'a> {
                 let p = &samples[k - 1].state;
                 m.path_length_m +=
                     ((s.state.r - p.r).powi(2) + (s.state.c - p.c).powi(2)).sqrt() * self.cell_m;
+                self.dense_between(&samples[k - 1], s, radars_at, eta, &mut m);
             }
             let (r, c, h) = (s.state.r, s.state.c, s.state.h_asl_m);
             let agl = h - self.height(r, c);
@@ -225,41 +328,11 @@ impl<'a> Evaluator<'a> {
             if agl <= 0.0 {
                 m.terrain_contact = true;
             }
-            let (mut best, mut sigma_best, mut los_any) = (0.0f64, f64::NAN, false);
-            let mut nearest = (f64::INFINITY, 0.0);
-            for (pos, antenna_agl) in radars_at(s.t_s) {
-                let rr = (self.rows - 1) as f64 - pos.y_m / self.cell_m;
-                let rc = pos.x_m / self.cell_m;
-                let range = ((r - rr).powi(2) + (c - rc).powi(2)).sqrt() * self.cell_m;
-                // Aspect: azimuth of the radar from the UAV minus heading, folded into [0, π].
-                let mut a = (rr - r).atan2(rc - c) - s.state.psi_rad;
-                while a > std::f64::consts::PI {
-                    a -= std::f64::consts::TAU;
-                }
-                while a < -std::f64::consts::PI {
-                    a += std::f64::consts::TAU;
-                }
-                let sigma = self.rcs.sigma_front_m2
-                    + (self.rcs.sigma_side_m2 - self.rcs.sigma_front_m2) * a.sin().powi(2);
-                if range < nearest.0 {
-                    nearest = (range, sigma);
-                }
-                if range > self.radar.r_max_m {
-                    continue;
-                }
-                let antenna = self.height(rr, rc) + antenna_agl;
-                if !self.visible((rr, rc, antenna), (r, c, h)) {
-                    continue;
-                }
-                los_any = true;
-                let metric = self.snr(range, sigma);
-                if metric > best {
-                    best = metric;
-                    sigma_best = sigma;
-                }
-            }
+            let radars = radars_at(s.t_s);
+            let (best, mut sigma_best, los_any, nearest) =
+                self.detect(r, c, h, s.state.psi_rad, &radars);
             if sigma_best.is_nan() {
-                sigma_best = nearest.1;
+                sigma_best = nearest;
             }
             if best >= eta {
                 m.exposure_time_s += dt;
@@ -269,13 +342,23 @@ impl<'a> Evaluator<'a> {
             }
             m.min_margin = m.min_margin.min(eta - best);
             m.peak_metric_ratio = m.peak_metric_ratio.max(best / eta);
+            if k == 0 {
+                // The dense pass starts at the first sample (weight 0).
+                m.dense_points += 1;
+                m.dense_peak_metric_ratio = best / eta;
+                m.dense_min_agl_m = agl;
+            }
             series.metric_ratio.push(best / eta);
             series.los.push(los_any);
             series.sigma_m2.push(sigma_best);
         }
+        // The dense points include every sample: the dense peak is at least the sampled one.
         let exposed = m.peak_metric_ratio >= 1.0;
-        m.success =
-            reached_goal && !exposed && !(strict && (m.below_min_samples > 0 || m.terrain_contact));
+        let dense_bad =
+            m.dense_peak_metric_ratio >= 1.0 || m.dense_min_agl_m < self.limits.h_min_agl_m - 1e-6;
+        m.success = reached_goal
+            && !exposed
+            && !(strict && (m.below_min_samples > 0 || m.terrain_contact || dense_bad));
         (m, series)
     }
 }

@@ -8,7 +8,7 @@ mod runner;
 mod scenario;
 pub mod stats;
 
-pub use evaluator::{EvalSeries, Evaluator, TrialMetrics};
+pub use evaluator::{DENSE_SPACING_M, EvalSeries, Evaluator, TrialMetrics};
 pub use methods::{Method, ReferenceError, pure_pursuit, reference_for};
 pub use plant::{Plant, Sample};
 pub use runner::{

@@ -307,9 +307,37 @@ def score(world, flight):
         below += agl < u["h_min_agl_m"] - 1e-6
         above += agl > u["h_max_agl_m"] + 1e-6
         contact += agl <= 0.0
+    d = dense(world, flight)
     return {"samples": len(flight.samples), "exposed_samples": exposed, "peak_metric_ratio": worst,
             "los_visible_s": round(los_s, 1), "min_agl_m": min_agl, "max_agl_m": max_agl,
-            "below_h_min_samples": below, "above_h_max_samples": above, "terrain_contact_samples": contact}
+            "below_h_min_samples": below, "above_h_max_samples": above, "terrain_contact_samples": contact,
+            **d}
+
+
+DENSE_SPACING_M = 5.0
+
+
+def dense(world, flight):
+    """The dense pass: between consecutive samples, points at most DENSE_SPACING_M apart
+    (position and altitude linear, heading along the shorter way, radars where their patrols
+    are at that instant), scored like the samples."""
+    u = world.uav
+    points, exposed, worst, min_agl, below = 0, 0, 0.0, 1e9, 0
+    for (t0, x0, y0, h0, yaw0), (t1, x1, y1, h1, yaw1) in zip(flight.samples, flight.samples[1:]):
+        n = max(1, math.ceil(math.hypot(x1 - x0, y1 - y0) / DENSE_SPACING_M))
+        turn = (yaw1 - yaw0 + math.pi) % (2 * math.pi) - math.pi
+        for k in range(1, n):
+            f = k / n
+            x, y, h = x0 + f * (x1 - x0), y0 + f * (y1 - y0), h0 + f * (h1 - h0)
+            m, _ = world.detection(x, y, h, yaw0 + f * turn, flight.radar_positions(t0 + f * (t1 - t0)))
+            points += 1
+            worst = max(worst, m / world.eta)
+            exposed += m >= world.eta
+            agl = h - world.height(x, y)
+            min_agl = min(min_agl, agl)
+            below += agl < u["h_min_agl_m"] - 1e-6
+    return {"dense_points": points, "dense_spacing_m": DENSE_SPACING_M, "dense_exposed_points": exposed,
+            "dense_peak_metric_ratio": worst, "dense_min_agl_m": min_agl, "dense_below_h_min_points": below}
 
 
 def route_margin(world, ref, radars_at):

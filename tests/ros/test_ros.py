@@ -119,6 +119,10 @@ def case_e2e(args, world, out):
     print(f"  flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall ({rtf:.1f}x real time), {len(f.cmd_stamps)} commands")
     check(len(h.refs) >= 1, "the reference path arrived")
     check(reached, f"the aircraft reached the goal (t = {f.t:.1f} s)")
+    check(s["dense_exposed_points"] == 0 and s["dense_below_h_min_points"] == 0,
+          f"dense pass (<= {s['dense_spacing_m']} m apart): no point detected or below h_min "
+          f"({s['dense_points']} points, peak M/eta {s['dense_peak_metric_ratio']:.3f}, "
+          f"lowest AGL {s['dense_min_agl_m']:.1f} m)")
     check(s["exposed_samples"] == 0,
           f"no flown sample detected by the harness's own check ({s['samples']} samples, peak M/eta {s['peak_metric_ratio']:.3f})")
     check(s["below_h_min_samples"] == 0 and s["terrain_contact_samples"] == 0,
@@ -203,6 +207,10 @@ def case_dem(args, out):
     rtf = f.t / f.wall_s if f.wall_s > 0 else 0.0
     print(f"  {world.sc['name']}: flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall ({rtf:.1f}x), {len(f.cmd_stamps)} commands")
     check(reached, f"real DEM: the aircraft reached the goal (t = {f.t:.1f} s)")
+    check(s["dense_exposed_points"] == 0 and s["dense_below_h_min_points"] == 0,
+          f"dense pass (<= {s['dense_spacing_m']} m apart): no point detected or below h_min "
+          f"({s['dense_points']} points, peak M/eta {s['dense_peak_metric_ratio']:.3f}, "
+          f"lowest AGL {s['dense_min_agl_m']:.1f} m)")
     check(s["exposed_samples"] == 0,
           f"real DEM: no flown sample detected (peak M/eta {s['peak_metric_ratio']:.3f})")
     check(s["below_h_min_samples"] == 0 and s["terrain_contact_samples"] == 0,
@@ -299,6 +307,10 @@ def case_replan(args, world, out):
         check(any("radar set changed" in p.error_msg and "intruder" in p.error_msg for p in st),
               "the PlanStatus names the new radar as the reason")
         info.update(latency_wall_s=latency, latency_sim_s=sim_latency, worst_old=worst_old, worst_new=worst_new)
+    check(s["dense_exposed_points"] == 0 and s["dense_below_h_min_points"] == 0,
+          f"dense pass (<= {s['dense_spacing_m']} m apart): no point detected or below h_min "
+          f"({s['dense_points']} points, peak M/eta {s['dense_peak_metric_ratio']:.3f}, "
+          f"lowest AGL {s['dense_min_agl_m']:.1f} m)")
     check(s["exposed_samples"] == 0,
           f"no flown sample detected after the update (peak M/eta {s['peak_metric_ratio']:.3f})")
     # Reported, not judged: after a radar appears across the route, reaching the goal depends on

@@ -175,6 +175,10 @@ def main():
     print(f"  flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall; recovery {rec_t}; "
           f"starts per restart {({k: v['starts'] for k, v in sup.items()})}", flush=True)
     check(reached, f"the aircraft reached the goal (t = {f.t:.1f} s)")
+    check(s["dense_exposed_points"] == 0 and s["dense_below_h_min_points"] == 0,
+          f"dense pass (<= {s['dense_spacing_m']} m apart): no point detected or below h_min "
+          f"({s['dense_points']} points, peak M/eta {s['dense_peak_metric_ratio']:.3f}, "
+          f"lowest AGL {s['dense_min_agl_m']:.1f} m)")
     check(s["exposed_samples"] == 0,
           f"no flown sample detected by the harness's own check ({s['samples']} samples, "
           f"peak M/eta {s['peak_metric_ratio']:.3f})")
