@@ -87,6 +87,8 @@ struct Figures {
     max: f64,
     fallbacks: usize,
     updates: usize,
+    /// Rollouts rejected by the continuous check (summed over the timed updates).
+    uncertified: usize,
 }
 
 type Layout = fn(&Scenario, usize, f64) -> Vec<RadarTrack>;
@@ -96,6 +98,7 @@ fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: 
     let mut mpc = Mpc::new(sc.mpc);
     let mut times = Vec::new();
     let mut fallbacks = 0;
+    let mut uncertified = 0;
     for pass in 0..=PASSES {
         for &(state, t) in &states {
             let tracks = layout(sc, extra, t);
@@ -117,6 +120,7 @@ fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: 
             if pass > 0 {
                 times.push(ms);
                 fallbacks += (!out.feasible) as usize;
+                uncertified += out.status.uncertified;
             }
         }
     }
@@ -127,6 +131,7 @@ fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: 
         max: times[times.len() - 1],
         fallbacks,
         updates: times.len(),
+        uncertified,
     }
 }
 
@@ -147,6 +152,10 @@ fn main() {
             return;
         }
     };
+    certify_rows(&sc);
+    if std::env::var("RISK_GUIDANCE_BENCH_ONLY").is_ok_and(|v| v == "certify") {
+        return;
+    }
     sc.sim.altitude_model = AltitudeModel::Clip;
     planner_rows();
     let threads = rayon::current_num_threads();
@@ -193,6 +202,50 @@ fn main() {
             }
         }
     }
+}
+
+/// The cost of the continuous check (issue 11 part 1): the same updates with the chosen rollout
+/// certified between its checks or not, at the paper's configuration (clip, 2025 rollouts) and
+/// the product's (strict, terrain-following candidates), the scenario's 3 radars known to the
+/// planner. `RISK_GUIDANCE_BENCH_ONLY=certify` runs only this table.
+fn certify_rows(base: &Scenario) {
+    use risk_guidance::mpc::ContinuousCheck;
+    let threads = rayon::current_num_threads();
+    println!(
+        "## Continuous check: MPC update cost (Big Tujunga, 3 radars, {} updates per row, {threads} threads)\n",
+        STATES * PASSES
+    );
+    println!(
+        "| altitude model | candidates | continuous check | p50 [ms] | p99 [ms] | max [ms] | fallback updates | rollouts not certified |\n|---|---|---|---|---|---|---|---|"
+    );
+    for model in [AltitudeModel::Clip, AltitudeModel::Strict] {
+        let mut sc = base.clone();
+        sc.sim.altitude_model = model;
+        let truth = radar_truth(&sc, 1);
+        let Ok(o) = plan_from(&sc, &tracks_at(&sc, &truth, 0.0), sc.start, 0.0) else {
+            println!("| {model:?} | — | — | no plan | | | |");
+            continue;
+        };
+        for check in [ContinuousCheck::Off, ContinuousCheck::On] {
+            sc.mpc.continuous_check = check;
+            let fg = mpc_figures(&sc, &o.path, radars_at, 0);
+            println!(
+                "| {model:?} | {} | {check:?} | {:.2} | {:.2} | {:.2} | {}/{} | {} |",
+                if model == AltitudeModel::Clip {
+                    "paper (9 × 5 rates)"
+                } else {
+                    "product (terrain following)"
+                },
+                fg.p50,
+                fg.p99,
+                fg.max,
+                fg.fallbacks,
+                fg.updates,
+                fg.uncertified
+            );
+        }
+    }
+    println!();
 }
 
 /// Risk-A* alone on the embedded default scenario (48 × 36 km) with its 3 radars plus radar

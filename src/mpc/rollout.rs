@@ -271,9 +271,9 @@ pub(crate) struct PropagateIo<'x> {
     pub track: Option<&'x mut TerrainTrack>,
     /// Receives `(ω, v_z)` of every step.
     pub controls: Option<&'x mut Vec<(f64, f64)>>,
-    /// Certify every piece between consecutive checks (a failure is a
-    /// [`RejectReason::Uncertified`] violation at the piece's end).
-    pub certify: Option<&'x Certifier<'x>>,
+    /// Receives every piece between consecutive checks that passed its point check, with the
+    /// index of the check that ends it (for [`crate::radar::certify`]).
+    pub pieces: Option<&'x mut Vec<(PathPiece, usize)>>,
 }
 
 /// Result of propagating one segment.
@@ -320,6 +320,35 @@ impl SegOut {
 }
 
 impl UpdateCtx<'_> {
+    /// Certifies `pieces` (from [`PropagateIo::pieces`]) in parallel; the first that fails, in
+    /// path order, as a [`RejectReason::Uncertified`] rejection.
+    pub fn certify_pieces(
+        &self,
+        cert: &Certifier,
+        pieces: &[(PathPiece, usize)],
+    ) -> Option<Reject> {
+        use rayon::prelude::*;
+        let ok: Vec<bool> = pieces
+            .par_iter()
+            .map(|(piece, check)| {
+                let before = if *check == 0 {
+                    self.sites_start
+                } else {
+                    &self.sites[check - 1][..]
+                };
+                cert.certify_piece(piece, before, &self.sites[*check])
+                    .is_ok()
+            })
+            .collect();
+        let k = ok.iter().position(|&o| !o)?;
+        let check = pieces[k].1;
+        Some(Reject {
+            reason: RejectReason::Uncertified,
+            step: check / self.n_sub + 1,
+            substep: check % self.n_sub + 1,
+        })
+    }
+
     fn strict(&self) -> bool {
         self.altitude_model == AltitudeModel::Strict
     }
@@ -449,7 +478,7 @@ impl UpdateCtx<'_> {
             mut memo,
             track,
             mut controls,
-            certify,
+            mut pieces,
         } = io;
         let s = self.terrain.cell_size_m();
         let speed_px = self.limits.speed_mps / s;
@@ -643,7 +672,7 @@ impl UpdateCtx<'_> {
                     violation = Some(RejectReason::Detected);
                 }
                 if violation.is_none()
-                    && let Some(cert) = certify
+                    && let Some(v) = pieces.as_deref_mut()
                 {
                     let piece = PathPiece {
                         origin: st,
@@ -654,14 +683,7 @@ impl UpdateCtx<'_> {
                         h1_asl_m: h,
                         t_origin_s: self.t0_s + (step - 1) as f64 * self.dt,
                     };
-                    let before = if check == 0 {
-                        self.sites_start
-                    } else {
-                        &self.sites[check - 1][..]
-                    };
-                    if cert.certify_piece(&piece, before, sites).is_err() {
-                        violation = Some(RejectReason::Uncertified);
-                    }
+                    v.push((piece, check));
                 }
                 h_prev = h;
                 if let Some(reason) = violation {

@@ -750,10 +750,7 @@ impl Mpc {
                 min_interval_s: 0.25 / lim.speed_mps.max(1e-3),
             };
             let certify = |ua: (Horizontal, Vertical), ub: (Horizontal, Vertical)| {
-                let io = || PropagateIo {
-                    certify: Some(&cert),
-                    ..PropagateIo::default()
-                };
+                let mut pieces = Vec::new();
                 let fa = ctx.propagate(
                     &state,
                     0,
@@ -762,12 +759,25 @@ impl Mpc {
                     u_prev,
                     false,
                     Depth::FirstViolation,
-                    io(),
+                    PropagateIo {
+                        pieces: Some(&mut pieces),
+                        ..PropagateIo::default()
+                    },
                 );
-                fa.reject.or_else(|| {
-                    ctx.propagate_after(&fa, (p.n1, p.n2), ub, Depth::FirstViolation, io())
-                        .reject
-                })
+                if fa.reject.is_some() {
+                    return fa.reject;
+                }
+                let sb = ctx.propagate_after(
+                    &fa,
+                    (p.n1, p.n2),
+                    ub,
+                    Depth::FirstViolation,
+                    PropagateIo {
+                        pieces: Some(&mut pieces),
+                        ..PropagateIo::default()
+                    },
+                );
+                sb.reject.or_else(|| ctx.certify_pieces(&cert, &pieces))
             };
             const REPLAY_PAIR: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
             loop {
