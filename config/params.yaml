@@ -21,6 +21,7 @@
     data_dir: ""                 # where relative DEM names in the scenario resolve
     accept_empty_track_array: false  # true: an empty RadarTrackArray means "no radar known"
     id_churn_dwell_s: 5.0        # id-set changes sooner than this after the last are rejected [s]
+    track_future_tolerance_s: 1.0  # a track stamped further ahead of the node clock is rejected [s]; a zero stamp = now
 
 global_planner_node:
   ros__parameters:

@@ -17,6 +17,7 @@
 #![deny(missing_docs)]
 
 pub mod app;
+pub mod certify;
 pub mod config;
 pub mod geo;
 pub mod kinematics;

@@ -1,4 +1,4 @@
-//! Differential test of the continuous certification (`radar::certify`) against dense sampling:
+//! Differential test of the continuous certification (`certify`) against dense sampling:
 //! on every real DEM, the synthetic default and white noise, seeded random path pieces (arcs
 //! of 1–400 m at any heading rate and climb rate, both integrations, radars moving at up to
 //! 15 m/s, with and without the heading-dependent RCS, `hard_fraction` 1 and 0.5, LOS
@@ -16,8 +16,9 @@ mod common;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use risk_guidance::certify::{Certifier, PathPiece};
 use risk_guidance::kinematics::{Integration, UavState, advance_horizontal};
-use risk_guidance::radar::{Certifier, DetectionModel, Forecast, PathPiece, RadarSite};
+use risk_guidance::radar::{DetectionModel, Forecast, RadarSite};
 use risk_guidance::sim::Scenario;
 use risk_guidance::terrain::{GridPoint3, LosMode, NodataPolicy, Terrain, read_geotiff};
 

@@ -13,12 +13,13 @@ const LAYERS: &[(&str, u32)] = &[
     ("rcs", 1),
     ("radar", 2),
     ("kinematics", 2),
-    ("planner", 3),
-    ("mpc", 4),
-    ("sim", 5),
-    ("ros", 6),
-    ("report", 7),
-    ("app", 8),
+    ("certify", 3),
+    ("planner", 4),
+    ("mpc", 5),
+    ("sim", 6),
+    ("ros", 7),
+    ("report", 8),
+    ("app", 9),
 ];
 
 fn rust_files(p: &Path, out: &mut Vec<std::path::PathBuf>) {

@@ -10,12 +10,13 @@
 //! exposed (it is repaired — routed through the southern corridor — or rejected); without it
 //! (the paper's checks at points), some references cross the wedge between checks.
 
+use risk_guidance::certify::ContinuousCheck;
 use risk_guidance::geo::Georef;
 use risk_guidance::kinematics::{AltitudeModel, UavLimits, UavState};
 use risk_guidance::planner::{
     PlanError, PlanRequest, ReferencePath, RiskAstarParams, plan_risk_astar,
 };
-use risk_guidance::radar::{ContinuousCheck, DetectionModel, RadarSite, StaticForecast};
+use risk_guidance::radar::{DetectionModel, RadarSite, StaticForecast};
 use risk_guidance::sim::Scenario;
 use risk_guidance::terrain::{GridPoint3, LosMode, Terrain};
 

@@ -15,7 +15,7 @@ mod solver;
 mod stall;
 
 /// Re-exported: the MPC's `continuous_check` parameter.
-pub use crate::radar::ContinuousCheck;
+pub use crate::certify::ContinuousCheck;
 pub use candidates::CandidateGrid;
 pub use cost::{CostBreakdown, CostWeights};
 pub use rollout::{Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical};

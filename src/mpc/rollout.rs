@@ -10,8 +10,9 @@
 use serde::Serialize;
 
 use super::cost::{CostBreakdown, CostWeights};
+use crate::certify::{Certifier, PathPiece};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
-use crate::radar::{Certifier, DetectionModel, LosMemo, PathPiece, RadarSite};
+use crate::radar::{DetectionModel, LosMemo, RadarSite};
 use crate::terrain::{GridPoint3, Terrain, arc_pad_cells};
 
 /// Why a rollout was rejected.
@@ -27,7 +28,7 @@ pub enum RejectReason {
     /// `M ≥ η` at a checked point.
     Detected,
     /// Detection between two checks could not be excluded (continuous certification,
-    /// [`crate::radar::certify`]): the sub-step ending at the reported check.
+    /// [`crate::certify`]): the sub-step ending at the reported check.
     Uncertified,
 }
 
@@ -272,7 +273,7 @@ pub(crate) struct PropagateIo<'x> {
     /// Receives `(ω, v_z)` of every step.
     pub controls: Option<&'x mut Vec<(f64, f64)>>,
     /// Receives every piece between consecutive checks that passed its point check, with the
-    /// index of the check that ends it (for [`crate::radar::certify`]).
+    /// index of the check that ends it (for [`crate::certify`]).
     pub pieces: Option<&'x mut Vec<(PathPiece, usize)>>,
 }
 

@@ -11,9 +11,10 @@ use super::rollout::{
 };
 use super::stall::{StallDetector, StallParams};
 use super::{CandidateGrid, CostWeights};
+use crate::certify::{Certifier, ContinuousCheck};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
 use crate::planner::ReferencePath;
-use crate::radar::{Certifier, ContinuousCheck, DetectionModel, Forecast, LosMemo, RadarSite};
+use crate::radar::{DetectionModel, Forecast, LosMemo, RadarSite};
 use crate::terrain::Terrain;
 
 /// How the tracking term picks its reference points.

@@ -22,10 +22,9 @@ use super::flyable::{
     sample_legs,
 };
 use super::{LayeredGrid, NodeId, ReferencePath};
+use crate::certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
-use crate::radar::{
-    Certifier, ContinuousCheck, DetectionModel, Forecast, PathPiece, RadarSite, Uncertified,
-};
+use crate::radar::{DetectionModel, Forecast, RadarSite};
 use crate::terrain::{GridPoint3, Terrain};
 
 /// Whether Risk-A* plans a reference the aircraft can fly without help (see
@@ -94,7 +93,7 @@ pub struct RiskAstarParams {
     /// `v / (fraction · ω_max)`: 477 m at 600 km/h and 25°/s with 0.8).
     pub turn_rate_fraction: f64,
     /// The resampled reference is certified detection-free between its points
-    /// ([`crate::radar::certify`], `σ_max`, the pruning threshold; not within
+    /// ([`crate::certify`], `σ_max`, the pruning threshold; not within
     /// `start_escape_m` of the start); where it is not, the search is repeated avoiding the 3 × 3
     /// planning cells around the failure (every layer), at most `max_repairs` times, then the
     /// plan is rejected.

@@ -8,7 +8,7 @@ pub trait Forecast: Sync {
     /// Fills `out` with the radar sites at time `t_s` (cleared first).
     fn sites_at(&self, t_s: f64, out: &mut Vec<RadarSite>);
     /// A bound of how fast site `index` moves horizontally [m/s] (its antenna stays at a
-    /// constant height above the terrain); used by [`crate::radar::certify`].
+    /// constant height above the terrain); used by the continuous certification.
     fn speed_bound_m_s(&self, index: usize) -> f64;
 }
 

@@ -505,6 +505,9 @@ pub struct TrackGateParams {
     /// rejected as id churn [s, node clock]; the previous set stays in force (tracks are
     /// republished, so a real change is taken at the next message after the dwell). 0 = off.
     pub id_churn_dwell_s: f64,
+    /// A track stamped later than this after the node's clock is rejected [s] (a zero stamp
+    /// means "now": `ros2 topic pub` leaves it unset).
+    pub future_tolerance_s: f64,
 }
 
 impl Default for TrackGateParams {
@@ -512,6 +515,7 @@ impl Default for TrackGateParams {
         TrackGateParams {
             accept_empty: false,
             id_churn_dwell_s: 5.0,
+            future_tolerance_s: 1.0,
         }
     }
 }
@@ -522,6 +526,7 @@ pub struct TrackGate {
     params: TrackGateParams,
     ids: Option<Vec<String>>,
     last_change_s: Option<f64>,
+    zero_stamp_noted: bool,
 }
 
 impl TrackGate {
@@ -531,11 +536,41 @@ impl TrackGate {
             params,
             ids: None,
             last_change_s: None,
+            zero_stamp_noted: false,
         }
     }
 
     /// Accepts (returns the tracks) or rejects (returns why) an array received at `now_s`.
-    pub fn admit(&mut self, tracks: Vec<IdTrack>, now_s: f64) -> Result<Vec<IdTrack>, InputError> {
+    /// Stamps: a zero stamp (unset) is taken as `now_s` (logged once); one more than
+    /// `future_tolerance_s` ahead of `now_s` rejects the array.
+    pub fn admit(
+        &mut self,
+        mut tracks: Vec<IdTrack>,
+        now_s: f64,
+    ) -> Result<Vec<IdTrack>, InputError> {
+        for (i, t) in tracks.iter_mut().enumerate() {
+            if t.track.t_obs_s == 0.0 {
+                if !self.zero_stamp_noted && now_s != 0.0 {
+                    log::info!(
+                        "radar_tracks: tracks[{i}] ('{}') has a zero stamp: taken as observed now (t = {now_s:.3} s); logged once",
+                        t.id
+                    );
+                    self.zero_stamp_noted = true;
+                }
+                t.track.t_obs_s = now_s;
+            } else if t.track.t_obs_s > now_s + self.params.future_tolerance_s {
+                return Err(err(
+                    "radar_tracks",
+                    &format!("tracks[{i}].stamp"),
+                    format!("{:.3} s", t.track.t_obs_s),
+                    &format!(
+                        "{:.3} s after the node's clock ({now_s:.3} s; track_future_tolerance_s = {}); previous tracks kept",
+                        t.track.t_obs_s - now_s,
+                        self.params.future_tolerance_s
+                    ),
+                ));
+            }
+        }
         if tracks.is_empty() && !self.params.accept_empty {
             return Err(err(
                 "radar_tracks",
@@ -610,9 +645,38 @@ mod gate_tests {
         let mut g = TrackGate::new(TrackGateParams {
             accept_empty: true,
             id_churn_dwell_s: 0.0,
+            ..TrackGateParams::default()
         });
         assert!(g.admit(vec![], 0.0).is_ok());
         assert!(g.admit(vec![t("a")], 0.1).is_ok());
         assert!(g.admit(vec![t("b")], 0.2).is_ok());
+    }
+
+    #[test]
+    fn a_zero_stamp_is_now_and_a_future_one_is_rejected() {
+        let mut g = TrackGate::new(TrackGateParams::default());
+        // `ros2 topic pub` leaves the stamp at 0: observed now, not 1.7e9 s ago.
+        let now = 1_797_400_000.25;
+        let v = g.admit(vec![t("a")], now).unwrap();
+        assert_eq!(v[0].track.t_obs_s, now);
+        let at = |id: &str, s: f64| IdTrack {
+            track: LibTrack {
+                t_obs_s: s,
+                ..t(id).track
+            },
+            ..t(id)
+        };
+        // A past stamp and one within the tolerance are kept as they are.
+        assert_eq!(
+            g.admit(vec![at("a", now - 30.0)], now).unwrap()[0]
+                .track
+                .t_obs_s,
+            now - 30.0
+        );
+        assert!(g.admit(vec![at("a", now + 0.9)], now).is_ok());
+        // Beyond it: rejected, naming the track's stamp and the offset.
+        let e = g.admit(vec![at("a", now + 5.0)], now).unwrap_err();
+        assert_eq!(e.field, "tracks[0].stamp");
+        assert!(e.reason.contains("5.000 s after the node's clock"), "{e}");
     }
 }

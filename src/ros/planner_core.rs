@@ -62,12 +62,18 @@ impl PlannerNodeParams {
     }
 }
 
-/// Reads `accept_empty_track_array` and `id_churn_dwell_s`.
+/// Reads `accept_empty_track_array`, `id_churn_dwell_s` and `track_future_tolerance_s`.
 pub fn read_gate(p: &mut ParamSet) -> Result<TrackGateParams, ParamError> {
     let d = TrackGateParams::default();
     Ok(TrackGateParams {
         accept_empty: p.bool("accept_empty_track_array", d.accept_empty)?,
         id_churn_dwell_s: p.in_range("id_churn_dwell_s", d.id_churn_dwell_s, 0.0, 86_400.0)?,
+        future_tolerance_s: p.in_range(
+            "track_future_tolerance_s",
+            d.future_tolerance_s,
+            0.0,
+            86_400.0,
+        )?,
     })
 }
 

@@ -1,5 +1,5 @@
 //! Slope bounds of the bilinear terrain and the blocking-time walk used to certify that a
-//! moving ray stays blocked (see [`crate::radar::certify`]).
+//! moving ray stays blocked (used by the `certify` module).
 //!
 //! In one cell with corners `z00, z01, z10, z11`, `∂Ẑ/∂c` lies between `z01 − z00` and
 //! `z11 − z10` and `∂Ẑ/∂r` between `z10 − z00` and `z11 − z01`, so

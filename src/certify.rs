@@ -26,9 +26,9 @@
 //! change — and the two must cover `t`. Whatever fails is bisected (the forecast gives the
 //! radars at the midpoint) down to `min_interval_s`.
 
-use super::{DetectionModel, Forecast, RadarSite};
 use crate::geo::wrap_angle;
 use crate::kinematics::{AltitudeModel, Integration, UavState, advance_horizontal};
+use crate::radar::{DetectionModel, Forecast, RadarSite};
 use crate::terrain::{GridPoint3, RayMotion, Terrain};
 
 /// Whether a path is certified between its checks ([`Certifier`]).
