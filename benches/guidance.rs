@@ -84,6 +84,7 @@ fn replan_request(sc: &Scenario) -> Option<(Vec<risk_guidance::radar::RadarTrack
             route: None,
             r_max_m: None,
             sigma_ref_m2: None,
+            uncertainty: Default::default(),
         });
         if let Ok(o) = plan_from(sc, &with_new, state, p.eta_s) {
             eprintln!(

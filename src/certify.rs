@@ -216,17 +216,28 @@ impl Certifier<'_> {
         let v = v_uav + v_radar;
         let d0 = (pa.r - ra.r).hypot(pa.c - ra.c);
         let d1 = (pb.r - rb.r).hypot(pb.c - rb.c);
-        let d_lb = (0.5 * (d0 + d1 - v * t)).max(0.0);
-        let d_ub = 0.5 * (d0 + d1 + v * t);
+        // Track uncertainty: the radar anywhere within `rho` of the forecast at every instant
+        // (the radius is V-shaped in time: its largest value on the interval is at an end).
+        let rho_m = self
+            .forecast
+            .uncertainty_m(i, piece.t_origin_s + ta)
+            .max(self.forecast.uncertainty_m(i, piece.t_origin_s + tb))
+            .max(0.0);
+        let rho = rho_m / cell;
+        // Distance to the forecast position, then to the radar wherever it is.
+        let d_nom = (0.5 * (d0 + d1 - v * t)).max(0.0);
+        let d_lb = (d_nom - rho).max(0.0);
+        let d_ub = 0.5 * (d0 + d1 + v * t) + rho;
         let (gate, k) = self.det.gate_and_constant(ra);
         let r_lb_m = d_lb * cell;
         if r_lb_m > gate {
             return true;
         }
-        let sigma = if self.heading_aware && d_lb > 0.0 {
+        let sigma = if self.heading_aware && d_nom > rho {
             let beta = (ra.r - pa.r).atan2(ra.c - pa.c);
             let theta = wrap_angle(beta - pa.psi);
-            let w = (v / d_lb + piece.omega_rad_s.abs()) * t;
+            // Bearing drift to the forecast position, and its offset towards the radar.
+            let w = (v / d_nom + piece.omega_rad_s.abs()) * t + (rho / d_nom).min(1.0).asin();
             let (s2_lo, s2_hi) = sin2_range(theta, w);
             let rcs = &self.det.rcs;
             let sig = |s2: f64| rcs.sigma_front_m2 + (rcs.sigma_side_m2 - rcs.sigma_front_m2) * s2;
@@ -246,7 +257,7 @@ impl Certifier<'_> {
             return false;
         }
         let ant = |s: &RadarSite| s.antenna_asl_m - self.terrain.elevation(s.r, s.c);
-        let radar_slope = self.terrain.slope_bound_near(ra.r, ra.c, v_radar * t);
+        let radar_slope = self.terrain.slope_bound_near(ra.r, ra.c, v_radar * t + rho);
         let motion = RayMotion {
             target_speed_cells_s: v_uav,
             radar_speed_cells_s: v_radar,
@@ -262,6 +273,8 @@ impl Certifier<'_> {
                     0.0
                 },
             duration_s: t,
+            radar_offset_cells: rho,
+            radar_offset_slope: radar_slope,
         };
         let eps = self.det.los_clearance_m;
         let point = |p: &Pose| GridPoint3 {

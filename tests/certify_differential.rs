@@ -3,9 +3,12 @@
 //! of 1–400 m at any heading rate and climb rate, both integrations, radars moving at up to
 //! 15 m/s, with and without the heading-dependent RCS, `hard_fraction` 1 and 0.5, LOS
 //! clearance 0 and the MPC's −15 m masking margin), many of them placed on the visibility
-//! boundary. Every piece the certifier accepts is evaluated every ≤ 1 m of its path with the
-//! *reference* LOS and the forecast's radar positions at that instant: zero certified pieces
-//! may be exposed. The test also shows it has teeth: pieces whose two ends are clear but whose
+//! boundary, 40 % with track uncertainty (the radar anywhere within 0–150 m of the forecast,
+//! growing at up to 10 m/s over ages of up to 25 s). Every piece is evaluated every ≤ 1 m of its path with the
+//! *reference* LOS and the forecast's radar positions at that instant (with uncertainty: 25
+//! positions per radar — the forecast, 16 on the uncertainty circle, 8 on the half circle —
+//! with the fast LOS, itself proven equal to the reference): zero certified pieces may be
+//! exposed. The test also shows it has teeth: pieces whose two ends are clear but whose
 //! dense samples are exposed occur, and the certifier accepts none of them.
 //!
 //! CI runs 10,000 pieces per terrain; the full run is
@@ -29,11 +32,42 @@ fn pieces() -> usize {
         .unwrap_or(10_000)
 }
 
-/// Radars driving at constant grid velocity, antennas a constant height above the terrain.
+/// Radars driving at constant grid velocity, antennas a constant height above the terrain,
+/// each known to within `rho0 + rho_rate · |t − t_ref|` metres (track uncertainty).
 struct Linear<'a> {
     terrain: &'a Terrain,
     start: Vec<(f64, f64, f64)>,
     vel_cells_s: Vec<(f64, f64)>,
+    rho0: Vec<f64>,
+    rho_rate: Vec<f64>,
+    t_ref: f64,
+}
+
+impl Linear<'_> {
+    /// Radar `i`'s candidate true positions at `t`: the forecast position and, with uncertainty,
+    /// 16 points on the circle of radius ρ and 8 on that of radius ρ/2 around it.
+    fn candidates(&self, i: usize, t: f64, out: &mut Vec<RadarSite>) {
+        out.clear();
+        let mut nominal = Vec::new();
+        self.sites_at(t, &mut nominal);
+        let s = nominal[i];
+        out.push(s);
+        let rho = self.uncertainty_m(i, t) / self.terrain.cell_size_m();
+        if rho > 0.0 {
+            let ant = self.start[i].2;
+            for (n, f) in [(16, 1.0), (8, 0.5)] {
+                for k in 0..n {
+                    let a = std::f64::consts::TAU * k as f64 / n as f64;
+                    out.push(RadarSite::on_terrain(
+                        self.terrain,
+                        s.r + f * rho * a.sin(),
+                        s.c + f * rho * a.cos(),
+                        ant,
+                    ));
+                }
+            }
+        }
+    }
 }
 
 impl Forecast for Linear<'_> {
@@ -55,6 +89,9 @@ impl Forecast for Linear<'_> {
         let (vr, vc) = self.vel_cells_s[i];
         vr.hypot(vc) * self.terrain.cell_size_m() * (1.0 + 1e-9)
     }
+    fn uncertainty_m(&self, i: usize, t_s: f64) -> f64 {
+        self.rho0[i] + self.rho_rate[i] * (t_s - self.t_ref).abs()
+    }
 }
 
 #[derive(Default, Debug, Clone, Copy)]
@@ -65,6 +102,12 @@ struct Tally {
     unsound: usize,
     ends_clear_but_exposed: usize,
     on_boundary: usize,
+    /// Pieces with track uncertainty (their radars checked at 25 positions each).
+    uncertain: usize,
+    /// Of those, certified.
+    uncertain_certified: usize,
+    /// Of those, clear under dense sampling at every candidate position.
+    uncertain_clear: usize,
     /// Clear under dense sampling but not certified (the price of a sound bound).
     clear_uncertified: usize,
 }
@@ -77,6 +120,9 @@ impl Tally {
         self.unsound += o.unsound;
         self.ends_clear_but_exposed += o.ends_clear_but_exposed;
         self.on_boundary += o.on_boundary;
+        self.uncertain += o.uncertain;
+        self.uncertain_certified += o.uncertain_certified;
+        self.uncertain_clear += o.uncertain_clear;
         self.clear_uncertified += o.clear_uncertified;
         self
     }
@@ -115,12 +161,26 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
         );
         vel.push((vs * va.sin() / cell, vs * va.cos() / cell));
     }
+    let t_origin = rng.random_range(0.0..100.0);
+    // Track uncertainty for 40 % of the pieces: 0–150 m, growing at up to 10 m/s.
+    let uncertain = rng.random_bool(0.4);
+    let (rho0, rho_rate): (Vec<f64>, Vec<f64>) = (0..n_radars)
+        .map(|_| {
+            if uncertain {
+                (rng.random_range(0.0..150.0), rng.random_range(0.0..10.0))
+            } else {
+                (0.0, 0.0)
+            }
+        })
+        .unzip();
     let forecast = Linear {
         terrain: t,
         start,
         vel_cells_s: vel,
+        rho0,
+        rho_rate,
+        t_ref: t_origin + rng.random_range(-20.0..5.0),
     };
-    let t_origin = rng.random_range(0.0..100.0);
     let mut sites = Vec::new();
     forecast.sites_at(t_origin, &mut sites);
     // Altitude: often on the first radar's visibility boundary at the start, else random.
@@ -217,20 +277,41 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
     for k in 0..=n {
         let tau = tau0 + duration * k as f64 / n as f64;
         let (r, c, p, h) = pose(tau);
-        forecast.sites_at(t_origin + tau, &mut here);
-        let m = det.max_metric(
-            oracle,
-            GridPoint3 { r, c, h_asl_m: h },
-            heading_aware.then_some(p),
-            &here,
-        );
+        let mut m = 0.0f64;
+        for i in 0..n_radars {
+            forecast.candidates(i, t_origin + tau, &mut here);
+            for site in &here {
+                m = m.max(det.max_metric(
+                    if uncertain { t } else { oracle },
+                    GridPoint3 { r, c, h_asl_m: h },
+                    heading_aware.then_some(p),
+                    std::slice::from_ref(site),
+                ));
+            }
+        }
         exposed_at.push(m >= hard);
     }
     let exposed = exposed_at.iter().any(|&e| e);
     tally.certified = certified as usize;
     tally.exposed = exposed as usize;
     tally.unsound = (certified && exposed) as usize;
+    if certified && exposed {
+        eprintln!(
+            "UNSOUND seed {seed}: uncertain {uncertain} rho0 {:?} rate {:?} len {len_m:.1} m, heading_aware {heading_aware}, {integration:?}, exposed at {:?}",
+            forecast.rho0,
+            forecast.rho_rate,
+            exposed_at
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| **e)
+                .map(|(k, _)| k)
+                .collect::<Vec<_>>()
+        );
+    }
     tally.clear_uncertified = (!certified && !exposed) as usize;
+    tally.uncertain = uncertain as usize;
+    tally.uncertain_certified = (uncertain && certified) as usize;
+    tally.uncertain_clear = (uncertain && !exposed) as usize;
     tally.ends_clear_but_exposed = (exposed && !exposed_at[0] && !exposed_at[n]) as usize;
     tally
 }
@@ -257,10 +338,21 @@ fn check(name: &str, t: &Terrain, seed: u64) -> Tally {
         "{name}: only {} of {n} exposed",
         tally.exposed
     );
+    // Exact tracks: most clear pieces are certified. Uncertain ones: some are (the bound pays
+    // for every position the radar may hold).
+    let (exact_clear, exact_certified) = (
+        clear - tally.uncertain_clear,
+        tally.certified - tally.uncertain_certified,
+    );
     assert!(
-        tally.certified * 10 >= clear * 8,
-        "{name}: only {} of {clear} clear pieces certified",
-        tally.certified
+        exact_certified * 10 >= exact_clear * 8,
+        "{name}: only {exact_certified} of {exact_clear} clear exact-track pieces certified"
+    );
+    assert!(
+        tally.uncertain_certified > 0,
+        "{name}: only {} of {} clear uncertain-track pieces certified",
+        tally.uncertain_certified,
+        tally.uncertain_clear
     );
     assert!(
         tally.on_boundary * 10 > n,

@@ -10,6 +10,11 @@ pub trait Forecast: Sync {
     /// A bound of how fast site `index` moves horizontally [m/s] (its antenna stays at a
     /// constant height above the terrain); used by the continuous certification.
     fn speed_bound_m_s(&self, index: usize) -> f64;
+    /// Radius [m] around site `index`'s position at `t_s` within which the radar may actually
+    /// be (track age and accuracy); 0 (the default): exactly there.
+    fn uncertainty_m(&self, _index: usize, _t_s: f64) -> f64 {
+        0.0
+    }
 }
 
 /// A forecast from tracks: each track's prediction, placed on the terrain. Predicted positions

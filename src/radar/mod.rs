@@ -8,4 +8,7 @@ mod patrol;
 pub use detect::{DetectionModel, FusedDetection, LosMemo, MemoMetric, RadarSite};
 pub use equation::{RadarEquation, RadarEquationError};
 pub use forecast::{Forecast, StaticForecast, TrackForecast};
-pub use patrol::{PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory};
+pub use patrol::{
+    PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory,
+    TRACK_CONFIDENCE_SIGMAS, TrackUncertainty,
+};

@@ -247,6 +247,27 @@ impl RadarTrajectory {
     }
 }
 
+/// Confidence multiplier of a track's standard deviations: uncertainty radii are this many σ.
+pub const TRACK_CONFIDENCE_SIGMAS: f64 = 3.0;
+
+/// What is known of a track's accuracy and of the radar's mobility. All zero / `None`: an exact
+/// point track (the paper).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrackUncertainty {
+    /// 1-σ horizontal position error at the observation [m] (√ of the largest eigenvalue of the
+    /// horizontal position covariance).
+    pub position_sigma_m: f64,
+    /// 1-σ horizontal velocity error [m/s] (likewise).
+    pub velocity_sigma_m_s: f64,
+    /// The radar's maximum ground speed [m/s]; `None`: unknown. When known, the prediction's
+    /// speed is capped at it and the uncertainty grows with it (see
+    /// [`RadarTrack::uncertainty_m`]).
+    pub max_speed_m_s: Option<f64>,
+    /// Beyond this age [s] the track is no longer extrapolated: the prediction stays where it
+    /// was at `t_obs + drop_after_s` while the uncertainty keeps growing. `None`: never.
+    pub drop_after_s: Option<f64>,
+}
+
 /// What a planner knows of a radar: an observation and, if known, its nominal route.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RadarTrack {
@@ -264,15 +285,63 @@ pub struct RadarTrack {
     pub r_max_m: Option<f64>,
     /// Per-radar calibration RCS [m²] (`None` = the model's).
     pub sigma_ref_m2: Option<f64>,
+    /// Accuracy and mobility (default: an exact point track).
+    pub uncertainty: TrackUncertainty,
 }
 
 impl RadarTrack {
+    /// The observed velocity, scaled down to the maximum speed when one is known [m/s].
+    fn capped_velocity(&self) -> (f64, f64) {
+        let (vx, vy) = self.velocity_mps;
+        match self.uncertainty.max_speed_m_s {
+            Some(vmax) if vx.hypot(vy) > vmax => {
+                let f = vmax / vx.hypot(vy);
+                (vx * f, vy * f)
+            }
+            _ => (vx, vy),
+        }
+    }
+
+    /// Radius [m] around [`RadarTrack::predict`] within which the radar is at `t_s`:
+    /// `k σ_p + g · age` with `k` = [`TRACK_CONFIDENCE_SIGMAS`], `age = |t − t_obs|` and `g`
+    /// the growth rate — with a known maximum speed `v_max + |v̂|` (any motion at up to `v_max`
+    /// since the observation stays that close to a prediction moving at `|v̂| ≤ v_max`: a hard
+    /// bound, also after the track is dropped), else `k σ_v` (the velocity error alone). Zero
+    /// for an exact point track.
+    pub fn uncertainty_m(&self, t_s: f64) -> f64 {
+        let u = &self.uncertainty;
+        let age = (t_s - self.t_obs_s).abs();
+        let k = TRACK_CONFIDENCE_SIGMAS;
+        let growth = match u.max_speed_m_s {
+            Some(vmax) => {
+                let (vx, vy) = self.capped_velocity();
+                let v_pred = match &self.route {
+                    Some((_, speed)) => speed.abs().min(vmax),
+                    None => vx.hypot(vy),
+                };
+                vmax + v_pred
+            }
+            None => k * u.velocity_sigma_m_s,
+        };
+        k * u.position_sigma_m + growth * age
+    }
+
     /// Predicted position at `t_s`: along the nominal route from the projected observation at
-    /// the nominal speed, or at constant velocity when no route is known.
+    /// the nominal speed, or at constant velocity when no route is known (both capped at the
+    /// maximum speed when it is known; held once the track is older than its drop age).
     pub fn predict(&self, t_s: f64) -> MapPoint {
+        let t_s = match self.uncertainty.drop_after_s {
+            Some(d) => t_s.clamp(self.t_obs_s - d, self.t_obs_s + d),
+            None => t_s,
+        };
         let dt = t_s - self.t_obs_s;
+        let (vx, vy) = self.capped_velocity();
         match &self.route {
             Some((path, speed)) => {
+                let speed = match self.uncertainty.max_speed_m_s {
+                    Some(vmax) => speed.clamp(-vmax, vmax),
+                    None => *speed,
+                };
                 let s0 = path.project(self.position, self.velocity_mps);
                 let (p0, _) = path.at(s0);
                 let (p, _) = path.at(s0 + speed * dt);
@@ -284,8 +353,8 @@ impl RadarTrack {
                 }
             }
             None => MapPoint {
-                x_m: self.position.x_m + self.velocity_mps.0 * dt,
-                y_m: self.position.y_m + self.velocity_mps.1 * dt,
+                x_m: self.position.x_m + vx * dt,
+                y_m: self.position.y_m + vy * dt,
             },
         }
     }
@@ -293,14 +362,19 @@ impl RadarTrack {
     /// A bound of the speed of [`RadarTrack::predict`] [m/s]: the route speed plus the decay
     /// rate of the observed offset (`|offset| / 60 s`), or the observed speed.
     pub fn speed_bound_m_s(&self) -> f64 {
+        let (vx, vy) = self.capped_velocity();
         match &self.route {
             Some((path, speed)) => {
+                let speed = match self.uncertainty.max_speed_m_s {
+                    Some(vmax) => speed.abs().min(vmax),
+                    None => speed.abs(),
+                };
                 let s0 = path.project(self.position, self.velocity_mps);
                 let (p0, _) = path.at(s0);
                 let off = (self.position.x_m - p0.x_m).hypot(self.position.y_m - p0.y_m);
-                (speed.abs() + off / 60.0) * (1.0 + 1e-9)
+                (speed + off / 60.0) * (1.0 + 1e-9)
             }
-            None => self.velocity_mps.0.hypot(self.velocity_mps.1) * (1.0 + 1e-9),
+            None => vx.hypot(vy) * (1.0 + 1e-9),
         }
     }
 }
@@ -371,6 +445,7 @@ mod tests {
             route: Some((path, 10.0)),
             r_max_m: None,
             sigma_ref_m2: None,
+            uncertainty: Default::default(),
         };
         let p = track.predict(70.0);
         assert!(

@@ -250,6 +250,7 @@ pub fn tracks_from_msg(
                 route: None,
                 r_max_m: opt("max_range_m", t.max_range_m)?,
                 sigma_ref_m2: opt("sigma_ref_m2", t.sigma_ref_m2)?,
+                uncertainty: Default::default(),
             },
         });
     }
@@ -621,6 +622,7 @@ mod gate_tests {
                 route: None,
                 r_max_m: None,
                 sigma_ref_m2: None,
+                uncertainty: Default::default(),
             },
         }
     }

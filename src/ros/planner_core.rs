@@ -375,6 +375,7 @@ mod tests {
                 route: None,
                 r_max_m: None,
                 sigma_ref_m2: None,
+                uncertainty: Default::default(),
             },
         }
     }

@@ -106,6 +106,7 @@ pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<Rada
                 route: Some((spec.path.clone(), spec.speed_mps)),
                 r_max_m: None,
                 sigma_ref_m2: None,
+                uncertainty: Default::default(),
             }
         })
         .collect()
@@ -128,6 +129,7 @@ pub fn lattice_tracks(sc: &Scenario, n: usize, t_s: f64) -> Vec<RadarTrack> {
             route: None,
             r_max_m: None,
             sigma_ref_m2: None,
+            uncertainty: Default::default(),
         })
         .collect()
 }

@@ -66,6 +66,12 @@ pub struct RayMotion {
     pub radar_climb_m_s: f64,
     /// Length of the interval [s] (sizes the neighbourhood the slope bounds cover).
     pub duration_s: f64,
+    /// The radar may be anywhere within this distance of the given position at every instant
+    /// [cells] (track uncertainty; 0: exactly there).
+    pub radar_offset_cells: f64,
+    /// Slope bound of the terrain under those radar positions [m per cell] (the antenna sits a
+    /// constant height above it).
+    pub radar_offset_slope: f64,
 }
 
 impl Terrain {
@@ -94,7 +100,9 @@ impl Terrain {
     /// `Λ_i = S_i (λ_i v_T + (1 − λ_i) v_R) + (1 − λ_i) v_zR + λ_i v_zT` bounds how fast it
     /// changes [m/s] (`S_i` the slope bound around the sample, velocities from `motion`). With
     /// the same `n`, sample `i` blocks for every pair of end positions reached within that time,
-    /// forwards or backwards. Returns −∞ when no sample blocks, +∞ for a blocking sample that
+    /// forwards or backwards. With a radar offset `ρ` (the radar anywhere within `ρ` of its
+    /// position, the sample then within `(1 − λ_i) ρ` of `q_i`), the margin is first reduced by
+    /// `(1 − λ_i)(S_i + S_R) ρ`. Returns −∞ when no sample blocks, +∞ for a blocking sample that
     /// cannot change; stops early once the value reaches `need_s`.
     pub fn blocked_time(
         &self,
@@ -123,7 +131,12 @@ impl Terrain {
             let lam = i as f64 * ray.inv;
             let sweep =
                 lam * motion.target_speed_cells_s + (1.0 - lam) * motion.radar_speed_cells_s;
-            let slope = self.slope_bound_near(r, c, sweep * motion.duration_s);
+            let offset = (1.0 - lam) * motion.radar_offset_cells;
+            let slope = self.slope_bound_near(r, c, sweep * motion.duration_s + offset);
+            let g = g - offset * (slope + motion.radar_offset_slope);
+            if g < 0.0 {
+                continue;
+            }
             let rate = slope * sweep
                 + (1.0 - lam) * motion.radar_climb_m_s
                 + lam * motion.target_climb_m_s;
