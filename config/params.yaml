@@ -22,6 +22,8 @@
     accept_empty_track_array: false  # true: an empty RadarTrackArray means "no radar known"
     id_churn_dwell_s: 5.0        # id-set changes sooner than this after the last are rejected [s]
     track_future_tolerance_s: 1.0  # a track stamped further ahead of the node clock is rejected [s]; a zero stamp = now
+    radar_max_speed_m_s: 0.0     # radars' maximum speed [m/s]: caps predictions, grows each track's uncertainty with its age (0 = unknown: point tracks)
+    track_drop_s: 0.0            # tracks older than this are no longer extrapolated [s] (0 = never)
 
 global_planner_node:
   ros__parameters:

@@ -460,4 +460,69 @@ mod tests {
         let p = cv.predict(20.0);
         assert!((p.y_m - 400.0).abs() < 1e-9);
     }
+
+    #[test]
+    fn uncertainty_grows_with_age_and_predictions_respect_the_max_speed() {
+        let exact = RadarTrack {
+            t_obs_s: 10.0,
+            position: MapPoint { x_m: 0.0, y_m: 0.0 },
+            velocity_mps: (30.0, 40.0),
+            antenna_agl_m: 15.0,
+            route: None,
+            r_max_m: None,
+            sigma_ref_m2: None,
+            uncertainty: TrackUncertainty::default(),
+        };
+        // A point track: no radius, the observed 50 m/s.
+        assert_eq!(exact.uncertainty_m(100.0), 0.0);
+        assert!((exact.predict(12.0).x_m - 60.0).abs() < 1e-9);
+        // Covariance only: 3σ_p + 3σ_v · age.
+        let noisy = RadarTrack {
+            uncertainty: TrackUncertainty {
+                position_sigma_m: 10.0,
+                velocity_sigma_m_s: 2.0,
+                ..TrackUncertainty::default()
+            },
+            ..exact.clone()
+        };
+        assert!((noisy.uncertainty_m(15.0) - (30.0 + 6.0 * 5.0)).abs() < 1e-9);
+        assert!((noisy.uncertainty_m(5.0) - (30.0 + 6.0 * 5.0)).abs() < 1e-9);
+        // A maximum speed of 20 m/s: the prediction moves at 20 m/s along the observed
+        // direction and the radius grows at v_max + |v̂| = 40 m/s (a hard bound).
+        let fast = RadarTrack {
+            uncertainty: TrackUncertainty {
+                max_speed_m_s: Some(20.0),
+                drop_after_s: Some(30.0),
+                ..noisy.uncertainty
+            },
+            ..exact.clone()
+        };
+        let p = fast.predict(20.0);
+        assert!(
+            (p.x_m - 120.0).abs() < 1e-9 && (p.y_m - 160.0).abs() < 1e-9,
+            "{p:?}"
+        );
+        assert!((fast.uncertainty_m(20.0) - (30.0 + 40.0 * 10.0)).abs() < 1e-9);
+        assert!(fast.speed_bound_m_s() <= 20.0 * (1.0 + 1e-6));
+        // Dropped after 30 s: held where it was predicted at that age, the radius still growing.
+        assert_eq!(fast.predict(100.0), fast.predict(40.0));
+        assert!((fast.uncertainty_m(100.0) - (30.0 + 40.0 * 90.0)).abs() < 1e-9);
+        // Every position reachable at up to 20 m/s from the observation lies within the radius
+        // of the prediction.
+        for k in 0..16 {
+            let a = std::f64::consts::TAU * k as f64 / 16.0;
+            let (t, age) = (25.0, 15.0);
+            let reach = MapPoint {
+                x_m: 20.0 * age * a.cos(),
+                y_m: 20.0 * age * a.sin(),
+            };
+            let p = fast.predict(t);
+            let d = (reach.x_m - p.x_m).hypot(reach.y_m - p.y_m);
+            assert!(
+                d <= fast.uncertainty_m(t) + 1e-9,
+                "{d} > {}",
+                fast.uncertainty_m(t)
+            );
+        }
+    }
 }

@@ -509,6 +509,13 @@ pub struct TrackGateParams {
     /// A track stamped later than this after the node's clock is rejected [s] (a zero stamp
     /// means "now": `ros2 topic pub` leaves it unset).
     pub future_tolerance_s: f64,
+    /// Every radar's maximum ground speed [m/s]: predictions are capped at it and each track's
+    /// uncertainty grows with its age at `v_max + |v̂|` (`RadarTrack::uncertainty_m`), which
+    /// the continuous check then covers. 0: unknown (point tracks).
+    pub radar_max_speed_m_s: f64,
+    /// Tracks older than this are no longer extrapolated (held where predicted at that age,
+    /// their uncertainty still growing) [s]; 0: never.
+    pub track_drop_s: f64,
 }
 
 impl Default for TrackGateParams {
@@ -517,6 +524,8 @@ impl Default for TrackGateParams {
             accept_empty: false,
             id_churn_dwell_s: 5.0,
             future_tolerance_s: 1.0,
+            radar_max_speed_m_s: 0.0,
+            track_drop_s: 0.0,
         }
     }
 }
@@ -550,6 +559,10 @@ impl TrackGate {
         now_s: f64,
     ) -> Result<Vec<IdTrack>, InputError> {
         for (i, t) in tracks.iter_mut().enumerate() {
+            let u = &mut t.track.uncertainty;
+            u.max_speed_m_s =
+                (self.params.radar_max_speed_m_s > 0.0).then_some(self.params.radar_max_speed_m_s);
+            u.drop_after_s = (self.params.track_drop_s > 0.0).then_some(self.params.track_drop_s);
             if t.track.t_obs_s == 0.0 {
                 if !self.zero_stamp_noted && now_s != 0.0 {
                     log::info!(

@@ -62,7 +62,8 @@ impl PlannerNodeParams {
     }
 }
 
-/// Reads `accept_empty_track_array`, `id_churn_dwell_s` and `track_future_tolerance_s`.
+/// Reads `accept_empty_track_array`, `id_churn_dwell_s`, `track_future_tolerance_s`,
+/// `radar_max_speed_m_s` and `track_drop_s`.
 pub fn read_gate(p: &mut ParamSet) -> Result<TrackGateParams, ParamError> {
     let d = TrackGateParams::default();
     Ok(TrackGateParams {
@@ -74,6 +75,13 @@ pub fn read_gate(p: &mut ParamSet) -> Result<TrackGateParams, ParamError> {
             0.0,
             86_400.0,
         )?,
+        radar_max_speed_m_s: p.in_range(
+            "radar_max_speed_m_s",
+            d.radar_max_speed_m_s,
+            0.0,
+            150.0,
+        )?,
+        track_drop_s: p.in_range("track_drop_s", d.track_drop_s, 0.0, 86_400.0)?,
     })
 }
 
