@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GuidanceCommand.msg"
   "msg/ReferenceWaypoint.msg"
   "msg/ReferencePath.msg"
+  "msg/TrackStatus.msg"
   "msg/PlanStatus.msg"
   "msg/MpcStatus.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

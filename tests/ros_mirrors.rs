@@ -32,7 +32,7 @@ fn parse(name: &str) -> Parsed {
 
 /// The JSON kind a ROS type serializes to.
 fn kind_ok(ros_type: &str, v: &serde_json::Value) -> bool {
-    if ros_type.ends_with("[]") {
+    if ros_type.ends_with(']') {
         return v.is_array();
     }
     match ros_type {
@@ -81,6 +81,7 @@ fn mirrors_match_msg_files() {
     check::<ReferencePath>();
     check::<PlanStatus>();
     check::<MpcStatus>();
+    check::<TrackStatus>();
 }
 
 #[test]
@@ -106,7 +107,8 @@ fn every_msg_file_has_a_mirror_and_constants_match() {
             "RadarTrack",
             "RadarTrackArray",
             "ReferencePath",
-            "ReferenceWaypoint"
+            "ReferenceWaypoint",
+            "TrackStatus"
         ]
     );
     let (_, c) = parse("GuidanceCommand");

@@ -11,3 +11,4 @@ float64 min_margin
 uint8 mode                             # MODE_*
 float64 solve_time_s
 string reason                          # why the update is degraded (empty when normal)
+TrackStatus[] tracks                   # every radar track the update assumed: age and uncertainty

@@ -15,3 +15,4 @@ uint16 error_code                      # NONE on success
 string error_msg
 float64 planning_time_s
 uint64 expansions
+TrackStatus[] tracks                   # every radar track the plan assumed: age and uncertainty

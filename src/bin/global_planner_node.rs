@@ -20,7 +20,7 @@ use node_common::*;
 use risk_guidance::planner::{PlanError, PlanOutcome};
 use risk_guidance::ros::convert::{
     TrackGate, goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry,
-    tracks_from_msg,
+    track_status, tracks_from_msg,
 };
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
 use risk_guidance::ros::{Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray, ReferencePath};
@@ -53,6 +53,7 @@ fn status(now: f64, frame: &str, code: u16, msg: String, t: f64, expansions: u64
         error_msg: msg,
         planning_time_s: t,
         expansions,
+        tracks: Vec::new(),
     }
 }
 
@@ -153,7 +154,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
                         send(&ref_pub, "reference_path", reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame)).await;
                         let pts: Vec<(f64, f64, f64)> = o.path.points.iter().map(|q| (q.r, q.c, q.h_asl_m)).collect();
                         send(&path_pub, "plan", nav_path(&pts, &model.terrain, job.start_time_s, &frame)).await;
-                        send(&status_pub, "plan_status", status(now, &frame, PlanStatus::NONE, format!("plan #{}: {}", job.seq, job.reason), o.planning_time_s, o.expansions as u64)).await;
+                        send(&status_pub, "plan_status", PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::NONE, format!("plan #{}: {}", job.seq, job.reason), o.planning_time_s, o.expansions as u64) }).await;
                     }
                     Ok(_) | Err(PlanError::Cancelled) => {
                         send(&status_pub, "plan_status", status(now, &frame, PlanStatus::CANCELED, format!("plan #{} superseded by #{}", job.seq, core.latest_seq()), wall_s, 0)).await;
@@ -161,7 +162,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
                     Err(e) => {
                         log::warn!("plan #{} ({}) failed: {e}; the previous reference stays in force", job.seq, job.reason);
                         let exp = match &e { PlanError::NoValidPath { expansions } | PlanError::BudgetExhausted { expansions, .. } => *expansions as u64, _ => 0 };
-                        send(&status_pub, "plan_status", status(now, &frame, PlanStatus::code_of(&e), format!("plan #{} ({}): {e}", job.seq, job.reason), wall_s, exp)).await;
+                        send(&status_pub, "plan_status", PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::code_of(&e), format!("plan #{} ({}): {e}", job.seq, job.reason), wall_s, exp) }).await;
                     }
                 }
             }

@@ -157,14 +157,19 @@ const DEFINITIONS: &[(&str, &str, &[&str])] = &[
         &["std_msgs/Header", "risk_guidance_msgs/ReferenceWaypoint"],
     ),
     (
+        "risk_guidance_msgs/TrackStatus",
+        include_str!("../../msg/msg/TrackStatus.msg"),
+        &[],
+    ),
+    (
         "risk_guidance_msgs/PlanStatus",
         include_str!("../../msg/msg/PlanStatus.msg"),
-        &["std_msgs/Header"],
+        &["std_msgs/Header", "risk_guidance_msgs/TrackStatus"],
     ),
     (
         "risk_guidance_msgs/MpcStatus",
         include_str!("../../msg/msg/MpcStatus.msg"),
-        &["std_msgs/Header"],
+        &["std_msgs/Header", "risk_guidance_msgs/TrackStatus"],
     ),
 ];
 
@@ -559,6 +564,7 @@ pub fn write_trial_bag(
                         antenna_height_agl_m: t.antenna_agl_m,
                         max_range_m: 0.0,
                         sigma_ref_m2: 0.0,
+                        ..RadarTrack::default()
                     })
                     .collect(),
             };

@@ -191,6 +191,35 @@ pub struct IdTrack {
     pub track: LibTrack,
 }
 
+/// The 1-σ horizontal error of a row-major 3 × 3 covariance: √ of the largest eigenvalue of its
+/// (x, y) block. Every entry finite, the block symmetric and positive semi-definite.
+fn covariance_sigma(topic: &str, field: &str, c: &[f64; 9]) -> Result<f64, InputError> {
+    for (k, v) in c.iter().enumerate() {
+        finite(topic, &format!("{field}[{k}]"), *v)?;
+    }
+    let (a, b, b2, d) = (c[0], c[1], c[3], c[4]);
+    let scale = a.abs().max(d.abs()).max(1.0);
+    if (b - b2).abs() > 1e-6 * scale {
+        return Err(err(
+            topic,
+            &format!("{field}[1]"),
+            format!("{b} vs [3] = {b2}"),
+            "the covariance must be symmetric",
+        ));
+    }
+    let mean = 0.5 * (a + d);
+    let dev = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+    if a < 0.0 || d < 0.0 || mean - dev < -1e-9 * scale {
+        return Err(err(
+            topic,
+            field,
+            format!("[{a}, {b}; {b2}, {d}]"),
+            "the horizontal covariance must be positive semi-definite",
+        ));
+    }
+    Ok((mean + dev).max(0.0).sqrt())
+}
+
 /// Validates a track array: ids non-empty and unique, finite fields, positions on the map,
 /// antenna height ≥ 0, overrides ≥ 0 (0 = the configured value). Velocities are per axis.
 pub fn tracks_from_msg(
@@ -237,6 +266,19 @@ pub fn tracks_from_msg(
                 Ok((v > 0.0).then_some(v))
             }
         };
+        let position_sigma_m =
+            covariance_sigma(T, &f("position_covariance"), &t.position_covariance)?;
+        let velocity_sigma_m_s =
+            covariance_sigma(T, &f("velocity_covariance"), &t.velocity_covariance)?;
+        let vmax = finite(T, &f("max_speed_m_s"), t.max_speed_m_s)?;
+        if !(0.0..=150.0).contains(&vmax) {
+            return Err(err(
+                T,
+                &f("max_speed_m_s"),
+                vmax,
+                "must be in [0, 150] m/s (0 = the node's radar_max_speed_m_s)",
+            ));
+        }
         out.push(IdTrack {
             id: t.id.clone(),
             track: LibTrack {
@@ -250,7 +292,12 @@ pub fn tracks_from_msg(
                 route: None,
                 r_max_m: opt("max_range_m", t.max_range_m)?,
                 sigma_ref_m2: opt("sigma_ref_m2", t.sigma_ref_m2)?,
-                uncertainty: Default::default(),
+                uncertainty: crate::radar::TrackUncertainty {
+                    position_sigma_m,
+                    velocity_sigma_m_s,
+                    max_speed_m_s: (vmax > 0.0).then_some(vmax),
+                    drop_after_s: None,
+                },
             },
         });
     }
@@ -470,6 +517,67 @@ mod tests {
     }
 
     #[test]
+    fn covariances_and_max_speed_become_the_track_uncertainty() {
+        let t = terrain();
+        let mut tr = RadarTrack {
+            id: "a".into(),
+            antenna_height_agl_m: 15.0,
+            position: Point {
+                x: 100.0,
+                y: 100.0,
+                z: 0.0,
+            },
+            ..Default::default()
+        };
+        // σ² = 100 and 400 m² on the axes, a correlation: σ = √(largest eigenvalue).
+        tr.position_covariance = [100.0, 0.0, 0.0, 0.0, 400.0, 0.0, 0.0, 0.0, 9.0];
+        tr.velocity_covariance = [4.0, 3.0, 0.0, 3.0, 4.0, 0.0, 0.0, 0.0, 0.0];
+        tr.max_speed_m_s = 25.0;
+        let one = |tr: &RadarTrack| RadarTrackArray {
+            tracks: vec![tr.clone()],
+            ..Default::default()
+        };
+        let v = tracks_from_msg(&one(&tr), &t, "map").unwrap();
+        let u = v[0].track.uncertainty;
+        assert!((u.position_sigma_m - 20.0).abs() < 1e-12, "{u:?}");
+        assert!((u.velocity_sigma_m_s - 7f64.sqrt()).abs() < 1e-12, "{u:?}");
+        assert_eq!(u.max_speed_m_s, Some(25.0));
+        // The track's own maximum speed wins over the node's.
+        let mut gate = TrackGate::new(TrackGateParams {
+            radar_max_speed_m_s: 10.0,
+            ..TrackGateParams::default()
+        });
+        let admitted = gate.admit(v, 5.0).unwrap();
+        assert_eq!(admitted[0].track.uncertainty.max_speed_m_s, Some(25.0));
+        assert_eq!(track_status(&admitted, 15.0)[0].age_s, 10.0);
+        // Bad covariances and speeds name the field.
+        let mut bad = tr.clone();
+        bad.position_covariance[3] = 50.0;
+        assert_eq!(
+            tracks_from_msg(&one(&bad), &t, "map").unwrap_err().field,
+            "tracks[0].position_covariance[1]"
+        );
+        let mut bad = tr.clone();
+        bad.velocity_covariance[0] = -1.0;
+        assert_eq!(
+            tracks_from_msg(&one(&bad), &t, "map").unwrap_err().field,
+            "tracks[0].velocity_covariance"
+        );
+        let mut bad = tr.clone();
+        bad.position_covariance[8] = f64::NAN;
+        assert_eq!(
+            tracks_from_msg(&one(&bad), &t, "map").unwrap_err().field,
+            "tracks[0].position_covariance[8]"
+        );
+        let mut bad = tr;
+        bad.max_speed_m_s = 400.0;
+        assert_eq!(
+            tracks_from_msg(&one(&bad), &t, "map").unwrap_err().field,
+            "tracks[0].max_speed_m_s"
+        );
+    }
+
+    #[test]
     fn reference_round_trip() {
         let t = terrain();
         let poly = [
@@ -494,6 +602,18 @@ mod tests {
             "waypoints"
         );
     }
+}
+
+/// Each track's age and uncertainty radius at `now_s`, for a status message.
+pub fn track_status(tracks: &[IdTrack], now_s: f64) -> Vec<crate::ros::TrackStatus> {
+    tracks
+        .iter()
+        .map(|t| crate::ros::TrackStatus {
+            id: t.id.clone(),
+            age_s: now_s - t.track.t_obs_s,
+            uncertainty_radius_m: t.track.uncertainty_m(now_s),
+        })
+        .collect()
 }
 
 /// Policy on the radar-track stream beyond per-message validation.
@@ -560,8 +680,10 @@ impl TrackGate {
     ) -> Result<Vec<IdTrack>, InputError> {
         for (i, t) in tracks.iter_mut().enumerate() {
             let u = &mut t.track.uncertainty;
-            u.max_speed_m_s =
-                (self.params.radar_max_speed_m_s > 0.0).then_some(self.params.radar_max_speed_m_s);
+            // The track's own maximum speed, else the node's.
+            if u.max_speed_m_s.is_none() && self.params.radar_max_speed_m_s > 0.0 {
+                u.max_speed_m_s = Some(self.params.radar_max_speed_m_s);
+            }
             u.drop_after_s = (self.params.track_drop_s > 0.0).then_some(self.params.track_drop_s);
             if t.track.t_obs_s == 0.0 {
                 if !self.zero_stamp_noted && now_s != 0.0 {

@@ -15,7 +15,7 @@ use crate::planner::ReferencePath as RefPath;
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
-use super::convert::{IdTrack, TrackGateParams, header, to_time};
+use super::convert::{IdTrack, TrackGateParams, header, to_time, track_status};
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
 use super::{GuidanceCommand, MpcStatus, Twist, TwistStamped, Vector3};
 
@@ -268,6 +268,7 @@ impl MpcCore {
             mode: GuidanceCommand::MODE_FALLBACK,
             solve_time_s: 0.0,
             reason: format!("{reason}: {what}"),
+            tracks: track_status(self.tracks.as_deref().unwrap_or(&[]), now_s),
         };
         self.output(now_s, command, status, predicted)
     }
@@ -465,6 +466,7 @@ impl MpcCore {
             mode: mode_code(out.status.mode),
             solve_time_s: out.status.solve_time_s,
             reason: notes.join("; "),
+            tracks: track_status(self.tracks.as_deref().unwrap_or(&[]), now_s),
         };
         let mut predicted = vec![(state.r, state.c, state.h_asl_m)];
         predicted.extend(out.predicted.iter().map(|p| (p.r, p.c, p.h_asl_m)));

@@ -67,6 +67,12 @@ pub struct RadarTrack {
     pub max_range_m: f64,
     /// Calibration RCS [m²] (0 = configured).
     pub sigma_ref_m2: f64,
+    /// Row-major 3 × 3 position covariance over (x, y, z) [m²]; all zero = exact.
+    pub position_covariance: [f64; 9],
+    /// Row-major 3 × 3 velocity covariance [m²/s²]; all zero = exact.
+    pub velocity_covariance: [f64; 9],
+    /// Maximum ground speed [m/s] (0 = the node's `radar_max_speed_m_s`).
+    pub max_speed_m_s: f64,
 }
 
 impl RosMessage for RadarTrack {
@@ -79,6 +85,29 @@ impl RosMessage for RadarTrack {
         ("float64", "antenna_height_agl_m"),
         ("float64", "max_range_m"),
         ("float64", "sigma_ref_m2"),
+        ("float64[9]", "position_covariance"),
+        ("float64[9]", "velocity_covariance"),
+        ("float64", "max_speed_m_s"),
+    ];
+}
+
+/// `risk_guidance_msgs/TrackStatus`: one track as a status assumed it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrackStatus {
+    /// Track id.
+    pub id: String,
+    /// Node time minus the observation stamp [s].
+    pub age_s: f64,
+    /// Uncertainty radius around the prediction [m].
+    pub uncertainty_radius_m: f64,
+}
+
+impl RosMessage for TrackStatus {
+    const TYPE: &'static str = "risk_guidance_msgs/TrackStatus";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("string", "id"),
+        ("float64", "age_s"),
+        ("float64", "uncertainty_radius_m"),
     ];
 }
 
@@ -191,6 +220,8 @@ pub struct PlanStatus {
     pub planning_time_s: f64,
     /// Expansions.
     pub expansions: u64,
+    /// The tracks the plan assumed.
+    pub tracks: Vec<TrackStatus>,
 }
 
 impl PlanStatus {
@@ -238,6 +269,7 @@ impl RosMessage for PlanStatus {
         ("string", "error_msg"),
         ("float64", "planning_time_s"),
         ("uint64", "expansions"),
+        ("TrackStatus[]", "tracks"),
     ];
 }
 
@@ -260,6 +292,8 @@ pub struct MpcStatus {
     pub solve_time_s: f64,
     /// Why degraded.
     pub reason: String,
+    /// The tracks the update assumed.
+    pub tracks: Vec<TrackStatus>,
 }
 
 impl RosMessage for MpcStatus {
@@ -273,5 +307,6 @@ impl RosMessage for MpcStatus {
         ("uint8", "mode"),
         ("float64", "solve_time_s"),
         ("string", "reason"),
+        ("TrackStatus[]", "tracks"),
     ];
 }
