@@ -57,7 +57,13 @@ def case_e2e(args, world, out):
         bad = RadarTrack(id="north-west", stamp=stamp(fl.t), antenna_height_agl_m=15.0)
         bad.position.x = float("nan")
         from risk_guidance_msgs.msg import RadarTrackArray
-        for tracks in ([bad], [RadarTrack(id="dup", stamp=stamp(fl.t)), RadarTrack(id="dup", stamp=stamp(fl.t))], []):
+        # An asymmetric position covariance.
+        skew = RadarTrack(id="north-west", stamp=stamp(fl.t), antenna_height_agl_m=15.0)
+        skew.position.x, skew.position.y = 1000.0, 1000.0
+        cov = [0.0] * 9
+        cov[0], cov[1], cov[3], cov[4] = 100.0, 50.0, -50.0, 100.0
+        skew.position_covariance = cov
+        for tracks in ([bad], [skew], [RadarTrack(id="dup", stamp=stamp(fl.t)), RadarTrack(id="dup", stamp=stamp(fl.t))], []):
             a = RadarTrackArray()
             a.header.stamp, a.header.frame_id = stamp(fl.t), "map"
             for tr in tracks:
@@ -136,6 +142,16 @@ def case_e2e(args, world, out):
     inval = text(PlanStatus.INVALID_INPUT)
     check(any("tracks[0].position.x" in m for m in inval), "NaN track position rejected with a PlanStatus")
     check(any("duplicate" in m for m in inval), "duplicate radar ids rejected with a PlanStatus")
+    check(any("tracks[0].position_covariance[1]" in m and "symmetric" in m for m in inval),
+          "an asymmetric track covariance rejected with a PlanStatus naming the field")
+    ids = {r.id for r in radars_of(world)}
+    listed = [m for m in h.mstat if {t.id for t in m.tracks} >= ids]
+    check(len(listed) > 0 and all(t.age_s >= -1e-6 and t.uncertainty_radius_m == 0.0
+                                  for m in listed for t in m.tracks if t.id in ids),
+          f"MpcStatus lists every radar track with its age and (point-track) radius ({len(listed)} statuses)")
+    plan_ok = [p for p in st if p.error_code == PlanStatus.NONE]
+    check(any({t.id for t in p.tracks} >= ids for p in plan_ok),
+          "PlanStatus lists the tracks its plan assumed")
     check(any("empty track array" in m for m in inval), "empty track array rejected with a PlanStatus")
     check(any("churn" in m for m in inval), "radar id churn rejected with a PlanStatus")
     check(len(text(PlanStatus.GOAL_OUTSIDE_MAP)) >= 1, "goal off the map answered with GOAL_OUTSIDE_MAP")
