@@ -54,8 +54,9 @@ impl ContinuousCheck {
     }
 }
 
-/// The widest span of LOS sample counts `N` one interval is certified over; wider spans are
-/// bisected first.
+/// The widest span of LOS sample counts `N` one interval is certified over, beyond the span
+/// the radar's position uncertainty alone makes (`2ρ` cells, which bisection cannot shrink);
+/// wider spans are bisected first.
 const MAX_N_SPAN: usize = 6;
 /// Relative pad on metric bounds (the point checks' rounding).
 const METRIC_PAD: f64 = 1e-9;
@@ -253,7 +254,7 @@ impl Certifier<'_> {
         // The LOS must stay blocked for every sample count the distance allows.
         let n_of = |d: f64| (d.max(0.0).ceil() as usize).max(1);
         let (n_lo, n_hi) = (n_of(d_lb - 1e-9), n_of(d_ub + 1e-9));
-        if n_hi - n_lo > MAX_N_SPAN {
+        if n_hi - n_lo > MAX_N_SPAN + (2.0 * rho).ceil() as usize {
             return false;
         }
         let ant = |s: &RadarSite| s.antenna_asl_m - self.terrain.elevation(s.r, s.c);

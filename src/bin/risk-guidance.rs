@@ -112,7 +112,8 @@ enum Cmd {
     Experiment {
         #[command(subcommand)]
         action: Option<ExperimentCmd>,
-        /// compare | ablation | sensitivity.
+        /// compare | ablation | sensitivity | intel (reports every 10/60 s, late and noisy:
+        /// uncertainty-aware vs point tracks) | soak (Risk-A*-MPC alone).
         #[arg(long, value_parser = parse_suite, required = true)]
         suite: Option<Suite>,
         #[command(flatten)]
@@ -214,8 +215,10 @@ fn parse_suite(s: &str) -> Result<Suite, String> {
         "compare" => Ok(Suite::Compare),
         "ablation" => Ok(Suite::Ablation),
         "sensitivity" => Ok(Suite::Sensitivity),
+        "intel" => Ok(Suite::Intel),
+        "soak" => Ok(Suite::Soak),
         other => Err(format!(
-            "--suite: {other:?} is not compare, ablation or sensitivity"
+            "--suite: {other:?} is not compare, ablation, sensitivity, intel or soak"
         )),
     }
 }

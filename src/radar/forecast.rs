@@ -52,6 +52,12 @@ impl Forecast for TrackForecast<'_> {
             .get(index)
             .map_or(0.0, RadarTrack::speed_bound_m_s)
     }
+
+    fn uncertainty_m(&self, index: usize, t_s: f64) -> f64 {
+        self.tracks
+            .get(index)
+            .map_or(0.0, |tr| tr.uncertainty_m(t_s))
+    }
 }
 
 /// A fixed set of sites (static radars; tests).

@@ -4,6 +4,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::intel::{IntelConstraint, IntelDelivery};
 use super::stats::{describe, welch_p};
 use super::{Method, Scenario, run_method_trial};
 
@@ -17,6 +18,11 @@ pub enum Suite {
     Ablation,
     /// Risk-A*-MPC at UAV 400/800 km/h and radar 6/10 m/s (Tables 6–9).
     Sensitivity,
+    /// Risk-A*-MPC with radar reports every 10 s and 60 s, late and noisy (`sim.intel`, else
+    /// its defaults): the uncertainty-aware MPC constraint vs point tracks, on the same reports.
+    Intel,
+    /// Risk-A*-MPC alone on the scenario as it is (long soak campaigns).
+    Soak,
 }
 
 impl Suite {
@@ -34,13 +40,32 @@ impl Suite {
                 Method::MpcAlone,
                 Method::RiskAstarAlone,
             ],
-            Suite::Sensitivity => vec![Method::RiskAstarMpc],
+            Suite::Sensitivity | Suite::Intel | Suite::Soak => vec![Method::RiskAstarMpc],
         }
     }
     /// Scenario variants `(label, scenario)`.
     pub fn variants(&self, sc: &Scenario) -> Vec<(String, Scenario)> {
         match self {
-            Suite::Compare | Suite::Ablation => vec![("nominal".into(), sc.clone())],
+            Suite::Compare | Suite::Ablation | Suite::Soak => {
+                vec![("nominal".into(), sc.clone())]
+            }
+            Suite::Intel => {
+                let base = sc.sim.intel.unwrap_or_default();
+                let mut v = Vec::new();
+                for interval_s in [10.0, 60.0] {
+                    for constraint in [IntelConstraint::Mpc, IntelConstraint::Point] {
+                        let mut s = sc.clone();
+                        s.sim.intel = Some(IntelDelivery {
+                            interval_s,
+                            constraint,
+                            ..base
+                        });
+                        let kind = constraint.label();
+                        v.push((format!("reports every {interval_s:.0} s, {kind}"), s));
+                    }
+                }
+                v
+            }
             Suite::Sensitivity => {
                 let mut v = Vec::new();
                 for kmh in [400.0, 800.0] {
@@ -94,6 +119,12 @@ pub struct ExperimentRow {
     pub min_agl_m: f64,
     /// Reached the terrain (the trial ended there).
     pub crashed: bool,
+    /// Time exposed in the evaluator's dense pass (≤ 5 m apart) [s].
+    #[serde(default)]
+    pub dense_exposure_time_s: f64,
+    /// Largest `M/η` of the dense pass.
+    #[serde(default)]
+    pub dense_peak_metric_ratio: f64,
     /// MPC solve times [ms].
     #[serde(skip)]
     pub solve_ms: Vec<f64>,
@@ -227,6 +258,8 @@ pub fn run_experiment_trials(
                                 above_max_time_s: r.metrics.above_max_time_s,
                                 min_agl_m: r.metrics.min_agl_m,
                                 crashed: r.crashed,
+                                dense_exposure_time_s: r.metrics.dense_exposure_time_s,
+                                dense_peak_metric_ratio: r.metrics.dense_peak_metric_ratio,
                                 solve_ms: r.mpc_solve_ms,
                                 truth_fingerprint: r.truth_fingerprint,
                                 error: None,
@@ -248,6 +281,8 @@ pub fn run_experiment_trials(
                                 above_max_time_s: f64::NAN,
                                 min_agl_m: f64::NAN,
                                 crashed: false,
+                                dense_exposure_time_s: f64::NAN,
+                                dense_peak_metric_ratio: f64::NAN,
                                 solve_ms: Vec::new(),
                                 truth_fingerprint: super::runner::truth_fingerprint(
                                     &super::radar_truth(vsc, s),
@@ -376,7 +411,7 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 ));
             }
         }
-        md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout |\n|---|---|---|---|---|---|---|\n");
+        md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout | dense pass: exposed trials, peak M/η |\n|---|---|---|---|---|---|---|---|\n");
         for &m in &methods {
             let flown: Vec<&&ExperimentRow> = vr
                 .iter()
@@ -389,8 +424,16 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 .map(|r| r.min_agl_m)
                 .fold(f64::INFINITY, f64::min);
             let infeasible: usize = flown.iter().map(|r| r.infeasible_updates).sum();
+            let dense_exposed = flown
+                .iter()
+                .filter(|r| r.dense_exposure_time_s > 0.0)
+                .count();
+            let dense_peak = flown
+                .iter()
+                .map(|r| r.dense_peak_metric_ratio)
+                .fold(0.0f64, f64::max);
             md.push_str(&format!(
-                "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} |\n",
+                "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} | {dense_exposed}, {dense_peak:.3} |\n",
                 flown.len(),
                 fmt_stat(&col(m, &|r| r.below_min_time_s), 1),
                 if min_agl.is_finite() {

@@ -1,6 +1,7 @@
 //! Scenario loading, the closed-loop plant, the independent evaluator and trial runs.
 
 mod evaluator;
+pub mod intel;
 pub mod experiment;
 mod methods;
 mod plant;
@@ -17,4 +18,5 @@ pub use runner::{
 };
 pub use scenario::{
     DEFAULT_SCENARIO_YAML, OnInfeasible, RadarSpec, Scenario, SimParams, resolve_data_file,
+    validate_intel,
 };

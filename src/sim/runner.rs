@@ -2,6 +2,7 @@
 
 use serde::Serialize;
 
+use super::intel::IntelFeed;
 use super::methods::{Method, ReferenceError, pure_pursuit, reference_for};
 use super::{EvalSeries, Evaluator, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
 use crate::geo::MapPoint;
@@ -165,7 +166,20 @@ pub fn run_method_trial(
     progress: &dyn Fn(f64),
 ) -> Result<TrialResult, SimError> {
     let truth = radar_truth(sc, seed);
-    let tracks0 = tracks_at(sc, &truth, 0.0);
+    let feed = sc
+        .sim
+        .intel
+        .map(|d| IntelFeed::new(sc, &truth, d, seed));
+    // What the planners know at `t`: the latest delivered reports, or every radar exactly.
+    let known = |t: f64| match &feed {
+        Some(f) => f.tracks_at(t),
+        None => tracks_at(sc, &truth, t),
+    };
+    let planner_known = |t: f64| match &feed {
+        Some(f) => f.planner_tracks_at(t),
+        None => tracks_at(sc, &truth, t),
+    };
+    let tracks0 = planner_known(0.0);
     let (first_path, first_effort, first_time) =
         reference_for(method, sc, &tracks0, sc.start, 0.0, seed)?;
     let mut reference = first_path.clone();
@@ -189,7 +203,7 @@ pub fn run_method_trial(
     let dt_sample = 1.0 / sc.sim.sample_hz;
     while plant.t_s < t_max && !reached {
         let t = plant.t_s;
-        let tracks = tracks_at(sc, &truth, t);
+        let tracks = known(t);
         // Replan when a radar has drifted from what the current reference assumed.
         if sc.sim.replan_deviation_m > 0.0 && method.radar_aware_reference() {
             let dev = plan_tracks.iter().zip(&tracks).map(|(pt, now)| {
@@ -197,7 +211,8 @@ pub fn run_method_trial(
                 ((p.x_m - now.position.x_m).powi(2) + (p.y_m - now.position.y_m).powi(2)).sqrt()
             });
             if dev.fold(0.0f64, f64::max) > sc.sim.replan_deviation_m {
-                match plan_from(sc, &tracks, plant.state, t) {
+                let ptracks = planner_known(t);
+                match plan_from(sc, &ptracks, plant.state, t) {
                     Ok(o) => {
                         reference = o.path;
                         pp_s = 0.0;
@@ -208,7 +223,7 @@ pub fn run_method_trial(
                         "replan at t={t:.1}s failed ({e}); keeping the previous reference"
                     ),
                 }
-                plan_tracks = tracks.clone();
+                plan_tracks = ptracks;
             }
         }
         if !method.uses_mpc() {

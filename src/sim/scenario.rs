@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{
     ConfigError, count_in_range, finite, in_range, non_negative, positive, positive_at_most,
 };
+use super::intel::IntelDelivery;
 use crate::geo::MapPoint;
 use crate::kinematics::{AltitudeModel, UavLimits, UavState};
 use crate::mpc::{Control, MpcInput, MpcParams};
@@ -168,6 +169,9 @@ pub struct SimParams {
     pub replan_deviation_m: f64,
     /// Altitude AGL of the risk heat map figure [m].
     pub heatmap_agl_m: f64,
+    /// Radar reports every few seconds, late and noisy ([`IntelDelivery`]); absent: every radar
+    /// observed exactly at every control update (the paper).
+    pub intel: Option<IntelDelivery>,
 }
 
 impl Default for SimParams {
@@ -179,6 +183,7 @@ impl Default for SimParams {
             on_infeasible: OnInfeasible::Fallback,
             replan_deviation_m: 1000.0,
             heatmap_agl_m: 80.0,
+            intel: None,
         }
     }
 }
@@ -586,6 +591,9 @@ impl Scenario {
         in_range("sim.max_time_s", s.max_time_s, 0.0, 1e6)?;
         in_range("sim.replan_deviation_m", s.replan_deviation_m, 0.0, 1e7)?;
         in_range("sim.heatmap_agl_m", s.heatmap_agl_m, 0.0, 20_000.0)?;
+        if let Some(i) = &s.intel {
+            validate_intel(i)?;
+        }
         Ok(Scenario {
             name: raw.name,
             terrain,
@@ -706,5 +714,14 @@ fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
     ] {
         in_range(&format!("mpc.weights.{k}"), v, 0.0, 1e12)?;
     }
+    Ok(())
+}
+
+/// Checks `sim.intel` (every field finite and in range, naming the field).
+pub fn validate_intel(i: &IntelDelivery) -> Result<(), ConfigError> {
+    in_range("sim.intel.interval_s", i.interval_s, 0.1, 86_400.0)?;
+    in_range("sim.intel.delay_max_s", i.delay_max_s, 0.0, 86_400.0)?;
+    in_range("sim.intel.position_noise_m", i.position_noise_m, 0.0, 100_000.0)?;
+    in_range("sim.intel.velocity_noise_m_s", i.velocity_noise_m_s, 0.0, 1_000.0)?;
     Ok(())
 }
