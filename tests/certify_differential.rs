@@ -21,7 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use risk_guidance::certify::{Certifier, PathPiece};
 use risk_guidance::kinematics::{Integration, UavState, advance_horizontal};
-use risk_guidance::radar::{DetectionModel, Forecast, RadarSite};
+use risk_guidance::radar::{DetectionModel, Forecast, RadarSite, UncertainCover};
 use risk_guidance::sim::Scenario;
 use risk_guidance::terrain::{GridPoint3, LosMode, NodataPolicy, Terrain, read_geotiff};
 
@@ -92,6 +92,9 @@ impl Forecast for Linear<'_> {
     fn uncertainty_m(&self, i: usize, t_s: f64) -> f64 {
         self.rho0[i] + self.rho_rate[i] * (t_s - self.t_ref).abs()
     }
+    fn uncertainty_growth_m_s(&self, i: usize) -> f64 {
+        self.rho_rate[i]
+    }
 }
 
 #[derive(Default, Debug, Clone, Copy)]
@@ -110,6 +113,9 @@ struct Tally {
     uncertain_clear: usize,
     /// Clear under dense sampling but not certified (the price of a sound bound).
     clear_uncertified: usize,
+    /// Uncertain pieces certified through the 7-disc cover, and of those certified.
+    covered: usize,
+    covered_certified: usize,
 }
 
 impl Tally {
@@ -124,6 +130,8 @@ impl Tally {
         self.uncertain_certified += o.uncertain_certified;
         self.uncertain_clear += o.uncertain_clear;
         self.clear_uncertified += o.clear_uncertified;
+        self.covered += o.covered;
+        self.covered_certified += o.covered_certified;
         self
     }
 }
@@ -243,10 +251,15 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
         h1_asl_m: h0 + vz * duration,
         t_origin_s: t_origin,
     };
+    // Half the uncertain pieces are certified through the 7-disc cover the MPC uses
+    // (`UncertainCover`): its seven sites, each with half the radius, must all be clear.
+    let use_cover = uncertain && rng.random_bool(0.5);
+    let cover = UncertainCover::new(&forecast, t, t_origin + tau0);
+    let by: &dyn Forecast = if use_cover { &cover } else { &forecast };
     let cert = Certifier {
         terrain: t,
         det: &det,
-        forecast: &forecast,
+        forecast: by,
         hard,
         speed_mps: speed,
         integration,
@@ -261,9 +274,11 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
     };
     let mut s0 = Vec::new();
     let mut s1 = Vec::new();
-    forecast.sites_at(t_origin + tau0, &mut s0);
-    forecast.sites_at(t_origin + tau0 + duration, &mut s1);
+    by.sites_at(t_origin + tau0, &mut s0);
+    by.sites_at(t_origin + tau0 + duration, &mut s1);
     let certified = cert.certify_piece(&piece, &s0, &s1).is_ok();
+    tally.covered = use_cover as usize;
+    tally.covered_certified = (use_cover && certified) as usize;
     // Dense: every ≤ 1 m of path (the Euler parametrisation moves faster: more samples).
     let path_bound = len_m
         * if integration == Integration::Euler {

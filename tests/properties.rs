@@ -252,6 +252,10 @@ impl Forecast for MovingRadar {
     fn speed_bound_m_s(&self, _index: usize) -> f64 {
         self.cols_per_s.abs() * MOVING_RADAR_CELL_M
     }
+
+    fn uncertainty_growth_m_s(&self, _index: usize) -> f64 {
+        0.0
+    }
 }
 
 /// Random hills with a ridge along row 12 that masks the ground south of it from radars north

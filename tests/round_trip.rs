@@ -60,6 +60,8 @@ fn trials_csv_keeps_every_character_of_an_error() {
         above_max_time_s: 1e-300,
         min_agl_m: -0.0,
         crashed: false,
+        dense_exposure_time_s: 0.0,
+        dense_peak_metric_ratio: 0.031,
         solve_ms: vec![1.0, 2.0],
         truth_fingerprint: u64::MAX,
         error: Some("no path, \"really\"\nsecond line; third, part".into()),

@@ -322,10 +322,12 @@ impl SegOut {
 
 impl UpdateCtx<'_> {
     /// Certifies `pieces` (from [`PropagateIo::pieces`]) in parallel; the first that fails, in
-    /// path order, as a [`RejectReason::Uncertified`] rejection.
+    /// path order, as a [`RejectReason::Uncertified`] rejection. With `far = (cert_far, t)`,
+    /// pieces starting at or after the absolute time `t` [s] are certified by `cert_far`.
     pub fn certify_pieces(
         &self,
         cert: &Certifier,
+        far: Option<(&Certifier, f64)>,
         pieces: &[(PathPiece, usize)],
     ) -> Option<Reject> {
         use rayon::prelude::*;
@@ -337,8 +339,11 @@ impl UpdateCtx<'_> {
                 } else {
                     &self.sites[check - 1][..]
                 };
-                cert.certify_piece(piece, before, &self.sites[*check])
-                    .is_ok()
+                let by = match far {
+                    Some((f, t)) if piece.t_origin_s + piece.tau0_s >= t => f,
+                    _ => cert,
+                };
+                by.certify_piece(piece, before, &self.sites[*check]).is_ok()
             })
             .collect();
         let k = ok.iter().position(|&o| !o)?;

@@ -14,7 +14,7 @@ use super::{CandidateGrid, CostWeights};
 use crate::certify::{Certifier, ContinuousCheck};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
 use crate::planner::ReferencePath;
-use crate::radar::{DetectionModel, Forecast, LosMemo, RadarSite};
+use crate::radar::{DetectionModel, Forecast, LosMemo, PointForecast, RadarSite, UncertainCover};
 use crate::terrain::Terrain;
 
 /// How the tracking term picks its reference points.
@@ -111,6 +111,11 @@ pub struct MpcParams {
     /// Terrain must rise this far above a radar ray before the MPC counts the ray as masked [m]
     /// (0 = the model's LOS; > 0 is conservative). See `DetectionModel::with_masking_margin`.
     pub masking_margin_m: f64,
+    /// Pieces starting within this many seconds of the update are certified for every
+    /// position an uncertain radar track may hold (its radius grown with age, MODEL §7b);
+    /// later ones against the forecast positions. Default `Δt` (3 s): the path flown before
+    /// the next update; the whole horizon (`(N1 + N2) Δt`) is selectable but costly.
+    pub uncertain_horizon_s: f64,
     /// Look-ahead arc length [m]; 0 = `N_p · v · Δt`.
     pub lookahead_m: f64,
     /// Tracking mode.
@@ -254,6 +259,7 @@ impl Default for MpcParams {
             kappa_fraction: 0.2,
             hard_fraction: 1.0,
             masking_margin_m: 15.0,
+            uncertain_horizon_s: 3.0,
             lookahead_m: 0.0,
             tracking: TrackingMode::PerStep,
             stall_radius_m: 1500.0,
@@ -511,12 +517,20 @@ impl Mpc {
             TrackingMode::Lookahead => (lr, lc, lh),
         }));
 
-        // Radar sites at the update's time and at every check time.
-        inp.forecast.sites_at(inp.time_s, &mut self.sites_start);
+        // Radar sites at the update's time and at every check time. With the continuous check,
+        // an uncertain radar is the seven sites covering its uncertainty disc (point checks and
+        // certification both see them).
+        let cover = UncertainCover::new(inp.forecast, inp.terrain, inp.time_s);
+        let forecast: &dyn Forecast = if p.continuous_check_for(inp.altitude_model) {
+            &cover
+        } else {
+            inp.forecast
+        };
+        forecast.sites_at(inp.time_s, &mut self.sites_start);
         for j in 0..steps {
             for k in 1..=n_sub {
                 let t = inp.time_s + j as f64 * p.dt_s + p.dt_s * k as f64 / n_sub as f64;
-                inp.forecast.sites_at(t, &mut self.sites[j * n_sub + k - 1]);
+                forecast.sites_at(t, &mut self.sites[j * n_sub + k - 1]);
             }
         }
 
@@ -743,13 +757,19 @@ impl Mpc {
             let cert = Certifier {
                 terrain: inp.terrain,
                 det: &det,
-                forecast: inp.forecast,
+                forecast,
                 hard: ctx.hard,
                 speed_mps: lim.speed_mps,
                 integration: p.integration,
                 heading_aware: true,
                 min_interval_s: 0.25 / lim.speed_mps.max(1e-3),
             };
+            let point_forecast = PointForecast(forecast);
+            let far = Certifier {
+                forecast: &point_forecast,
+                ..cert
+            };
+            let split = Some((&far, inp.time_s + p.uncertain_horizon_s));
             let certify = |ua: (Horizontal, Vertical), ub: (Horizontal, Vertical)| {
                 let mut pieces = Vec::new();
                 let fa = ctx.propagate(
@@ -778,7 +798,8 @@ impl Mpc {
                         ..PropagateIo::default()
                     },
                 );
-                sb.reject.or_else(|| ctx.certify_pieces(&cert, &pieces))
+                sb.reject
+                    .or_else(|| ctx.certify_pieces(&cert, split, &pieces))
             };
             const REPLAY_PAIR: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
             loop {

@@ -24,7 +24,7 @@ use super::flyable::{
 use super::{LayeredGrid, NodeId, ReferencePath};
 use crate::certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
-use crate::radar::{DetectionModel, Forecast, RadarSite};
+use crate::radar::{DetectionModel, Forecast, PointForecast, RadarSite};
 use crate::terrain::{GridPoint3, Terrain};
 
 /// Whether Risk-A* plans a reference the aircraft can fly without help (see
@@ -101,6 +101,11 @@ pub struct RiskAstarParams {
     /// Repairs (searches repeated without a failing node) before a reference that cannot be
     /// certified is rejected.
     pub max_repairs: usize,
+    /// Reference pieces whose ETA is within this many seconds of the plan's start are
+    /// certified for every position an uncertain radar track may hold (MODEL §7b); later ones
+    /// against the forecast positions. Default 0: the reference is a guide certified on the
+    /// forecast, and the MPC's certificate covers the uncertainty on the path flown.
+    pub uncertain_horizon_s: f64,
 }
 
 impl Default for RiskAstarParams {
@@ -126,6 +131,7 @@ impl Default for RiskAstarParams {
             turn_rate_fraction: 0.8,
             continuous_check: ContinuousCheck::Auto,
             max_repairs: 4,
+            uncertain_horizon_s: 0.0,
         }
     }
 }
@@ -401,6 +407,11 @@ fn certify_reference(
         heading_aware: false,
         min_interval_s: 0.25 / req.limits.speed_mps.max(1e-3),
     };
+    let point_forecast = PointForecast(req.forecast);
+    let far = Certifier {
+        forecast: &point_forecast,
+        ..cert
+    };
     let speed_px = req.limits.speed_mps / s;
     let (sr, sc) = (req.start.r, req.start.c);
     let escaping =
@@ -428,7 +439,12 @@ fn certify_reference(
         };
         req.forecast.sites_at(a.eta_s, &mut s0);
         req.forecast.sites_at(a.eta_s + d / speed_px, &mut s1);
-        if let Err(u) = cert.certify_piece(&piece, &s0, &s1) {
+        let by = if a.eta_s - req.start_time_s < p.uncertain_horizon_s {
+            &cert
+        } else {
+            &far
+        };
+        if let Err(u) = by.certify_piece(&piece, &s0, &s1) {
             let f = u.tau_s / piece.tau1_s;
             let at = (
                 a.r + f * (b.r - a.r),

@@ -7,7 +7,9 @@ mod patrol;
 
 pub use detect::{DetectionModel, FusedDetection, LosMemo, MemoMetric, RadarSite};
 pub use equation::{RadarEquation, RadarEquationError};
-pub use forecast::{Forecast, StaticForecast, TrackForecast};
+pub use forecast::{
+    COVER_SITES, Forecast, PointForecast, StaticForecast, TrackForecast, UncertainCover,
+};
 pub use patrol::{
     PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory,
     TRACK_CONFIDENCE_SIGMAS, TrackUncertainty,

@@ -309,10 +309,16 @@ impl RadarTrack {
     /// bound, also after the track is dropped), else `k σ_v` (the velocity error alone). Zero
     /// for an exact point track.
     pub fn uncertainty_m(&self, t_s: f64) -> f64 {
-        let u = &self.uncertainty;
         let age = (t_s - self.t_obs_s).abs();
+        TRACK_CONFIDENCE_SIGMAS * self.uncertainty.position_sigma_m
+            + self.uncertainty_growth_m_s() * age
+    }
+
+    /// How fast [`RadarTrack::uncertainty_m`] grows with the track's age [m/s].
+    pub fn uncertainty_growth_m_s(&self) -> f64 {
+        let u = &self.uncertainty;
         let k = TRACK_CONFIDENCE_SIGMAS;
-        let growth = match u.max_speed_m_s {
+        match u.max_speed_m_s {
             Some(vmax) => {
                 let (vx, vy) = self.capped_velocity();
                 let v_pred = match &self.route {
@@ -322,8 +328,7 @@ impl RadarTrack {
                 vmax + v_pred
             }
             None => k * u.velocity_sigma_m_s,
-        };
-        k * u.position_sigma_m + growth * age
+        }
     }
 
     /// Predicted position at `t_s`: along the nominal route from the projected observation at

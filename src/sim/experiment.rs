@@ -53,7 +53,7 @@ impl Suite {
                 let base = sc.sim.intel.unwrap_or_default();
                 let mut v = Vec::new();
                 for interval_s in [10.0, 60.0] {
-                    for constraint in [IntelConstraint::Mpc, IntelConstraint::Point] {
+                    for constraint in [IntelConstraint::Aware, IntelConstraint::Point] {
                         let mut s = sc.clone();
                         s.sim.intel = Some(IntelDelivery {
                             interval_s,

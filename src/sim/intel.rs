@@ -4,10 +4,10 @@
 //!
 //! Report `k` of every radar is observed at `t_k = k · interval_s − delay` and delivered at
 //! `k · interval_s`; at time `t` the planners hold report `⌊t / interval_s⌋` (age
-//! `delay … interval_s + delay`). The delay is drawn once per trial, uniformly in
-//! `[0, delay_max_s]`; each report's errors are Gaussian, per axis, drawn from a generator seeded
-//! by (trial seed, report, radar) — so the point-track and the uncertainty-aware runs of a
-//! trial receive the very same reports.
+//! `delay … interval_s + delay`). The delay and the position error's σ are drawn once per
+//! trial, uniformly in `[0, delay_max_s]` and `[0, position_noise_m]`; each report's errors
+//! are Gaussian, per axis, drawn from a generator seeded by (trial seed, report, radar) — so
+//! the point-track and the uncertainty-aware runs of a trial receive the very same reports.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -26,26 +26,25 @@ pub struct IntelDelivery {
     pub interval_s: f64,
     /// The per-trial delivery delay is uniform in `[0, delay_max_s]` [s].
     pub delay_max_s: f64,
-    /// 1-σ error of a reported position, per axis [m].
+    /// The trial's 1-σ error of a reported position, per axis, is uniform in
+    /// `[0, position_noise_m]` [m].
     pub position_noise_m: f64,
     /// 1-σ error of a reported velocity, per axis [m/s].
     pub velocity_noise_m_s: f64,
-    /// Which layers know each report's accuracy and the radar's maximum speed (its nominal
-    /// patrol speed, which the truth never exceeds).
+    /// Whether the tracks carry each report's accuracy and the radar's maximum speed (its
+    /// nominal patrol speed, which the truth never exceeds).
     pub constraint: IntelConstraint,
 }
 
-/// Which layers' hard constraint accounts for the reports' age and error.
+/// What the hard constraint knows of the reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum IntelConstraint {
-    /// Reports taken as exact points by planner and MPC (the paper).
+    /// Reports taken as exact points (the paper).
     Point,
-    /// The MPC's certified constraint covers every position the radar may hold; the planner
-    /// plans on the reports as points (its reference is a guide, the flown path is certified).
-    Mpc,
-    /// Both the planner's certified reference and the MPC's constraint cover it.
-    PlannerAndMpc,
+    /// Tracks with their accuracy and the radars' maximum speed: the continuous check covers
+    /// every position a radar may hold over each layer's `uncertain_horizon_s` (MODEL §7b).
+    Aware,
 }
 
 impl IntelConstraint {
@@ -53,8 +52,7 @@ impl IntelConstraint {
     pub fn label(&self) -> &'static str {
         match self {
             IntelConstraint::Point => "point tracks",
-            IntelConstraint::Mpc => "uncertainty-aware MPC",
-            IntelConstraint::PlannerAndMpc => "uncertainty-aware planner and MPC",
+            IntelConstraint::Aware => "uncertainty-aware",
         }
     }
 }
@@ -66,7 +64,7 @@ impl Default for IntelDelivery {
             delay_max_s: 5.0,
             position_noise_m: 100.0,
             velocity_noise_m_s: 0.5,
-            constraint: IntelConstraint::PlannerAndMpc,
+            constraint: IntelConstraint::Aware,
         }
     }
 }
@@ -86,6 +84,8 @@ pub struct IntelFeed<'a> {
     seed: u64,
     /// This trial's delivery delay [s].
     pub delay_s: f64,
+    /// This trial's 1-σ position error per axis [m].
+    pub position_sigma_m: f64,
 }
 
 impl<'a> IntelFeed<'a> {
@@ -97,17 +97,22 @@ impl<'a> IntelFeed<'a> {
         seed: u64,
     ) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(mix(seed ^ 0x1A7E_D0C5));
-        let delay_s = if delivery.delay_max_s > 0.0 {
-            rng.random_range(0.0..=delivery.delay_max_s)
-        } else {
-            0.0
+        let mut draw = |hi: f64| {
+            if hi > 0.0 {
+                rng.random_range(0.0..=hi)
+            } else {
+                0.0
+            }
         };
+        let delay_s = draw(delivery.delay_max_s);
+        let position_sigma_m = draw(delivery.position_noise_m);
         IntelFeed {
             sc,
             truth,
             delivery,
             seed,
             delay_s,
+            position_sigma_m,
         }
     }
 
@@ -116,23 +121,12 @@ impl<'a> IntelFeed<'a> {
         (t_s.max(0.0) / self.delivery.interval_s).floor() as u64
     }
 
-    /// The tracks the planner holds at `t_s` (as [`IntelFeed::tracks_at`], without their
-    /// uncertainty unless the constraint is [`IntelConstraint::PlannerAndMpc`]).
-    pub fn planner_tracks_at(&self, t_s: f64) -> Vec<RadarTrack> {
-        let mut v = self.tracks_at(t_s);
-        if self.delivery.constraint != IntelConstraint::PlannerAndMpc {
-            v.iter_mut()
-                .for_each(|t| t.uncertainty = TrackUncertainty::default());
-        }
-        v
-    }
-
-    /// The tracks the MPC holds at `t_s`.
+    /// The tracks the planners hold at `t_s`.
     pub fn tracks_at(&self, t_s: f64) -> Vec<RadarTrack> {
         let k = self.report_index(t_s);
         let t_obs = k as f64 * self.delivery.interval_s - self.delay_s;
         let d = &self.delivery;
-        let pos = Normal::new(0.0, d.position_noise_m).expect("validated noise");
+        let pos = Normal::new(0.0, self.position_sigma_m).expect("validated noise");
         let vel = Normal::new(0.0, d.velocity_noise_m_s).expect("validated noise");
         self.sc
             .radars
@@ -140,13 +134,13 @@ impl<'a> IntelFeed<'a> {
             .zip(self.truth)
             .enumerate()
             .map(|(i, (spec, tr))| {
-                let mut rng = ChaCha8Rng::seed_from_u64(mix(
-                    mix(self.seed).wrapping_add(mix(k)).wrapping_add(i as u64),
-                ));
+                let mut rng = ChaCha8Rng::seed_from_u64(mix(mix(self.seed)
+                    .wrapping_add(mix(k))
+                    .wrapping_add(i as u64)));
                 let (p, v) = tr.state_at(t_obs);
                 let uncertainty = if d.constraint != IntelConstraint::Point {
                     TrackUncertainty {
-                        position_sigma_m: d.position_noise_m,
+                        position_sigma_m: self.position_sigma_m,
                         velocity_sigma_m_s: d.velocity_noise_m_s,
                         max_speed_m_s: Some(spec.speed_mps),
                         drop_after_s: None,
@@ -217,14 +211,7 @@ mod tests {
             constraint: IntelConstraint::Point,
             ..aware
         };
-        let mpc_only = IntelDelivery {
-            constraint: IntelConstraint::Mpc,
-            ..aware
-        };
-        let fm = IntelFeed::new(&sc, &truth, mpc_only, 9);
-        assert_eq!(fm.tracks_at(50.0), IntelFeed::new(&sc, &truth, aware, 9).tracks_at(50.0));
-        assert!(fm.planner_tracks_at(50.0).iter().all(|t| t.uncertainty == TrackUncertainty::default()));
-        assert_eq!(fm.planner_tracks_at(50.0)[0].position, fm.tracks_at(50.0)[0].position);
+
         let (fa, fp) = (
             IntelFeed::new(&sc, &truth, aware, 9),
             IntelFeed::new(&sc, &truth, point, 9),
@@ -238,15 +225,17 @@ mod tests {
                 assert_eq!(ta.position, tp.position);
                 assert_eq!(ta.velocity_mps, tp.velocity_mps);
                 assert_eq!(tp.uncertainty, TrackUncertainty::default());
-                assert_eq!(ta.uncertainty.position_sigma_m, aware.position_noise_m);
+                assert_eq!(ta.uncertainty.position_sigma_m, fa.position_sigma_m);
                 let (q, _) = tr.state_at(ta.t_obs_s);
                 err2 += (ta.position.x_m - q.x_m).powi(2) + (ta.position.y_m - q.y_m).powi(2);
                 n += 2;
             }
         }
-        // The errors are there and of the stated size (loose: a few dozen draws).
+        // The errors are there and of the trial's size (loose: a few dozen draws).
+        assert!((0.0..=aware.position_noise_m).contains(&fa.position_sigma_m));
         let rms = (err2 / n as f64).sqrt();
-        assert!(rms > 30.0 && rms < 300.0, "rms {rms}");
+        let s = fa.position_sigma_m;
+        assert!(rms > 0.3 * s && rms < 3.0 * s, "rms {rms}, sigma {s}");
         // Another trial gets other reports.
         let other = IntelFeed::new(&sc, &truth, aware, 10).tracks_at(15.0);
         assert_ne!(other[0].position, fa.tracks_at(15.0)[0].position);

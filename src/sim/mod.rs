@@ -1,8 +1,8 @@
 //! Scenario loading, the closed-loop plant, the independent evaluator and trial runs.
 
 mod evaluator;
-pub mod intel;
 pub mod experiment;
+pub mod intel;
 mod methods;
 mod plant;
 mod runner;

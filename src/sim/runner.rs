@@ -166,20 +166,13 @@ pub fn run_method_trial(
     progress: &dyn Fn(f64),
 ) -> Result<TrialResult, SimError> {
     let truth = radar_truth(sc, seed);
-    let feed = sc
-        .sim
-        .intel
-        .map(|d| IntelFeed::new(sc, &truth, d, seed));
+    let feed = sc.sim.intel.map(|d| IntelFeed::new(sc, &truth, d, seed));
     // What the planners know at `t`: the latest delivered reports, or every radar exactly.
     let known = |t: f64| match &feed {
         Some(f) => f.tracks_at(t),
         None => tracks_at(sc, &truth, t),
     };
-    let planner_known = |t: f64| match &feed {
-        Some(f) => f.planner_tracks_at(t),
-        None => tracks_at(sc, &truth, t),
-    };
-    let tracks0 = planner_known(0.0);
+    let tracks0 = known(0.0);
     let (first_path, first_effort, first_time) =
         reference_for(method, sc, &tracks0, sc.start, 0.0, seed)?;
     let mut reference = first_path.clone();
@@ -211,8 +204,7 @@ pub fn run_method_trial(
                 ((p.x_m - now.position.x_m).powi(2) + (p.y_m - now.position.y_m).powi(2)).sqrt()
             });
             if dev.fold(0.0f64, f64::max) > sc.sim.replan_deviation_m {
-                let ptracks = planner_known(t);
-                match plan_from(sc, &ptracks, plant.state, t) {
+                match plan_from(sc, &tracks, plant.state, t) {
                     Ok(o) => {
                         reference = o.path;
                         pp_s = 0.0;
@@ -223,7 +215,7 @@ pub fn run_method_trial(
                         "replan at t={t:.1}s failed ({e}); keeping the previous reference"
                     ),
                 }
-                plan_tracks = ptracks;
+                plan_tracks = tracks.clone();
             }
         }
         if !method.uses_mpc() {

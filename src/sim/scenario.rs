@@ -8,10 +8,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::intel::IntelDelivery;
 use crate::config::{
     ConfigError, count_in_range, finite, in_range, non_negative, positive, positive_at_most,
 };
-use super::intel::IntelDelivery;
 use crate::geo::MapPoint;
 use crate::kinematics::{AltitudeModel, UavLimits, UavState};
 use crate::mpc::{Control, MpcInput, MpcParams};
@@ -628,6 +628,12 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     in_range("planner.layer_spacing_m", p.layer_spacing_m, 0.5, 1000.0)?;
     count_in_range("planner.downsample", p.downsample, 0, 256)?;
     count_in_range("planner.max_repairs", p.max_repairs, 0, 100)?;
+    in_range(
+        "planner.uncertain_horizon_s",
+        p.uncertain_horizon_s,
+        0.0,
+        86_400.0,
+    )?;
     in_range("planner.distance_weight", p.distance_weight, 0.0, 1e6)?;
     in_range("planner.risk_weight", p.risk_weight, 0.0, 1e12)?;
     positive_at_most("planner.kappa_fraction", p.kappa_fraction, 100.0)?;
@@ -678,6 +684,12 @@ fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
     positive_at_most("mpc.kappa_fraction", p.kappa_fraction, 100.0)?;
     positive_at_most("mpc.hard_fraction", p.hard_fraction, 1.0)?;
     in_range("mpc.masking_margin_m", p.masking_margin_m, 0.0, 1000.0)?;
+    in_range(
+        "mpc.uncertain_horizon_s",
+        p.uncertain_horizon_s,
+        0.0,
+        3600.0,
+    )?;
     in_range("mpc.agl_margin_m", p.agl_margin_m, 0.0, 1000.0)?;
     in_range("mpc.lookahead_m", p.lookahead_m, 0.0, 1e6)?;
     in_range("mpc.stall_radius_m", p.stall_radius_m, 0.0, 1e6)?;
@@ -721,7 +733,17 @@ fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
 pub fn validate_intel(i: &IntelDelivery) -> Result<(), ConfigError> {
     in_range("sim.intel.interval_s", i.interval_s, 0.1, 86_400.0)?;
     in_range("sim.intel.delay_max_s", i.delay_max_s, 0.0, 86_400.0)?;
-    in_range("sim.intel.position_noise_m", i.position_noise_m, 0.0, 100_000.0)?;
-    in_range("sim.intel.velocity_noise_m_s", i.velocity_noise_m_s, 0.0, 1_000.0)?;
+    in_range(
+        "sim.intel.position_noise_m",
+        i.position_noise_m,
+        0.0,
+        100_000.0,
+    )?;
+    in_range(
+        "sim.intel.velocity_noise_m_s",
+        i.velocity_noise_m_s,
+        0.0,
+        1_000.0,
+    )?;
     Ok(())
 }
