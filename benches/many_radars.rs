@@ -58,6 +58,22 @@ fn radars_at(sc: &Scenario, extra: usize, t: f64) -> Vec<RadarTrack> {
     tracks
 }
 
+/// The scenario's radars as reported 5 s before `t` with a 30 m (1 σ) position error and their
+/// patrol speed as maximum speed: uncertain tracks (radius 90 m + 16 m/s · age). `extra` unused.
+fn uncertain_at(sc: &Scenario, _extra: usize, t: f64) -> Vec<RadarTrack> {
+    let truth = radar_truth(sc, 1);
+    let mut tracks = tracks_at(sc, &truth, t - 5.0);
+    for (tr, spec) in tracks.iter_mut().zip(&sc.radars) {
+        tr.uncertainty = risk_guidance::radar::TrackUncertainty {
+            position_sigma_m: 30.0,
+            velocity_sigma_m_s: 0.0,
+            max_speed_m_s: Some(spec.speed_mps),
+            drop_after_s: None,
+        };
+    }
+    tracks
+}
+
 /// The scenario's radars at `t` plus `extra` static radars evenly spaced along the north and
 /// south edges of the map (3 % inside), alternating: an air-defence belt on both sides of
 /// the corridor that a hidden route can still pass.
@@ -236,6 +252,20 @@ fn certify_rows(base: &Scenario) {
                 } else {
                     "product (terrain following)"
                 },
+                fg.p50,
+                fg.p99,
+                fg.max,
+                fg.fallbacks,
+                fg.updates,
+                fg.uncertified
+            );
+        }
+        if model == AltitudeModel::Strict {
+            sc.mpc.continuous_check = ContinuousCheck::On;
+            let fg = mpc_figures(&sc, &o.path, uncertain_at, 0);
+            println!(
+                "| {model:?} | product, tracks 5 s old, σ 30 m, v_max (7-disc cover, uncertain over {} s) | On | {:.2} | {:.2} | {:.2} | {}/{} | {} |",
+                sc.mpc.uncertain_horizon_s,
                 fg.p50,
                 fg.p99,
                 fg.max,

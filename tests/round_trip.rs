@@ -56,6 +56,7 @@ fn trials_csv_keeps_every_character_of_an_error() {
         los_visible_s: 2.5,
         min_margin: 1.0 / 3.0,
         infeasible_updates: 2,
+        uncovered_updates: 1,
         below_min_time_s: 0.0,
         above_max_time_s: 1e-300,
         min_agl_m: -0.0,

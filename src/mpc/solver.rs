@@ -329,6 +329,9 @@ pub struct MpcStatus {
     /// Rollouts feasible at their checks but not certified detection-free between them
     /// (continuous check; they were not chosen).
     pub uncertified: usize,
+    /// The uncertain radars' positions could not all be covered: the rollout flown is
+    /// certified for their predicted positions only ([`Mpc::update`]).
+    pub uncertainty_uncovered: bool,
 }
 
 /// Everything an update returns.
@@ -479,7 +482,52 @@ impl Mpc {
     }
 
     /// Runs one update.
+    ///
+    /// With the continuous check, an uncertain radar is the seven sites covering its
+    /// uncertainty disc ([`UncertainCover`]: point checks and certification both see them).
+    /// When no rollout is certified for every position the uncertain radars may hold, the
+    /// update is repeated with the radars at their predicted positions ([`PointForecast`]):
+    /// a rollout certified for those is flown before any fallback, and the status says so
+    /// ([`MpcStatus::uncertainty_uncovered`]).
     pub fn update(&mut self, inp: &MpcInput) -> MpcOutput {
+        let cover = UncertainCover::new(inp.forecast, inp.terrain, inp.time_s);
+        if !(self.params.continuous_check_for(inp.altitude_model) && cover.any_covered()) {
+            return self.update_with(inp, inp.forecast);
+        }
+        let saved = (
+            self.stall.clone(),
+            self.last_s,
+            self.last_plan.clone(),
+            self.last_plan_t,
+            self.last_replayed,
+        );
+        let covered = self.update_with(inp, &cover);
+        if covered.feasible {
+            return covered;
+        }
+        (
+            self.stall,
+            self.last_s,
+            self.last_plan,
+            self.last_plan_t,
+            self.last_replayed,
+        ) = saved;
+        let point = PointForecast(inp.forecast);
+        let mut out = self.update_with(inp, &point);
+        out.status.solve_time_s += covered.status.solve_time_s;
+        out.status.uncertified += covered.status.uncertified;
+        out.status.uncertainty_uncovered = true;
+        let note = "no rollout certified for every position the uncertain radars may hold: \
+                    constrained by their predicted positions";
+        out.status.reason = Some(match out.status.reason.take() {
+            Some(r) => format!("{note}; {r}"),
+            None => note.to_string(),
+        });
+        out
+    }
+
+    /// [`Mpc::update`] against `forecast`.
+    fn update_with(&mut self, inp: &MpcInput, forecast: &dyn Forecast) -> MpcOutput {
         let t0 = Instant::now();
         let p = self.params;
         let lim = inp.limits;
@@ -517,15 +565,7 @@ impl Mpc {
             TrackingMode::Lookahead => (lr, lc, lh),
         }));
 
-        // Radar sites at the update's time and at every check time. With the continuous check,
-        // an uncertain radar is the seven sites covering its uncertainty disc (point checks and
-        // certification both see them).
-        let cover = UncertainCover::new(inp.forecast, inp.terrain, inp.time_s);
-        let forecast: &dyn Forecast = if p.continuous_check_for(inp.altitude_model) {
-            &cover
-        } else {
-            inp.forecast
-        };
+        // Radar sites at the update's time and at every check time.
         forecast.sites_at(inp.time_s, &mut self.sites_start);
         for j in 0..steps {
             for k in 1..=n_sub {
@@ -1098,6 +1138,7 @@ impl Mpc {
                 min_agl_bound_m,
                 terrain_safe: min_agl_bound_m >= h_min,
                 uncertified,
+                uncertainty_uncovered: false,
             },
             predicted,
         }

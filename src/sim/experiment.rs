@@ -111,6 +111,9 @@ pub struct ExperimentRow {
     pub min_margin: f64,
     /// MPC updates without a feasible rollout.
     pub infeasible_updates: usize,
+    /// MPC updates flown on the uncertain radars' predicted positions only.
+    #[serde(default)]
+    pub uncovered_updates: usize,
     /// Time below `h_min` [s].
     pub below_min_time_s: f64,
     /// Time above `h_max` [s].
@@ -254,6 +257,7 @@ pub fn run_experiment_trials(
                                 los_visible_s: r.metrics.los_visible_s,
                                 min_margin: r.metrics.min_margin,
                                 infeasible_updates: r.infeasible_updates,
+                                uncovered_updates: r.uncovered_updates,
                                 below_min_time_s: r.metrics.below_min_time_s,
                                 above_max_time_s: r.metrics.above_max_time_s,
                                 min_agl_m: r.metrics.min_agl_m,
@@ -277,6 +281,7 @@ pub fn run_experiment_trials(
                                 los_visible_s: f64::NAN,
                                 min_margin: f64::NAN,
                                 infeasible_updates: 0,
+                                uncovered_updates: 0,
                                 below_min_time_s: f64::NAN,
                                 above_max_time_s: f64::NAN,
                                 min_agl_m: f64::NAN,
@@ -411,7 +416,7 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 ));
             }
         }
-        md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout | dense pass: exposed trials, peak M/η |\n|---|---|---|---|---|---|---|---|\n");
+        md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout | updates not covering uncertain radars | dense pass: exposed trials, peak M/η |\n|---|---|---|---|---|---|---|---|---|\n");
         for &m in &methods {
             let flown: Vec<&&ExperimentRow> = vr
                 .iter()
@@ -424,6 +429,7 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 .map(|r| r.min_agl_m)
                 .fold(f64::INFINITY, f64::min);
             let infeasible: usize = flown.iter().map(|r| r.infeasible_updates).sum();
+            let uncovered: usize = flown.iter().map(|r| r.uncovered_updates).sum();
             let dense_exposed = flown
                 .iter()
                 .filter(|r| r.dense_exposure_time_s > 0.0)
@@ -433,7 +439,7 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 .map(|r| r.dense_peak_metric_ratio)
                 .fold(0.0f64, f64::max);
             md.push_str(&format!(
-                "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} | {dense_exposed}, {dense_peak:.3} |\n",
+                "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} | {uncovered} | {dense_exposed}, {dense_peak:.3} |\n",
                 flown.len(),
                 fmt_stat(&col(m, &|r| r.below_min_time_s), 1),
                 if min_agl.is_finite() {

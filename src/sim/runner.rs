@@ -47,6 +47,9 @@ pub struct TrialResult {
     pub infeasible_updates: usize,
     /// MPC updates in stall mode.
     pub stall_updates: usize,
+    /// MPC updates that could not cover the uncertain radars' positions (flown on their
+    /// predicted positions, `MpcStatus::uncertainty_uncovered`).
+    pub uncovered_updates: usize,
     /// Stopped because the MPC was infeasible (`on_infeasible: stop`).
     pub stopped_infeasible: bool,
     /// Fingerprint of the radar truth this trial flew against (equal for every method of a trial).
@@ -188,6 +191,7 @@ pub fn run_method_trial(
     }];
     let mut prev = Control::default();
     let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
+    let mut uncovered = 0;
     let mut reached = false;
     let mut stopped = false;
     let mut crashed = false;
@@ -234,6 +238,7 @@ pub fn run_method_trial(
         let fc = TrackForecast::new(&sc.terrain, &tracks);
         let out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
         solve_ms.push(out.status.solve_time_s * 1e3);
+        uncovered += out.status.uncertainty_uncovered as usize;
         match out.status.mode {
             MpcMode::Fallback => infeasible += 1,
             MpcMode::Stall => stalls += 1,
@@ -272,6 +277,7 @@ pub fn run_method_trial(
         mpc_solve_ms: solve_ms,
         infeasible_updates: infeasible,
         stall_updates: stalls,
+        uncovered_updates: uncovered,
         stopped_infeasible: stopped,
         truth_fingerprint: truth_fingerprint(&truth),
         crashed,

@@ -87,6 +87,18 @@ def case_e2e(args, world, out):
             fl.extra_tracks = [g]
         return ev
 
+    def uncertain_ghost(fl):
+        # A far, short-range radar with a 30 m (1 sigma) position covariance and a 5 m/s maximum
+        # speed: the nodes must carry its uncertainty (the MPC covers it with seven sites).
+        g = RadarTrack(id="ghost-uncertain", stamp=stamp(fl.t), antenna_height_agl_m=15.0,
+                       max_range_m=500.0, max_speed_m_s=5.0)
+        g.position.x, g.position.y = 400.0, 300.0
+        cov = [0.0] * 9
+        cov[0], cov[4], cov[8] = 900.0, 900.0, 100.0
+        g.position_covariance = cov
+        marks["uncertain_ghost_t"] = fl.t
+        fl.extra_tracks = [g]
+
     def restart(name):
         def ev(fl):
             marks[f"restart_{name}_t"] = fl.t
@@ -95,7 +107,8 @@ def case_e2e(args, world, out):
             procs.start(name)
         return ev
 
-    f.events = [(20.0, malformed), (30.0, ghost(1)), (31.0, ghost(2)), (32.0, ghost(3)), (33.0, ghost(None))]
+    f.events = [(20.0, malformed), (30.0, ghost(1)), (31.0, ghost(2)), (32.0, ghost(3)), (33.0, ghost(None)),
+                (40.0, uncertain_ghost), (50.0, ghost(None))]
     if not args.external_nodes:
         f.events += [(60.0, restart("mpc_node")), (100.0, restart("global_planner_node"))]
     t0 = time.monotonic()
@@ -149,6 +162,13 @@ def case_e2e(args, world, out):
     check(len(listed) > 0 and all(t.age_s >= -1e-6 and t.uncertainty_radius_m == 0.0
                                   for m in listed for t in m.tracks if t.id in ids),
           f"MpcStatus lists every radar track with its age and (point-track) radius ({len(listed)} statuses)")
+    # The uncertain track's radius, computed here: 3 sigma (sqrt of the largest eigenvalue of the
+    # horizontal covariance, 30 m) + (v_max + |v|) * age (5 m/s, no velocity).
+    ug = [t for m in h.mstat for t in m.tracks if t.id == "ghost-uncertain"]
+    check(len(ug) > 0 and all(abs(t.uncertainty_radius_m - (90.0 + 5.0 * t.age_s)) < 1e-3 + 1e-6 * t.uncertainty_radius_m
+                              for t in ug),
+          f"an uncertain track's radius in MpcStatus is 3 sigma + (v_max + |v|) * age ({len(ug)} reports, "
+          f"radii {sorted({round(t.uncertainty_radius_m, 1) for t in ug})[:4]} m)")
     plan_ok = [p for p in st if p.error_code == PlanStatus.NONE]
     check(any({t.id for t in p.tracks} >= ids for p in plan_ok),
           "PlanStatus lists the tracks its plan assumed")
