@@ -1,0 +1,121 @@
+//! The MPC's graded constraint for uncertain radars: when the seven-disc cover of a radar's
+//! uncertainty leaves no rollout certified, the update is the one the radar's predicted
+//! position alone gives (same command, same prediction), flagged; when the cover certifies a
+//! rollout, nothing is flagged.
+
+use risk_guidance::geo::{Georef, MapPoint};
+use risk_guidance::kinematics::{AltitudeModel, UavState};
+use risk_guidance::mpc::{ContinuousCheck, Control, Mpc, MpcInput, MpcOutput, MpcParams};
+use risk_guidance::planner::ReferencePath;
+use risk_guidance::radar::{DetectionModel, RadarTrack, TrackForecast, TrackUncertainty};
+use risk_guidance::sim::Scenario;
+use risk_guidance::terrain::Terrain;
+
+const ROWS: usize = 500;
+const CELL_M: f64 = 100.0;
+
+/// Flat ground; one static radar 6 km north of a straight eastbound reference, its 5 km range
+/// gate binding (tiny calibration RCS: inside the gate with LOS means detected).
+fn update(position_sigma_m: f64) -> MpcOutput {
+    let terrain = Terrain::new(
+        ROWS,
+        ROWS,
+        CELL_M,
+        vec![0.0; ROWS * ROWS],
+        Georef::synthetic(),
+    )
+    .unwrap();
+    let base = Scenario::embedded_default().unwrap();
+    let detection: DetectionModel = base.detection;
+    let params = MpcParams {
+        continuous_check: ContinuousCheck::On,
+        ..base.mpc
+    };
+    let (r_radar, c_radar) = (340.0, 250.0);
+    let track = RadarTrack {
+        t_obs_s: 0.0,
+        position: MapPoint {
+            x_m: c_radar * CELL_M,
+            y_m: (ROWS as f64 - 1.0 - r_radar) * CELL_M,
+        },
+        velocity_mps: (0.0, 0.0),
+        antenna_agl_m: 15.0,
+        route: None,
+        r_max_m: Some(5000.0),
+        sigma_ref_m2: Some(1e-3),
+        uncertainty: TrackUncertainty {
+            position_sigma_m,
+            ..Default::default()
+        },
+    };
+    let tracks = [track];
+    let fc = TrackForecast::new(&terrain, &tracks);
+    let lim = base.limits;
+    let path = ReferencePath::from_polyline(
+        &[(400.0, 190.0, 100.0), (400.0, 490.0, 100.0)],
+        CELL_M,
+        100.0,
+        0.0,
+        lim.speed_mps,
+        |_, _, _, _| f64::INFINITY,
+    );
+    let mut mpc = Mpc::new(params);
+    mpc.update(&MpcInput {
+        terrain: &terrain,
+        detection: &detection,
+        limits: lim,
+        altitude_model: AltitudeModel::Clip,
+        state: UavState {
+            r: 400.0,
+            c: 200.0,
+            psi_rad: 0.0,
+            h_asl_m: 100.0,
+        },
+        time_s: 0.0,
+        prev_control: Control::default(),
+        reference: &path,
+        forecast: &fc,
+    })
+}
+
+#[test]
+fn nothing_certifiable_under_the_cover_flies_the_predicted_position_update() {
+    // 3σ = 9 km: the radar may be anywhere within 9 km, the aircraft inside its gate whatever
+    // it does; at its predicted position (6 km) the eastbound route is clear of the 5 km gate.
+    let point = update(0.0);
+    let graded = update(3000.0);
+    assert!(point.feasible && !point.status.uncertainty_uncovered);
+    assert!(
+        graded.feasible,
+        "the predicted-position rollout is flown, not a fallback"
+    );
+    assert!(graded.status.uncertainty_uncovered);
+    assert!(
+        graded
+            .status
+            .reason
+            .as_deref()
+            .is_some_and(|r| r.starts_with("no rollout certified for every position")),
+        "reason: {:?}",
+        graded.status.reason
+    );
+    assert_eq!(graded.control, point.control);
+    assert_eq!(graded.predicted, point.predicted);
+}
+
+#[test]
+fn a_certifiable_cover_is_not_flagged() {
+    // 3σ = 30 m: the 6 km offset leaves room under the gate.
+    let out = update(10.0);
+    assert!(out.feasible);
+    assert!(!out.status.uncertainty_uncovered);
+    assert!(
+        out.status.reason.is_none()
+            || !out
+                .status
+                .reason
+                .as_deref()
+                .unwrap()
+                .starts_with("no rollout certified")
+    );
+}
