@@ -242,36 +242,31 @@ fn certify_rows(base: &Scenario) {
             println!("| {model:?} | — | — | no plan | | | |");
             continue;
         };
+        let row = |label: &str, check: ContinuousCheck, fg: Figures| {
+            println!(
+                "| {model:?} | {label} | {check:?} | {:.2} | {:.2} | {:.2} | {}/{} | {} |",
+                fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates, fg.uncertified
+            )
+        };
+        let candidates = if model == AltitudeModel::Clip {
+            "paper (9 × 5 rates)"
+        } else {
+            "product (terrain following)"
+        };
         for check in [ContinuousCheck::Off, ContinuousCheck::On] {
             sc.mpc.continuous_check = check;
-            let fg = mpc_figures(&sc, &o.path, radars_at, 0);
-            println!(
-                "| {model:?} | {} | {check:?} | {:.2} | {:.2} | {:.2} | {}/{} | {} |",
-                if model == AltitudeModel::Clip {
-                    "paper (9 × 5 rates)"
-                } else {
-                    "product (terrain following)"
-                },
-                fg.p50,
-                fg.p99,
-                fg.max,
-                fg.fallbacks,
-                fg.updates,
-                fg.uncertified
-            );
+            row(candidates, check, mpc_figures(&sc, &o.path, radars_at, 0));
         }
         if model == AltitudeModel::Strict {
             sc.mpc.continuous_check = ContinuousCheck::On;
-            let fg = mpc_figures(&sc, &o.path, uncertain_at, 0);
-            println!(
-                "| {model:?} | product, tracks 5 s old, σ 30 m, v_max (7-disc cover, uncertain over {} s) | On | {:.2} | {:.2} | {:.2} | {}/{} | {} |",
-                sc.mpc.uncertain_horizon_s,
-                fg.p50,
-                fg.p99,
-                fg.max,
-                fg.fallbacks,
-                fg.updates,
-                fg.uncertified
+            let label = format!(
+                "product, tracks 5 s old, σ 30 m, v_max (7-disc cover, uncertain over {} s)",
+                sc.mpc.uncertain_horizon_s
+            );
+            row(
+                &label,
+                ContinuousCheck::On,
+                mpc_figures(&sc, &o.path, uncertain_at, 0),
             );
         }
     }

@@ -490,8 +490,12 @@ impl Mpc {
     /// a rollout certified for those is flown before any fallback, and the status says so
     /// ([`MpcStatus::uncertainty_uncovered`]).
     pub fn update(&mut self, inp: &MpcInput) -> MpcOutput {
+        // The cover probes the forecast once: only when the continuous check runs.
+        if !self.params.continuous_check_for(inp.altitude_model) {
+            return self.update_with(inp, inp.forecast);
+        }
         let cover = UncertainCover::new(inp.forecast, inp.terrain, inp.time_s);
-        if !(self.params.continuous_check_for(inp.altitude_model) && cover.any_covered()) {
+        if !cover.any_covered() {
             return self.update_with(inp, inp.forecast);
         }
         let saved = (
