@@ -43,3 +43,20 @@ mpc_node:
     goal_radius_m: -1.0          # < 0: the scenario's goal radius [m]
     publish_twist: false         # also publish geometry_msgs/TwistStamped
     twist_topic: cmd_vel
+
+mavlink_bridge:
+  ros__parameters:
+    mavlink_url: "udpin:127.0.0.1:14550"  # udpin:HOST:PORT (listen, answer the sender) or udpout:HOST:PORT
+    autopilot: ardupilot         # ardupilot (GUIDED, MAV_CMD_GUIDED_CHANGE_*) or px4 (Offboard, SET_POSITION_TARGET_GLOBAL_INT)
+    target_system: 0             # autopilot system id (0: the first autopilot heartbeat's)
+    target_component: 0          # autopilot component id (0: learn it)
+    system_id: 1                 # the bridge's own system id (a companion shares the vehicle's)
+    component_id: 191            # MAV_COMP_ID_ONBOARD_COMPUTER
+    lookahead_s: 4.5             # commanded rates are integrated over this into heading / altitude targets [s]
+    link_timeout_s: 3.0          # no autopilot heartbeat for this long: link lost, no setpoints [s, wall]
+    command_timeout_s: 10.0      # a guidance command older than this is not sent; the PX4 stream stops [s, wall]
+    heartbeat_period_s: 1.0      # own HEARTBEAT period [s, wall]
+    stream_period_s: 0.2         # PX4 setpoint stream period (PX4 needs > 2 Hz) [s, wall]
+    ack_timeout_s: 0.5           # resend an unacknowledged ArduPilot command after this [s, wall]
+    max_retries: 2               # ... at most this many times
+    child_frame_id: base_link    # odometry child frame

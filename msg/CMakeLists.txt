@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrackStatus.msg"
   "msg/PlanStatus.msg"
   "msg/MpcStatus.msg"
+  "msg/BridgeStatus.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -17,9 +17,11 @@
 #![deny(missing_docs)]
 
 pub mod app;
+pub mod autopilot;
 pub mod certify;
 pub mod config;
 pub mod geo;
+pub mod geodesy;
 pub mod kinematics;
 pub mod mpc;
 pub mod planner;

@@ -82,6 +82,7 @@ fn mirrors_match_msg_files() {
     check::<PlanStatus>();
     check::<MpcStatus>();
     check::<TrackStatus>();
+    check::<BridgeStatus>();
 }
 
 #[test]
@@ -101,6 +102,7 @@ fn every_msg_file_has_a_mirror_and_constants_match() {
     assert_eq!(
         names,
         [
+            "BridgeStatus",
             "GuidanceCommand",
             "MpcStatus",
             "PlanStatus",
@@ -147,4 +149,18 @@ fn every_msg_file_has_a_mirror_and_constants_match() {
     }
     let (_, c) = parse("MpcStatus");
     assert_eq!(c.len(), 3);
+    let (_, c) = parse("BridgeStatus");
+    let want = [
+        ("LINK_WAITING", BridgeStatus::LINK_WAITING),
+        ("LINK_UP", BridgeStatus::LINK_UP),
+        ("LINK_LOST", BridgeStatus::LINK_LOST),
+    ];
+    assert_eq!(c.len(), want.len());
+    for (n, v) in want {
+        assert!(
+            c.iter()
+                .any(|(t, cn, cv)| t == "uint8" && cn == n && cv.parse::<u8>().unwrap() == v),
+            "BridgeStatus.{n}"
+        );
+    }
 }

@@ -18,6 +18,12 @@ terrain:
     meander_amplitude_m: 3500.0
     meander_wavelength_m: 26000.0
     noise_wavelength_m: 9000.0
+  # Where the synthetic belt lies on the Earth (for autopilot links and exports): UTM 13N, the
+  # map origin at about 39.0 N 106.2 W, in the paper's N39W106 tile. Not a real terrain there.
+  georef:
+    epsg: 32613
+    origin_easting_m: 396000.0
+    origin_northing_m: 4318000.0
 uav:
   speed_kmh: 600.0
   omega_max_deg_s: 25.0

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::{AppError, create_dir, write_json_file};
-use crate::geo::{GridPoint, grid_heading_to_enu_yaw};
+use crate::geo::{CrsKind, Georef, GridPoint, MapPoint, grid_heading_to_enu_yaw};
+use crate::geodesy::{GeoConverter, projected_definition};
 use crate::kinematics::AltitudeModel;
 use crate::radar::{PatrolMode, RadarEquation};
 use crate::rcs::RcsModel;
@@ -53,6 +54,69 @@ pub struct ScenarioExport {
     pub goal_radius_m: f64,
     /// Radars (nominal patrols).
     pub radars: Vec<RadarExport>,
+    /// Where the map frame lies on the Earth.
+    pub georef: GeorefExport,
+}
+
+/// `scenario.json`'s georeference: the map frame's CRS and origin.
+#[derive(Debug, Clone, Serialize)]
+pub struct GeorefExport {
+    /// `projected` (CRS by EPSG code), `local_from_geographic` (a geographic DEM resampled to
+    /// a local grid: easting = (lon − lon0)·m_lon(lat0), northing = (lat − lat0)·m_lat(lat0),
+    /// `geodesy::metres_per_degree`), or `none` (synthetic terrain without `terrain.georef`).
+    pub kind: &'static str,
+    /// EPSG code of the CRS (`terrain.tif` carries it too); for a local grid, of its source.
+    pub epsg: Option<u32>,
+    /// The CRS's proj string (projected CRS only).
+    pub proj4: Option<&'static str>,
+    /// Tangent point of a local grid `(lat0, lon0)` [deg].
+    pub tangent_point_deg: Option<[f64; 2]>,
+    /// CRS easting of the map origin [m].
+    pub origin_easting_m: f64,
+    /// CRS northing of the map origin [m].
+    pub origin_northing_m: f64,
+    /// WGS84 `[latitude, longitude]` of the map origin [deg] (absent without a CRS).
+    pub origin_wgs84_deg: Option<[f64; 2]>,
+}
+
+impl GeorefExport {
+    /// The export of a terrain's georeference.
+    pub fn of(g: &Georef) -> Self {
+        let (kind, epsg, tangent) = match g.crs {
+            CrsKind::Projected { epsg } => ("projected", epsg, None),
+            CrsKind::LocalFromGeographic {
+                epsg,
+                lat0_deg,
+                lon0_deg,
+            } => ("local_from_geographic", epsg, Some([lat0_deg, lon0_deg])),
+            CrsKind::Synthetic => ("none", None, None),
+        };
+        let proj4 = match g.crs {
+            CrsKind::Projected { epsg: Some(code) } => projected_definition(code).ok(),
+            _ => None,
+        };
+        let origin_wgs84_deg = GeoConverter::new(g)
+            .and_then(|c| c.to_wgs84(MapPoint { x_m: 0.0, y_m: 0.0 }))
+            .ok()
+            .map(|(lat, lon)| [lat, lon]);
+        GeorefExport {
+            kind,
+            epsg,
+            proj4,
+            tangent_point_deg: tangent,
+            origin_easting_m: g.origin_easting_m,
+            origin_northing_m: g.origin_northing_m,
+            origin_wgs84_deg,
+        }
+    }
+
+    /// The EPSG code `terrain.tif` carries (projected CRS with a 16-bit code only).
+    pub fn tiff_epsg(g: &Georef) -> Option<u16> {
+        match g.crs {
+            CrsKind::Projected { epsg: Some(code) } => u16::try_from(code).ok(),
+            _ => None,
+        }
+    }
 }
 
 /// Aircraft limits in `scenario.json`.
@@ -174,6 +238,7 @@ impl ScenarioExport {
                     route: r.route.iter().map(|p| [p.x_m, p.y_m]).collect(),
                 })
                 .collect(),
+            georef: GeorefExport::of(sc.terrain.georef()),
         }
     }
 }
@@ -188,7 +253,7 @@ pub fn export(sc: &Scenario, out: &Path) -> Result<ExportOutcome, AppError> {
         DemSampleFormat::F32,
         WriteCompression::Deflate,
         true,
-        None,
+        GeorefExport::tiff_epsg(sc.terrain.georef()),
     )?;
     let scenario = ScenarioExport::of(sc);
     let scenario_json = out.join("scenario.json");

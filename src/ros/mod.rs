@@ -7,6 +7,7 @@
 //! `msg/msg/*.msg` and checks every mirror against it.
 
 pub mod args;
+pub mod bridge_core;
 pub mod convert;
 pub mod mpc_core;
 mod msgs;

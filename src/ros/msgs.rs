@@ -310,3 +310,62 @@ impl RosMessage for MpcStatus {
         ("TrackStatus[]", "tracks"),
     ];
 }
+
+/// `risk_guidance_msgs/BridgeStatus`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BridgeStatus {
+    /// Header.
+    pub header: Header,
+    /// `LINK_*`.
+    pub link: u8,
+    /// Wall seconds since the autopilot's last heartbeat (−1: none yet).
+    pub heartbeat_age_s: f64,
+    /// The autopilot's `HEARTBEAT.custom_mode`.
+    pub custom_mode: u32,
+    /// Setpoints go out.
+    pub commanding: bool,
+    /// Wall seconds since the last command (−1: none yet).
+    pub command_age_s: f64,
+    /// Setpoint messages sent.
+    pub setpoints_sent: u32,
+    /// Accepted acknowledgements.
+    pub acks_accepted: u32,
+    /// Other acknowledgements.
+    pub acks_rejected: u32,
+    /// Position reports turned into odometry.
+    pub telemetry_received: u32,
+    /// Position reports refused.
+    pub telemetry_rejected: u32,
+    /// Link losses.
+    pub link_losses: u32,
+    /// Why not commanding, or the last rejection.
+    pub reason: String,
+}
+
+impl BridgeStatus {
+    /// No heartbeat yet.
+    pub const LINK_WAITING: u8 = 0;
+    /// Heartbeats arrive.
+    pub const LINK_UP: u8 = 1;
+    /// Heartbeats stopped.
+    pub const LINK_LOST: u8 = 2;
+}
+
+impl RosMessage for BridgeStatus {
+    const TYPE: &'static str = "risk_guidance_msgs/BridgeStatus";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("uint8", "link"),
+        ("float64", "heartbeat_age_s"),
+        ("uint32", "custom_mode"),
+        ("bool", "commanding"),
+        ("float64", "command_age_s"),
+        ("uint32", "setpoints_sent"),
+        ("uint32", "acks_accepted"),
+        ("uint32", "acks_rejected"),
+        ("uint32", "telemetry_received"),
+        ("uint32", "telemetry_rejected"),
+        ("uint32", "link_losses"),
+        ("string", "reason"),
+    ];
+}

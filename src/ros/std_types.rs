@@ -180,6 +180,35 @@ pub struct Clock {
     pub clock: Time,
 }
 
+/// `sensor_msgs/NavSatStatus`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct NavSatStatus {
+    /// `STATUS_*` (−1 no fix, 0 fix).
+    pub status: i8,
+    /// `SERVICE_*` bit mask.
+    pub service: u16,
+}
+
+/// `sensor_msgs/NavSatFix` (here: the WGS84 position of the map origin, latched on
+/// `map_origin`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct NavSatFix {
+    /// Header.
+    pub header: Header,
+    /// Fix status.
+    pub status: NavSatStatus,
+    /// Latitude [deg].
+    pub latitude: f64,
+    /// Longitude [deg].
+    pub longitude: f64,
+    /// Altitude [m].
+    pub altitude: f64,
+    /// Position covariance [m²], ENU, row-major.
+    pub position_covariance: [f64; 9],
+    /// `COVARIANCE_TYPE_*`.
+    pub position_covariance_type: u8,
+}
+
 macro_rules! ros_type {
     ($t:ty, $name:literal, [$(($ft:literal, $fnm:literal)),* $(,)?]) => {
         impl RosMessage for $t {
@@ -235,6 +264,24 @@ ros_type!(
     [
         ("std_msgs/Header", "header"),
         ("geometry_msgs/PoseStamped[]", "poses")
+    ]
+);
+ros_type!(
+    NavSatStatus,
+    "sensor_msgs/NavSatStatus",
+    [("int8", "status"), ("uint16", "service")]
+);
+ros_type!(
+    NavSatFix,
+    "sensor_msgs/NavSatFix",
+    [
+        ("std_msgs/Header", "header"),
+        ("NavSatStatus", "status"),
+        ("float64", "latitude"),
+        ("float64", "longitude"),
+        ("float64", "altitude"),
+        ("float64[9]", "position_covariance"),
+        ("uint8", "position_covariance_type"),
     ]
 );
 ros_type!(

@@ -62,6 +62,56 @@ struct RawTerrain {
     /// LOS implementation: `fast` (default) or `reference` (the sampled oracle; same answers).
     #[serde(default)]
     los: LosMode,
+    /// Where synthetic terrain lies on the Earth (a DEM carries its own georeference).
+    #[serde(default)]
+    georef: Option<RawGeoref>,
+}
+
+/// `terrain.georef`: a projected CRS by EPSG code and the CRS coordinates of the map origin
+/// (the centre of the south-west cell).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGeoref {
+    epsg: u32,
+    origin_easting_m: f64,
+    origin_northing_m: f64,
+}
+
+impl RawGeoref {
+    fn resolve(&self) -> Result<crate::geo::Georef, ConfigError> {
+        crate::geodesy::projected_definition(self.epsg)
+            .map_err(|e| ConfigError::invalid("terrain.georef.epsg", self.epsg, &e.to_string()))?;
+        let origin_e = in_range(
+            "terrain.georef.origin_easting_m",
+            self.origin_easting_m,
+            -1e7,
+            1e7,
+        )?;
+        let origin_n = in_range(
+            "terrain.georef.origin_northing_m",
+            self.origin_northing_m,
+            -1e7,
+            2e7,
+        )?;
+        let georef = crate::geo::Georef {
+            crs: crate::geo::CrsKind::Projected {
+                epsg: Some(self.epsg),
+            },
+            origin_easting_m: origin_e,
+            origin_northing_m: origin_n,
+        };
+        let conv = crate::geodesy::GeoConverter::new(&georef)
+            .map_err(|e| ConfigError::invalid("terrain.georef.epsg", self.epsg, &e.to_string()))?;
+        conv.to_wgs84(crate::geo::MapPoint { x_m: 0.0, y_m: 0.0 })
+            .map_err(|e| {
+                ConfigError::invalid(
+                    "terrain.georef",
+                    format!("({origin_e}, {origin_n})"),
+                    &format!("the origin has no WGS84 position: {e}"),
+                )
+            })?;
+        Ok(georef)
+    }
 }
 
 fn default_fill() -> usize {
@@ -404,6 +454,14 @@ impl Scenario {
             })?;
             Ok((t, p.display().to_string()))
         };
+        // A DEM override replaces the whole terrain section, its georef included.
+        if raw.terrain.georef.is_some() && dem_override.is_none() && raw.terrain.dem.is_some() {
+            return Err(ConfigError::invalid(
+                "terrain.georef",
+                "given with a DEM",
+                "a DEM carries its own georeference; terrain.georef places synthetic terrain only",
+            ));
+        }
         let (terrain, terrain_source) =
             match (dem_override, &raw.terrain.dem, &raw.terrain.synthetic) {
                 (Some(f), _, _) => load_dem(f)?,
@@ -416,6 +474,10 @@ impl Scenario {
                             "invalid synthetic terrain parameter",
                         )
                     })?;
+                    let t = match &raw.terrain.georef {
+                        Some(g) => t.with_georef(g.resolve()?),
+                        None => t,
+                    };
                     (t, format!("synthetic(seed={})", s.seed))
                 }
                 (None, Some(_), Some(_)) => {

@@ -24,6 +24,7 @@ use tiff::tags::Tag;
 use super::Terrain;
 use super::nodata;
 use crate::geo::{CrsKind, Georef};
+use crate::geodesy::metres_per_degree;
 
 /// Errors from reading or validating a DEM.
 #[derive(Debug, thiserror::Error)]
@@ -552,14 +553,6 @@ fn parse_geokeys(keys: &[u16]) -> Vec<(u16, u16)> {
         .filter(|e| e[1] == 0)
         .map(|e| (e[0], e[3]))
         .collect()
-}
-
-/// WGS84 metres per degree of latitude and longitude at latitude `lat_deg`.
-fn metres_per_degree(lat_deg: f64) -> (f64, f64) {
-    let p = lat_deg.to_radians();
-    let m_lat = 111_132.954 - 559.822 * (2.0 * p).cos() + 1.175 * (4.0 * p).cos();
-    let m_lon = 111_412.84 * p.cos() - 93.5 * (3.0 * p).cos();
-    (m_lat, m_lon)
 }
 
 /// Whether pixels of `dy` x `dx` [m] count as square (within 0.1 %).

@@ -153,6 +153,12 @@ impl Terrain {
         self
     }
 
+    /// This terrain placed on the Earth by `georef` (synthetic terrain given a CRS and origin).
+    pub fn with_georef(mut self, georef: Georef) -> Self {
+        self.georef = georef;
+        self
+    }
+
     /// The LOS implementation in use.
     pub fn los_mode(&self) -> LosMode {
         self.los_mode

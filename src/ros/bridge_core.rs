@@ -1,0 +1,601 @@
+//! `mavlink_bridge`'s logic as a plain state machine (no sockets, no DDS): GuidanceCommand in
+//! -> MAVLink setpoints out, MAVLink telemetry in -> `nav_msgs/Odometry` out, heartbeats both
+//! ways, link supervision, acknowledgements and retries. The binary adds only transport.
+//!
+//! Clocks: `wall_s` (monotonic seconds) for everything about the link — heartbeats, ages,
+//! retries, the PX4 stream; `stamp_s` (the node clock: `/clock` under `use_sim_time`) for the
+//! odometry stamps.
+
+use mavlink::dialects::ardupilotmega::{
+    ATTITUDE_DATA, COMMAND_ACK_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavMessage, MavModeFlag,
+    MavResult, MavState, MavType,
+};
+
+use super::convert::header;
+use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
+use super::{BridgeStatus, GuidanceCommand, NavSatFix, NavSatStatus, Odometry};
+use super::{Point, Pose, Quaternion};
+use crate::autopilot::AutopilotKind;
+use crate::autopilot::link::{LinkEvent, LinkMonitor, LinkState};
+use crate::autopilot::setpoints::{
+    RateCommand, ardupilot_messages, guided_targets, offboard_target, px4_message,
+};
+use crate::autopilot::telemetry::{PositionReport, to_map_state};
+use crate::geo::MapPoint;
+use crate::geodesy::{GeoConverter, GeoError};
+use crate::sim::Scenario;
+
+/// The bridge's parameters (section `mavlink_bridge` of the params file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeParams {
+    /// Keys every node reads (frame, clock, scenario / DEM: the map's georeference).
+    pub common: CommonParams,
+    /// MAVLink address (`udpin:HOST:PORT` listens and answers the sender; `udpout:HOST:PORT`
+    /// sends to a fixed peer).
+    pub mavlink_url: String,
+    /// `ardupilot` or `px4`.
+    pub autopilot: AutopilotKind,
+    /// The autopilot's system id (0: learn it from the first autopilot heartbeat).
+    pub target_system: u8,
+    /// The autopilot's component id (0: learn it).
+    pub target_component: u8,
+    /// The bridge's own system id (a companion computer shares the vehicle's).
+    pub system_id: u8,
+    /// The bridge's own component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
+    pub component_id: u8,
+    /// Look-ahead τ over which the commanded rates are integrated into targets [s].
+    pub lookahead_s: f64,
+    /// The link is lost after this long without an autopilot heartbeat [s, wall].
+    pub link_timeout_s: f64,
+    /// A command older than this is not sent (and the PX4 stream stops) [s, wall].
+    pub command_timeout_s: f64,
+    /// Own heartbeat period [s, wall].
+    pub heartbeat_period_s: f64,
+    /// PX4 setpoint stream period [s, wall] (PX4 needs > 2 Hz).
+    pub stream_period_s: f64,
+    /// An unacknowledged ArduPilot command is resent after this [s, wall] …
+    pub ack_timeout_s: f64,
+    /// … at most this many times.
+    pub max_retries: u32,
+    /// Odometry `child_frame_id`.
+    pub child_frame_id: String,
+}
+
+impl BridgeParams {
+    /// Reads the bridge's parameters and loads the model (for its georeference).
+    pub fn read(mut p: ParamSet) -> Result<(BridgeParams, Scenario), ParamError> {
+        let common = CommonParams::read(&mut p)?;
+        let autopilot_s = p.string("autopilot", "ardupilot")?;
+        let autopilot = autopilot_s
+            .parse::<AutopilotKind>()
+            .map_err(|m| ParamError::Value {
+                key: "autopilot".into(),
+                value: autopilot_s.clone(),
+                message: m,
+            })?;
+        let id = |p: &mut ParamSet, key: &str, default: f64, lo: f64| -> Result<u8, ParamError> {
+            let v = p.in_range(key, default, lo, 255.0)?;
+            if v.fract() != 0.0 {
+                return Err(ParamError::Value {
+                    key: key.into(),
+                    value: v.to_string(),
+                    message: "must be an integer".into(),
+                });
+            }
+            Ok(v as u8)
+        };
+        let out = BridgeParams {
+            mavlink_url: p.string("mavlink_url", "udpin:127.0.0.1:14550")?,
+            autopilot,
+            target_system: id(&mut p, "target_system", 0.0, 0.0)?,
+            target_component: id(&mut p, "target_component", 0.0, 0.0)?,
+            system_id: id(&mut p, "system_id", 1.0, 1.0)?,
+            component_id: id(&mut p, "component_id", 191.0, 1.0)?,
+            lookahead_s: p.positive_at_most("lookahead_s", 4.5, 60.0)?,
+            link_timeout_s: p.positive_at_most("link_timeout_s", 3.0, 600.0)?,
+            command_timeout_s: p.positive_at_most("command_timeout_s", 10.0, 600.0)?,
+            heartbeat_period_s: p.positive_at_most("heartbeat_period_s", 1.0, 10.0)?,
+            stream_period_s: p.positive_at_most("stream_period_s", 0.2, 0.5)?,
+            ack_timeout_s: p.positive_at_most("ack_timeout_s", 0.5, 10.0)?,
+            max_retries: p.in_range("max_retries", 2.0, 0.0, 10.0)? as u32,
+            child_frame_id: p.string("child_frame_id", "base_link")?,
+            common,
+        };
+        if out.mavlink_url.is_empty() {
+            return Err(ParamError::Value {
+                key: "mavlink_url".into(),
+                value: String::new(),
+                message: "give udpin:HOST:PORT or udpout:HOST:PORT".into(),
+            });
+        }
+        let model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
+        for k in p.finish()? {
+            log::debug!("parameter {k} (from a /** section) is not used by this node");
+        }
+        Ok((out, model))
+    }
+}
+
+/// One ArduPilot command waiting for its acknowledgement.
+#[derive(Debug, Clone)]
+struct Pending {
+    message: MavMessage,
+    sent_wall_s: f64,
+    retries: u32,
+}
+
+/// What handling an input produced.
+#[derive(Debug, Default)]
+pub struct BridgeOutput {
+    /// MAVLink messages to send, in order.
+    pub mavlink: Vec<MavMessage>,
+    /// Odometry to publish.
+    pub odometry: Option<Odometry>,
+    /// Log lines (`(warn, text)`): link and mode changes, rejections.
+    pub log: Vec<(bool, String)>,
+    /// The status changed (publish it now, not only at 1 Hz).
+    pub status_changed: bool,
+}
+
+/// The bridge.
+pub struct BridgeCore {
+    p: BridgeParams,
+    geo: GeoConverter,
+    link: LinkMonitor,
+    target: Option<(u8, u8)>,
+    command: Option<(RateCommand, f64)>,
+    report: Option<PositionReport>,
+    attitude: Option<ATTITUDE_DATA>,
+    course_rad: Option<f64>,
+    pending: Vec<(MavCmd, Pending)>,
+    last_heartbeat_sent_s: Option<f64>,
+    last_stream_s: Option<f64>,
+    status: BridgeStatus,
+    was_commanding: bool,
+    last_reject_log_s: f64,
+}
+
+impl BridgeCore {
+    /// A bridge for a terrain's georeference.
+    pub fn new(p: BridgeParams, georef: &crate::geo::Georef) -> Result<Self, GeoError> {
+        let geo = GeoConverter::new(georef)?;
+        let target = (p.target_system != 0 && p.target_component != 0)
+            .then_some((p.target_system, p.target_component));
+        Ok(BridgeCore {
+            link: LinkMonitor::new(p.autopilot, p.link_timeout_s),
+            geo,
+            target,
+            command: None,
+            report: None,
+            attitude: None,
+            course_rad: None,
+            pending: Vec::new(),
+            last_heartbeat_sent_s: None,
+            last_stream_s: None,
+            status: BridgeStatus::default(),
+            was_commanding: false,
+            last_reject_log_s: f64::NEG_INFINITY,
+            p,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &BridgeParams {
+        &self.p
+    }
+
+    /// The WGS84 position of the map origin, latched on `map_origin`.
+    pub fn map_origin(&self, stamp_s: f64) -> Result<NavSatFix, GeoError> {
+        let (lat, lon) = self.geo.to_wgs84(MapPoint { x_m: 0.0, y_m: 0.0 })?;
+        Ok(NavSatFix {
+            header: header(stamp_s, &self.p.common.frame_id),
+            status: NavSatStatus {
+                status: 0,
+                service: 0,
+            },
+            latitude: lat,
+            longitude: lon,
+            altitude: 0.0,
+            position_covariance: [0.0; 9],
+            // COVARIANCE_TYPE_UNKNOWN: the origin is a definition, not a measurement.
+            position_covariance_type: 0,
+        })
+    }
+
+    /// The bridge's own heartbeat (an onboard controller, no autopilot).
+    pub fn heartbeat() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    fn command_fresh(&self, wall_s: f64) -> bool {
+        self.command
+            .is_some_and(|(_, t)| wall_s - t <= self.p.command_timeout_s)
+    }
+
+    fn commanding(&self, wall_s: f64) -> bool {
+        self.link.may_command()
+            && self.target.is_some()
+            && self.command_fresh(wall_s)
+            && self.report.is_some()
+    }
+
+    /// Why setpoints are not going out (empty when they are).
+    fn why_not(&self, wall_s: f64) -> String {
+        match self.link.state() {
+            LinkState::Waiting => return "waiting for the autopilot's heartbeat".into(),
+            LinkState::Lost => {
+                return format!(
+                    "link lost: no heartbeat for {:.1} s (timeout {} s); not commanding",
+                    self.link.heartbeat_age_s(wall_s).unwrap_or(0.0),
+                    self.p.link_timeout_s
+                );
+            }
+            LinkState::Up => {}
+        }
+        if !self.link.may_command() {
+            let mode = self.link.custom_mode().unwrap_or(0);
+            return match self.p.autopilot {
+                AutopilotKind::Ardupilot => {
+                    format!("autopilot not in GUIDED (custom_mode {mode}); not commanding")
+                }
+                AutopilotKind::Px4 => format!("autopilot custom_mode {mode}; not commanding"),
+            };
+        }
+        if self.report.is_none() {
+            return "no position report (GLOBAL_POSITION_INT) yet".into();
+        }
+        match self.command {
+            None => "no guidance command yet".into(),
+            Some((_, t)) if wall_s - t > self.p.command_timeout_s => format!(
+                "last guidance command {:.1} s old (timeout {} s): setpoints stopped",
+                wall_s - t,
+                self.p.command_timeout_s
+            ),
+            _ => String::new(),
+        }
+    }
+
+    /// The setpoints of the current command from the latest fix.
+    fn setpoints(&mut self, wall_s: f64, out: &mut BridgeOutput) {
+        let (Some((cmd, _)), Some(r), Some(course), Some(target)) =
+            (self.command, self.report, self.course_rad, self.target)
+        else {
+            return;
+        };
+        let fix = r.fix(course);
+        match self.p.autopilot {
+            AutopilotKind::Ardupilot => {
+                match guided_targets(&cmd, &fix, &self.geo, self.p.lookahead_s) {
+                    Ok(t) => {
+                        for m in ardupilot_messages(&t, target) {
+                            if let MavMessage::COMMAND_INT(c) = &m {
+                                self.pending.retain(|(k, _)| *k != c.command);
+                                self.pending.push((
+                                    c.command,
+                                    Pending {
+                                        message: m.clone(),
+                                        sent_wall_s: wall_s,
+                                        retries: 0,
+                                    },
+                                ));
+                            }
+                            out.mavlink.push(m);
+                        }
+                    }
+                    Err(e) => self.reject(wall_s, format!("setpoint not sent: {e}"), out),
+                }
+            }
+            AutopilotKind::Px4 => {
+                match offboard_target(&cmd, &fix, &self.geo, self.p.lookahead_s) {
+                    Ok(t) => {
+                        out.mavlink.push(px4_message(&t, r.time_boot_ms, target));
+                        self.last_stream_s = Some(wall_s);
+                    }
+                    Err(e) => self.reject(wall_s, format!("setpoint not sent: {e}"), out),
+                }
+            }
+        }
+    }
+
+    fn reject(&mut self, wall_s: f64, what: String, out: &mut BridgeOutput) {
+        // At telemetry rates: one log line per second; the status keeps the latest.
+        if wall_s - self.last_reject_log_s >= 1.0 {
+            self.last_reject_log_s = wall_s;
+            out.log.push((true, what.clone()));
+        }
+        self.status.reason = what;
+        out.status_changed = true;
+    }
+
+    /// A `GuidanceCommand` from the MPC.
+    pub fn on_command(&mut self, msg: &GuidanceCommand, wall_s: f64) -> BridgeOutput {
+        let mut out = BridgeOutput::default();
+        let cmd = RateCommand {
+            heading_rate_rad_s: msg.heading_rate_rad_s,
+            climb_rate_m_s: msg.climb_rate_m_s,
+            ground_speed_m_s: msg.ground_speed_m_s,
+        };
+        if let Err(e) = [
+            ("heading_rate_rad_s", cmd.heading_rate_rad_s),
+            ("climb_rate_m_s", cmd.climb_rate_m_s),
+            ("ground_speed_m_s", cmd.ground_speed_m_s),
+        ]
+        .iter()
+        .try_for_each(|(f, v)| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("guidance_command.{f} = {v}: must be finite"))
+            }
+        }) {
+            self.reject(
+                wall_s,
+                format!("rejected {e}; keeping the previous command"),
+                &mut out,
+            );
+            return out;
+        }
+        self.command = Some((cmd, wall_s));
+        if self.commanding(wall_s) {
+            self.setpoints(wall_s, &mut out);
+        }
+        self.note_commanding(wall_s, &mut out);
+        out
+    }
+
+    fn note_commanding(&mut self, wall_s: f64, out: &mut BridgeOutput) {
+        let now = self.commanding(wall_s);
+        if now != self.was_commanding {
+            self.was_commanding = now;
+            out.status_changed = true;
+            if now {
+                out.log.push((false, "commanding the autopilot".into()));
+            } else {
+                out.log.push((true, self.why_not(wall_s)));
+            }
+        }
+    }
+
+    /// A MAVLink message from `(system, component)`; `stamp_s` is the node clock.
+    pub fn on_mavlink(
+        &mut self,
+        from: (u8, u8),
+        msg: &MavMessage,
+        wall_s: f64,
+        stamp_s: f64,
+    ) -> BridgeOutput {
+        let mut out = BridgeOutput::default();
+        let from_autopilot = self.target.is_none_or(|t| t.0 == from.0);
+        match msg {
+            MavMessage::HEARTBEAT(h) => {
+                // Only an autopilot's heartbeat keeps the link up (not a GCS or a camera).
+                if h.autopilot == MavAutopilot::MAV_AUTOPILOT_INVALID || !from_autopilot {
+                    return out;
+                }
+                if self.target.is_none() {
+                    let t = (
+                        if self.p.target_system == 0 {
+                            from.0
+                        } else {
+                            self.p.target_system
+                        },
+                        if self.p.target_component == 0 {
+                            from.1
+                        } else {
+                            self.p.target_component
+                        },
+                    );
+                    self.target = Some(t);
+                    out.log.push((
+                        false,
+                        format!("autopilot is system {} component {}", t.0, t.1),
+                    ));
+                }
+                for e in self.link.on_heartbeat(wall_s, h.custom_mode) {
+                    out.status_changed = true;
+                    out.log.push(match e {
+                        LinkEvent::Up { after_s } if after_s > 0.0 => (
+                            false,
+                            format!("link up again after {after_s:.1} s without heartbeat"),
+                        ),
+                        LinkEvent::Up { .. } => (false, "link up: autopilot heartbeat".into()),
+                        LinkEvent::Mode {
+                            commandable,
+                            custom_mode,
+                        } => (
+                            !commandable,
+                            format!(
+                                "autopilot custom_mode {custom_mode}: {}",
+                                if commandable {
+                                    "commandable"
+                                } else {
+                                    "not the command mode"
+                                }
+                            ),
+                        ),
+                        LinkEvent::Lost { silent_s } => {
+                            (true, format!("link lost after {silent_s:.1} s"))
+                        }
+                    });
+                }
+            }
+            MavMessage::GLOBAL_POSITION_INT(g) if from_autopilot => {
+                match PositionReport::decode(g).and_then(|r| {
+                    let course = r.course_rad(self.course_rad).ok_or(
+                        crate::autopilot::telemetry::TelemetryError::Invalid {
+                            field: "hdg",
+                            value: i64::from(g.hdg),
+                            reason: "no course: slower than 1 m/s and no heading",
+                        },
+                    )?;
+                    let s = to_map_state(&r, course, self.attitude.as_ref(), &self.geo)?;
+                    Ok((r, course, s))
+                }) {
+                    Ok((r, course, s)) => {
+                        self.report = Some(r);
+                        self.course_rad = Some(course);
+                        self.status.telemetry_received += 1;
+                        let mut o = Odometry {
+                            header: header(stamp_s, &self.p.common.frame_id),
+                            child_frame_id: self.p.child_frame_id.clone(),
+                            ..Default::default()
+                        };
+                        o.pose.pose = Pose {
+                            position: Point {
+                                x: s.x_m,
+                                y: s.y_m,
+                                z: s.z_m,
+                            },
+                            orientation: Quaternion::from_yaw(s.yaw_rad),
+                        };
+                        o.twist.twist.linear.x = s.speed_m_s;
+                        o.twist.twist.linear.z = s.climb_m_s;
+                        o.twist.twist.angular.z = s.yaw_rate_rad_s;
+                        out.odometry = Some(o);
+                    }
+                    Err(e) => {
+                        self.status.telemetry_rejected += 1;
+                        self.reject(wall_s, format!("rejected telemetry: {e}"), &mut out);
+                    }
+                }
+            }
+            MavMessage::ATTITUDE(a) if from_autopilot => self.attitude = Some(a.clone()),
+            MavMessage::COMMAND_ACK(a) if from_autopilot => self.on_ack(a, wall_s, &mut out),
+            _ => {}
+        }
+        self.note_commanding(wall_s, &mut out);
+        out
+    }
+
+    fn on_ack(&mut self, a: &COMMAND_ACK_DATA, wall_s: f64, out: &mut BridgeOutput) {
+        let Some(i) = self.pending.iter().position(|(k, _)| *k == a.command) else {
+            return;
+        };
+        if a.result == MavResult::MAV_RESULT_IN_PROGRESS {
+            return;
+        }
+        self.pending.remove(i);
+        if a.result == MavResult::MAV_RESULT_ACCEPTED {
+            self.status.acks_accepted += 1;
+            if self.status.reason.starts_with("autopilot refused") {
+                self.status.reason.clear();
+                out.status_changed = true;
+            }
+        } else {
+            self.status.acks_rejected += 1;
+            self.reject(
+                wall_s,
+                format!("autopilot refused {:?}: {:?}", a.command, a.result),
+                out,
+            );
+        }
+    }
+
+    /// Periodic work at `wall_s`: own heartbeat, link timeout, ArduPilot retries, the PX4
+    /// setpoint stream.
+    pub fn tick(&mut self, wall_s: f64) -> BridgeOutput {
+        let mut out = BridgeOutput::default();
+        if self
+            .last_heartbeat_sent_s
+            .is_none_or(|t| wall_s - t >= self.p.heartbeat_period_s)
+        {
+            self.last_heartbeat_sent_s = Some(wall_s);
+            out.mavlink.push(Self::heartbeat());
+        }
+        if let Some(LinkEvent::Lost { silent_s }) = self.link.tick(wall_s) {
+            out.status_changed = true;
+            out.log.push((
+                true,
+                format!(
+                    "link lost: no autopilot heartbeat for {silent_s:.1} s; setpoints stop until it returns"
+                ),
+            ));
+            self.pending.clear();
+        }
+        let commanding = self.commanding(wall_s);
+        if commanding {
+            match self.p.autopilot {
+                AutopilotKind::Ardupilot => {
+                    let (timeout, max) = (self.p.ack_timeout_s, self.p.max_retries);
+                    let mut dropped = Vec::new();
+                    for (k, pend) in self.pending.iter_mut() {
+                        if wall_s - pend.sent_wall_s < timeout {
+                            continue;
+                        }
+                        if pend.retries < max {
+                            pend.retries += 1;
+                            pend.sent_wall_s = wall_s;
+                            out.mavlink.push(pend.message.clone());
+                        } else {
+                            dropped.push(*k);
+                        }
+                    }
+                    for k in dropped {
+                        self.pending.retain(|(c, _)| *c != k);
+                        self.reject(
+                            wall_s,
+                            format!(
+                                "no COMMAND_ACK for {k:?} after {} retries",
+                                self.p.max_retries
+                            ),
+                            &mut out,
+                        );
+                    }
+                }
+                AutopilotKind::Px4 => {
+                    if self
+                        .last_stream_s
+                        .is_none_or(|t| wall_s - t >= self.p.stream_period_s)
+                    {
+                        self.setpoints(wall_s, &mut out);
+                    }
+                }
+            }
+        }
+        self.note_commanding(wall_s, &mut out);
+        let sent = out
+            .mavlink
+            .iter()
+            .filter(|m| !matches!(m, MavMessage::HEARTBEAT(_)))
+            .count() as u32;
+        self.status.setpoints_sent += sent;
+        out
+    }
+
+    /// Counts setpoints sent outside [`BridgeCore::tick`] (on a command).
+    pub fn count_sent(&mut self, out: &BridgeOutput) {
+        self.status.setpoints_sent += out
+            .mavlink
+            .iter()
+            .filter(|m| !matches!(m, MavMessage::HEARTBEAT(_)))
+            .count() as u32;
+    }
+
+    /// The status now.
+    pub fn status(&self, wall_s: f64, stamp_s: f64) -> BridgeStatus {
+        let mut s = self.status.clone();
+        s.header = header(stamp_s, &self.p.common.frame_id);
+        s.link = match self.link.state() {
+            LinkState::Waiting => BridgeStatus::LINK_WAITING,
+            LinkState::Up => BridgeStatus::LINK_UP,
+            LinkState::Lost => BridgeStatus::LINK_LOST,
+        };
+        s.heartbeat_age_s = self.link.heartbeat_age_s(wall_s).unwrap_or(-1.0);
+        s.custom_mode = self.link.custom_mode().unwrap_or(0);
+        s.commanding = self.commanding(wall_s);
+        s.command_age_s = self.command.map(|(_, t)| wall_s - t).unwrap_or(-1.0);
+        s.link_losses = self.link.losses();
+        let why = self.why_not(wall_s);
+        if !why.is_empty() {
+            s.reason = why;
+        }
+        s
+    }
+}
