@@ -16,4 +16,4 @@ uint32 acks_rejected                   # COMMAND_ACK with any other result
 uint32 telemetry_received              # GLOBAL_POSITION_INT turned into odometry
 uint32 telemetry_rejected              # GLOBAL_POSITION_INT refused (reason below)
 uint32 link_losses                     # times the link was declared lost
-string reason                          # why not commanding, or the last rejection (empty: normal)
+string reason                          # why not commanding; a rejection of the last 5 s (empty: normal)

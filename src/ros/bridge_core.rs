@@ -116,6 +116,9 @@ impl BridgeParams {
     }
 }
 
+/// How long a rejection stays in `BridgeStatus.reason` [s, wall].
+pub const REJECTION_SHOW_S: f64 = 5.0;
+
 /// One ArduPilot command waiting for its acknowledgement.
 #[derive(Debug, Clone)]
 struct Pending {
@@ -153,6 +156,8 @@ pub struct BridgeCore {
     status: BridgeStatus,
     was_commanding: bool,
     last_reject_log_s: f64,
+    /// The latest rejection (input, setpoint or acknowledgement) and when [s, wall].
+    last_reject: Option<(String, f64)>,
 }
 
 impl BridgeCore {
@@ -175,6 +180,7 @@ impl BridgeCore {
             status: BridgeStatus::default(),
             was_commanding: false,
             last_reject_log_s: f64::NEG_INFINITY,
+            last_reject: None,
             p,
         })
     }
@@ -310,7 +316,7 @@ impl BridgeCore {
             self.last_reject_log_s = wall_s;
             out.log.push((true, what.clone()));
         }
-        self.status.reason = what;
+        self.last_reject = Some((what, wall_s));
         out.status_changed = true;
     }
 
@@ -484,8 +490,12 @@ impl BridgeCore {
         self.pending.remove(i);
         if a.result == MavResult::MAV_RESULT_ACCEPTED {
             self.status.acks_accepted += 1;
-            if self.status.reason.starts_with("autopilot refused") {
-                self.status.reason.clear();
+            if self
+                .last_reject
+                .as_ref()
+                .is_some_and(|(r, _)| r.starts_with("autopilot refused"))
+            {
+                self.last_reject = None;
                 out.status_changed = true;
             }
         } else {
@@ -592,10 +602,18 @@ impl BridgeCore {
         s.commanding = self.commanding(wall_s);
         s.command_age_s = self.command.map(|(_, t)| wall_s - t).unwrap_or(-1.0);
         s.link_losses = self.link.losses();
-        let why = self.why_not(wall_s);
-        if !why.is_empty() {
-            s.reason = why;
+        // Why setpoints are not going out, then a rejection of the last REJECTION_SHOW_S.
+        let mut parts = vec![self.why_not(wall_s)];
+        if let Some((r, t)) = &self.last_reject
+            && wall_s - t <= REJECTION_SHOW_S
+        {
+            parts.push(r.clone());
         }
+        s.reason = parts
+            .into_iter()
+            .filter(|p| !p.is_empty())
+            .collect::<Vec<_>>()
+            .join("; ");
         s
     }
 }
