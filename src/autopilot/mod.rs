@@ -8,11 +8,15 @@
 //!     aircraft turns at the commanded rate for τ and then holds the course),
 //!     `MAV_CMD_GUIDED_CHANGE_ALTITUDE` (AMSL target = current altitude + ḣ·τ at rate |ḣ|) and
 //!     `MAV_CMD_GUIDED_CHANGE_SPEED` (airspeed = the commanded ground speed; no wind model);
-//!   - for **PX4** in Offboard: `SET_POSITION_TARGET_GLOBAL_INT`, position only, at the point
-//!     the commanded constant-rate arc reaches after τ (a carrot), streamed ≥ 2 Hz.
+//!   - for **PX4** fixed-wing in Offboard: `SET_POSITION_TARGET_GLOBAL_INT` as a *path*
+//!     (position = the aircraft's, horizontal velocity = the tangent, horizontal acceleration =
+//!     the arc's centripetal v·ω as its curvature; altitude = current + ḣ·τ;
+//!     `MAV_FRAME_GLOBAL_INT`), streamed at 5 Hz (PX4 leaves Offboard below 2 Hz).
 //!
-//!   τ is the stated look-ahead (`lookahead_s`, default 1.5 control periods): one lost command
-//!   is bridged, after which the aircraft flies straight and level on the last target.
+//!   τ is the stated look-ahead (`lookahead_s`, default 1.5 control periods): on ArduPlane one
+//!   lost command is bridged, after which the aircraft flies straight and level on the last
+//!   targets; on PX4 the stream stops with the command (`command_timeout_s`) and PX4's own
+//!   offboard-loss failsafe (`COM_OF_LOSS_T`, `COM_OBL_RC_ACT`) takes over.
 //! * [`telemetry`]: `GLOBAL_POSITION_INT` (+ `ATTITUDE`) -> map position, ENU course and
 //!   rates, through [`crate::geodesy`] (projection, meridian convergence, scale).
 //! * [`link`]: heartbeats both ways; the link is lost after `link_timeout_s` without an
@@ -30,7 +34,7 @@ use serde::{Deserialize, Serialize};
 pub enum AutopilotKind {
     /// ArduPlane in GUIDED mode (`MAV_CMD_GUIDED_CHANGE_*` as `COMMAND_INT`).
     Ardupilot,
-    /// PX4 fixed-wing in Offboard mode (`SET_POSITION_TARGET_GLOBAL_INT`, position only).
+    /// PX4 fixed-wing in Offboard mode (`SET_POSITION_TARGET_GLOBAL_INT` path setpoints).
     Px4,
 }
 

@@ -6,7 +6,7 @@ use mavlink::dialects::ardupilotmega::{
     SET_POSITION_TARGET_GLOBAL_INT_DATA, SpeedType,
 };
 
-use crate::geo::{MapPoint, wrap_angle};
+use crate::geo::wrap_angle;
 use crate::geodesy::{GeoConverter, GeoError};
 
 /// The command to execute (the fields of a `GuidanceCommand`, ENU signs).
@@ -201,62 +201,69 @@ pub fn ardupilot_messages(t: &GuidedTargets, target: (u8, u8)) -> [MavMessage; 3
     ]
 }
 
-/// A PX4 Offboard position target: WGS84 and AMSL.
+/// A PX4 fixed-wing Offboard path setpoint: the path through `lat/lon` tangent to the
+/// horizontal velocity with the curvature of the normal acceleration (PX4's documented
+/// position + velocity + acceleration form of `SET_POSITION_TARGET_GLOBAL_INT`), at the altitude
+/// the climb rate reaches after the look-ahead.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PositionTarget {
-    /// Latitude [deg].
+pub struct PathSetpoint {
+    /// Latitude of the path point [deg] (the aircraft's).
     pub lat_deg: f64,
     /// Longitude [deg].
     pub lon_deg: f64,
-    /// Altitude AMSL [m].
+    /// Altitude target AMSL [m].
     pub alt_amsl_m: f64,
-    /// Look-ahead used [s].
+    /// Horizontal velocity (north, east) [m/s]: the path's tangent.
+    pub v_ne_m_s: [f64; 2],
+    /// Horizontal acceleration (north, east) [m/s²] normal to the velocity: the curvature
+    /// `|a| / v²` = `|ω| / v` of the commanded arc, towards its centre.
+    pub a_ne_m_s2: [f64; 2],
+    /// Look-ahead used for the altitude [s].
     pub lookahead_s: f64,
 }
 
-/// The point the commanded constant-rate arc (map frame, MODEL §2) reaches after the
-/// look-ahead, with the altitude the climb rate reaches.
-pub fn offboard_target(
+/// The PX4 path setpoint of `cmd` from `fix`: the commanded constant-rate arc, starting at the
+/// aircraft. A map-frame heading rate is the same true-course rate (with the opposite sign:
+/// courses turn clockwise) since the meridian convergence is constant over the arc.
+pub fn px4_path_setpoint(
     cmd: &RateCommand,
     fix: &AircraftFix,
-    geo: &GeoConverter,
     lookahead_s: f64,
-) -> Result<PositionTarget, SetpointError> {
+) -> Result<PathSetpoint, SetpointError> {
     let cmd = cmd.checked()?;
-    let course = finite("course_rad", fix.course_rad)?;
+    let c = finite("course_rad", fix.course_rad)?;
     let alt = finite("alt_amsl_m", fix.alt_amsl_m)?;
-    let tau = effective_lookahead_s(lookahead_s, cmd.heading_rate_rad_s);
-    let p = geo.to_map(fix.lat_deg, fix.lon_deg)?;
-    let yaw = geo.course_to_map_yaw(fix.lat_deg, fix.lon_deg, course)?;
+    for (field, v, lim) in [
+        ("latitude [deg]", fix.lat_deg, 90.0),
+        ("longitude [deg]", fix.lon_deg, 180.0),
+    ] {
+        if !(v.is_finite() && v.abs() <= lim) {
+            return Err(SetpointError::Invalid {
+                field,
+                value: v,
+                reason: "out of range",
+            });
+        }
+    }
     let (v, w) = (cmd.ground_speed_m_s, cmd.heading_rate_rad_s);
-    let (dx, dy) = if w.abs() < 1e-9 {
-        (v * tau * yaw.cos(), v * tau * yaw.sin())
-    } else {
-        let r = v / w;
-        let y1 = yaw + w * tau;
-        (r * (y1.sin() - yaw.sin()), -r * (y1.cos() - yaw.cos()))
-    };
-    let (lat, lon) = geo.to_wgs84(MapPoint {
-        x_m: p.x_m + dx,
-        y_m: p.y_m + dy,
-    })?;
-    Ok(PositionTarget {
-        lat_deg: lat,
-        lon_deg: lon,
-        alt_amsl_m: alt + cmd.climb_rate_m_s * tau,
-        lookahead_s: tau,
+    // d(course)/dt = −ω; a = v · d(course)/dt · (−sin c, cos c) in (north, east).
+    let a = v * w;
+    Ok(PathSetpoint {
+        lat_deg: fix.lat_deg,
+        lon_deg: fix.lon_deg,
+        alt_amsl_m: alt + cmd.climb_rate_m_s * lookahead_s,
+        v_ne_m_s: [v * c.cos(), v * c.sin()],
+        a_ne_m_s2: [a * c.sin(), -a * c.cos()],
+        lookahead_s,
     })
 }
 
-/// `SET_POSITION_TARGET_GLOBAL_INT`, position only (velocity, acceleration, yaw and yaw rate
-/// ignored), altitude AMSL (`MAV_FRAME_GLOBAL`).
-pub fn px4_message(t: &PositionTarget, time_boot_ms: u32, target: (u8, u8)) -> MavMessage {
+/// `SET_POSITION_TARGET_GLOBAL_INT` of a path setpoint: position, horizontal velocity and
+/// horizontal acceleration used (vz, az, yaw, yaw rate ignored), `MAV_FRAME_GLOBAL_INT`
+/// (altitude AMSL), as PX4 documents for fixed-wing Offboard.
+pub fn px4_message(t: &PathSetpoint, time_boot_ms: u32, target: (u8, u8)) -> MavMessage {
     use PositionTargetTypemask as M;
-    let mask = M::POSITION_TARGET_TYPEMASK_VX_IGNORE
-        | M::POSITION_TARGET_TYPEMASK_VY_IGNORE
-        | M::POSITION_TARGET_TYPEMASK_VZ_IGNORE
-        | M::POSITION_TARGET_TYPEMASK_AX_IGNORE
-        | M::POSITION_TARGET_TYPEMASK_AY_IGNORE
+    let mask = M::POSITION_TARGET_TYPEMASK_VZ_IGNORE
         | M::POSITION_TARGET_TYPEMASK_AZ_IGNORE
         | M::POSITION_TARGET_TYPEMASK_YAW_IGNORE
         | M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
@@ -265,25 +272,27 @@ pub fn px4_message(t: &PositionTarget, time_boot_ms: u32, target: (u8, u8)) -> M
         lat_int: (t.lat_deg * 1e7).round() as i32,
         lon_int: (t.lon_deg * 1e7).round() as i32,
         alt: t.alt_amsl_m as f32,
-        vx: 0.0,
-        vy: 0.0,
+        vx: t.v_ne_m_s[0] as f32,
+        vy: t.v_ne_m_s[1] as f32,
         vz: 0.0,
-        afx: 0.0,
-        afy: 0.0,
+        afx: t.a_ne_m_s2[0] as f32,
+        afy: t.a_ne_m_s2[1] as f32,
         afz: 0.0,
         yaw: 0.0,
         yaw_rate: 0.0,
         type_mask: mask,
         target_system: target.0,
         target_component: target.1,
-        coordinate_frame: MavFrame::MAV_FRAME_GLOBAL,
+        // PX4 documents GLOBAL_INT (not its MAVLink successor GLOBAL) for this message.
+        #[allow(deprecated)]
+        coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_INT,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geo::{CrsKind, Georef};
+    use crate::geo::{CrsKind, Georef, MapPoint};
 
     fn utm13() -> GeoConverter {
         GeoConverter::new(&Georef {
@@ -335,23 +344,30 @@ mod tests {
     }
 
     #[test]
-    fn the_carrot_lies_on_the_commanded_arc() {
+    fn the_px4_path_has_the_arc_s_tangent_and_curvature() {
         let geo = utm13();
+        // Flying north, turning clockwise (ENU rate < 0) at 0.2 rad/s and 150 m/s.
         let f = fix(&geo, 10_000.0, 5_000.0, 0.0);
         let cmd = RateCommand {
             heading_rate_rad_s: -0.2,
             climb_rate_m_s: 2.0,
             ground_speed_m_s: 150.0,
         };
-        let t = offboard_target(&cmd, &f, &geo, 3.0).unwrap();
-        let p0 = geo.to_map(f.lat_deg, f.lon_deg).unwrap();
-        let p1 = geo.to_map(t.lat_deg, t.lon_deg).unwrap();
-        // Chord of an arc of 0.6 rad and radius 750 m: 2 R sin(0.3).
-        let chord = ((p1.x_m - p0.x_m).powi(2) + (p1.y_m - p0.y_m).powi(2)).sqrt();
-        assert!((chord - 2.0 * 750.0 * 0.3f64.sin()).abs() < 0.05, "{chord}");
-        // A clockwise turn from (about) north ends east of the start.
-        assert!(p1.x_m > p0.x_m);
+        let t = px4_path_setpoint(&cmd, &f, 3.0).unwrap();
+        assert!((t.v_ne_m_s[0] - 150.0).abs() < 1e-9 && t.v_ne_m_s[1].abs() < 1e-9);
+        // Centripetal 30 m/s² towards the centre, east of a clockwise turn from north.
+        assert!(
+            t.a_ne_m_s2[0].abs() < 1e-9 && (t.a_ne_m_s2[1] - 30.0).abs() < 1e-9,
+            "{t:?}"
+        );
         assert!((t.alt_amsl_m - 1506.0).abs() < 1e-12);
+        let MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m) = px4_message(&t, 7, (1, 1)) else {
+            panic!()
+        };
+        assert_eq!(m.type_mask.bits(), 32 | 256 | 1024 | 2048);
+        #[allow(deprecated)]
+        let frame = MavFrame::MAV_FRAME_GLOBAL_INT;
+        assert_eq!(m.coordinate_frame, frame);
     }
 
     #[test]

@@ -165,7 +165,7 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
     let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     let mut cmds = pin!(cmd_sub.async_stream());
     let mut shutdown = Shutdown::new()?;
-    let mut tick = tokio::time::interval(Duration::from_millis(50));
+    let mut tick = tokio::time::interval(Duration::from_millis(20));
     let mut last_status = f64::NEG_INFINITY;
     log::info!("mavlink_bridge ready");
     loop {

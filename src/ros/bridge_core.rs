@@ -18,7 +18,7 @@ use super::{Point, Pose, Quaternion};
 use crate::autopilot::AutopilotKind;
 use crate::autopilot::link::{LinkEvent, LinkMonitor, LinkState};
 use crate::autopilot::setpoints::{
-    RateCommand, ardupilot_messages, guided_targets, offboard_target, px4_message,
+    RateCommand, ardupilot_messages, guided_targets, px4_message, px4_path_setpoint,
 };
 use crate::autopilot::telemetry::{PositionReport, to_map_state};
 use crate::geo::MapPoint;
@@ -298,15 +298,13 @@ impl BridgeCore {
                     Err(e) => self.reject(wall_s, format!("setpoint not sent: {e}"), out),
                 }
             }
-            AutopilotKind::Px4 => {
-                match offboard_target(&cmd, &fix, &self.geo, self.p.lookahead_s) {
-                    Ok(t) => {
-                        out.mavlink.push(px4_message(&t, r.time_boot_ms, target));
-                        self.last_stream_s = Some(wall_s);
-                    }
-                    Err(e) => self.reject(wall_s, format!("setpoint not sent: {e}"), out),
+            AutopilotKind::Px4 => match px4_path_setpoint(&cmd, &fix, self.p.lookahead_s) {
+                Ok(t) => {
+                    out.mavlink.push(px4_message(&t, r.time_boot_ms, target));
+                    self.last_stream_s = Some(wall_s);
                 }
-            }
+                Err(e) => self.reject(wall_s, format!("setpoint not sent: {e}"), out),
+            },
         }
     }
 

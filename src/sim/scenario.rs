@@ -80,7 +80,7 @@ struct RawGeoref {
 impl RawGeoref {
     fn resolve(&self) -> Result<crate::geo::Georef, ConfigError> {
         crate::geodesy::projected_definition(self.epsg)
-            .map_err(|e| ConfigError::invalid("terrain.georef.epsg", self.epsg, &e.to_string()))?;
+            .map_err(|e| ConfigError::invalid("terrain.georef.epsg", self.epsg, e.to_string()))?;
         let origin_e = in_range(
             "terrain.georef.origin_easting_m",
             self.origin_easting_m,
@@ -101,13 +101,13 @@ impl RawGeoref {
             origin_northing_m: origin_n,
         };
         let conv = crate::geodesy::GeoConverter::new(&georef)
-            .map_err(|e| ConfigError::invalid("terrain.georef.epsg", self.epsg, &e.to_string()))?;
+            .map_err(|e| ConfigError::invalid("terrain.georef.epsg", self.epsg, e.to_string()))?;
         conv.to_wgs84(crate::geo::MapPoint { x_m: 0.0, y_m: 0.0 })
             .map_err(|e| {
                 ConfigError::invalid(
                     "terrain.georef",
                     format!("({origin_e}, {origin_n})"),
-                    &format!("the origin has no WGS84 position: {e}"),
+                    format!("the origin has no WGS84 position: {e}"),
                 )
             })?;
         Ok(georef)

@@ -53,12 +53,14 @@ for needed in ("params_file", "dem", "namespace"):
     check(needed in declared, f"launch argument {needed} is declared")
 
 # The overrides dict and the nodes.
-overrides = {}
+overrides, bridge_overrides = {}, {}
 for a in ast.walk(tree):
     if isinstance(a, ast.Assign) and isinstance(a.value, ast.Dict) and getattr(a.targets[0], "id", "") == "overrides":
         overrides = {const_str(k): v for k, v in zip(a.value.keys, a.value.values)}
+    if isinstance(a, ast.Assign) and isinstance(a.value, ast.Dict) and getattr(a.targets[0], "id", "") == "bridge_overrides":
+        bridge_overrides = {const_str(k): v for k, v in zip(a.value.keys, a.value.values)}
 nodes = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", "") == "Node"]
-check(len(nodes) == 2, f"two nodes are launched ({len(nodes)})")
+check(len(nodes) == 3, f"three nodes are launched, the bridge on with_bridge ({len(nodes)})")
 for n in nodes:
     kw = {k.arg: k.value for k in n.keywords}
     exe = kw.get("executable")
@@ -68,7 +70,8 @@ for n in nodes:
     check(name == exe_name, f"node name {name} matches its executable")
     check(name in params, f"config/params.yaml has a section for {name}")
     known = set(params.get("/**", {}).get("ros__parameters", {})) | set(params.get(name, {}).get("ros__parameters", {}))
-    for key in overrides:
+    extra = bridge_overrides if name == "mavlink_bridge" else {}
+    for key in list(overrides) + list(extra):
         check(key in known, f"{name}: parameter {key} set by the launch file is one the node reads")
     plist = kw.get("parameters")
     check(isinstance(plist, ast.List) and any(getattr(e, "id", "") == "params_file" for e in plist.elts),

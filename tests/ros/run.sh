@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The ROS 2 tests: builds the nodes, sets up the Python peer (tests/ros/setup_venv.sh), exports
-# the default scenario for the harness, and runs tests/ros/test_ros.py and the launch-file
-# check inside a private network namespace with only loopback (DDS never leaves the machine).
+# the default scenario for the harness, and runs tests/ros/test_ros.py, tests/ros/test_mavlink.py
+# (the MAVLink bridge against a pymavlink peer) and the launch-file check inside a private
+# network namespace with only loopback (DDS and MAVLink never leave the machine).
 # Needs root (unshare -n), as on the development machines and in CI.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -41,6 +42,9 @@ unshare -n bash -c '
     --export "$OUT/export" --msg-dir msg/msg --out "$OUT" ${DEM_EXPORT:+--dem-export $DEM_EXPORT} \
     --data-dir "${RISK_GUIDANCE_DATA_DIR:-$ROOT/../shared/data/dem}" \
     ${RISK_GUIDANCE_ROS_CASE:+--case $RISK_GUIDANCE_ROS_CASE}
+  echo "== mavlink_bridge against a pymavlink ArduPlane / PX4 peer (loopback UDP)"
+  (cd tests/ros && "$VENV/bin/python" -u test_mavlink.py --bin-dir "$ROOT/target/release" \
+    --params "$ROOT/config/params.yaml" --export "$OUT/export" --out "$OUT/mavlink")
   echo "== clean shutdown: SIGINT and SIGTERM, 20 each, within 1 s"
   tests/ros/signals.sh target/release config/params.yaml
 '

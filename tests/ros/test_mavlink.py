@@ -16,7 +16,7 @@ Cases:
           timeout and no setpoint sent while lost, recovery, a stale command stops the
           setpoints, a non-GUIDED mode is not commanded, a NaN command is rejected by name.
   px4     the bridge with autopilot px4: SET_POSITION_TARGET_GLOBAL_INT streamed at > 2 Hz
-          (wall), position-only mask, the target on the commanded arc (pyproj).
+          (wall) in PX4's fixed-wing path form, the path being the commanded arc.
 """
 
 import argparse
@@ -111,6 +111,7 @@ class ArduPlane:
                        "SET_POSITION_TARGET_GLOBAL_INT": 0}
         self.log = []  # (wall, type, msg)
         self.silent_log = []  # what arrived while silent
+        self.headings = []  # param3 (acceleration limit) of every heading command, in order
         self.sent = []  # (lat_q, lon_q, alt, course_deg) of recent GLOBAL_POSITION_INT
 
     def ms(self):
@@ -147,6 +148,7 @@ class ArduPlane:
             res = ML.MAV_RESULT_FAILED
         elif c.command == ML.MAV_CMD_GUIDED_CHANGE_HEADING:
             self.counts["heading"] += 1
+            self.headings.append(c.param3)
             if not (0.0 <= c.param2 < 360.0) or int(c.param1) != ML.HEADING_TYPE_COURSE_OVER_GROUND:
                 res = ML.MAV_RESULT_DENIED
             else:
@@ -198,9 +200,10 @@ class ArduPlane:
                                             int(round(math.degrees(self.course) * 100)) % 36000)
         self.m.mav.attitude_send(self.ms(), 0.0, 0.0, wrap(self.course), 0.0, 0.0, self.turn)
         vq = (round(vn * 100) / 100, round(ve * 100) / 100)
-        self.sent.append((lat_q * 1e-7, lon_q * 1e-7, round(self.alt * 1000) / 1000,
-                          math.degrees(math.atan2(vq[1], vq[0])) % 360.0, math.hypot(*vq)))
-        del self.sent[:-50]
+        la, lo = lat_q * 1e-7, lon_q * 1e-7
+        self.sent.append((la, lo, round(self.alt * 1000) / 1000,
+                          math.degrees(math.atan2(vq[1], vq[0])) % 360.0, math.hypot(*vq),
+                          self.geo.to_map(la, lo)))
 
 
 class Probe(Node):
@@ -270,8 +273,7 @@ def geodesy_errors(geo, odoms, sent):
     for o in odoms:
         x, y = o.pose.pose.position.x, o.pose.pose.position.y
         best = None
-        for (lat, lon, alt, course, v) in sent:
-            ex, ey = geo.to_map(lat, lon)
+        for (lat, lon, alt, course, v, (ex, ey)) in sent:
             d = math.hypot(ex - x, ey - y)
             if best is None or d < best[0]:
                 best = (d, lat, lon, course, v)
@@ -323,7 +325,10 @@ def case_flight(args, world, geo, out):
         t0 = last = time.monotonic()
         while not pred():
             if time.monotonic() - t0 > timeout:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what} at t={t:.1f}")
+                raise AssertionError(
+                    f"timed out after {timeout} s waiting for {what} at t={t:.1f} ({len(h.cmds)} commands, last "
+                    f"stamped {secs(h.cmds[-1].stamp) if h.cmds else None}, {ac.counts['heading']} heading commands, "
+                    f"bridge: {bs[-1].reason if bs else None!r})")
             h.spin_for(0.01)
             ac.poll()
             if time.monotonic() - last > 0.1:
@@ -339,15 +344,26 @@ def case_flight(args, world, geo, out):
         hold(lambda: len(h.refs) > 0 and any(s.link == BridgeStatus.LINK_UP for s in bs), 120,
              "the first reference path and the bridge's link")
         wall0 = time.monotonic()
-        last_cmd_stamp = None
+        consumed = [0]  # heading COMMAND_INTs matched to GuidanceCommands so far
+
+        def delivered(c):
+            """The heading COMMAND_INT that carries command `c` has reached the aircraft (matched
+            in order by its acceleration limit v |omega|, as the bridge forms it)."""
+            want = c.ground_speed_m_s * abs(c.heading_rate_rad_s)
+            for i in range(consumed[0], len(ac.headings)):
+                if abs(ac.headings[i] - want) <= 1e-3 * max(1.0, want):
+                    consumed[0] = i + 1
+                    return True
+            return False
+
         while t < 900.0:
-            if last_cmd_stamp is None or t >= last_cmd_stamp + period - 1e-6:
-                n, k = len(h.cmds), ac.counts["heading"]
-                held = hold(lambda: len(h.cmds) > n and secs(h.cmds[-1].stamp) >= t - period + 1e-6
-                            and ac.counts["heading"] > k, 40.0, "a guidance command through MAVLink")
-                holds.append(held)
-                wall0 += held
-                last_cmd_stamp = secs(h.cmds[-1].stamp)
+            last = h.cmds[-1] if h.cmds else None
+            if last is None or t >= secs(last.stamp) + period - 1e-6:
+                n = len(h.cmds)
+                held = hold(lambda: len(h.cmds) > n and secs(h.cmds[-1].stamp) >= t - period + 1e-6,
+                            40.0, "a guidance command")
+                holds.append(held + hold(lambda: delivered(h.cmds[-1]), 40.0, "its COMMAND_INT over MAVLink"))
+                wall0 += holds[-1]
             ac.step(dt)
             t = round(t + dt, 6)
             x, y, hh, yaw = pos()
@@ -511,23 +527,27 @@ def case_px4(args, world, geo, out):
         check(rate > 2.0, f"setpoints streamed at > 2 Hz wall ({rate:.1f} Hz)")
         tgts = [m for (_, ty, m) in ac.log if ty == "SET_POSITION_TARGET_GLOBAL_INT"]
         last = tgts[-1]
-        check(last.type_mask == 0b110111111000 and last.coordinate_frame == ML.MAV_FRAME_GLOBAL,
-              f"position-only type_mask, MAV_FRAME_GLOBAL ({last.type_mask:#x}, frame {last.coordinate_frame})")
-        # The target from the report the bridge last saw: arc of the command over 4.5 s (pyproj).
-        errs = []
-        for (la, lo, al, crs, vv) in ac.sent[-10:]:
-            x0, y0 = geo.to_map(la, lo)
-            yaw, _ = geo.course_to_map(la, lo, crs)
-            tau = 4.5
-            r = v / w
-            x1 = x0 + r * (math.sin(yaw + w * tau) - math.sin(yaw))
-            y1 = y0 - r * (math.cos(yaw + w * tau) - math.cos(yaw))
-            tx, ty = geo.to_map(last.lat_int * 1e-7, last.lon_int * 1e-7)
-            errs.append((math.hypot(tx - x1, ty - y1), abs(last.alt - (al + climb * tau))))
-        best = min(errs)
-        check(best[0] < 0.5 and best[1] < 0.01,
-              f"the target lies on the commanded arc at the look-ahead ({best[0]:.3f} m, altitude {best[1]:.4f} m off)")
-        res = {"stream_hz": round(rate, 2), "target_error_m": round(best[0], 4)}
+        # PX4's fixed-wing path form: position + horizontal velocity + acceleration used;
+        # vz, az, yaw, yaw rate ignored; MAV_FRAME_GLOBAL_INT.
+        check(last.type_mask == 32 | 256 | 1024 | 2048 and last.coordinate_frame == ML.MAV_FRAME_GLOBAL_INT,
+              f"path type_mask, MAV_FRAME_GLOBAL_INT ({last.type_mask}, frame {last.coordinate_frame})")
+        # Against the report the bridge last saw (the peer does not move here): the path starts
+        # at the aircraft, tangent to its course, curvature |omega| / v towards the turn's
+        # centre, altitude after the 4.5 s look-ahead.
+        la, lo, al, crs, vv, _ = ac.sent[-1]
+        c = math.radians(crs)
+        v_err = math.hypot(last.vx - v * math.cos(c), last.vy - v * math.sin(c))
+        a_exp = (v * w * math.sin(c), -v * w * math.cos(c))
+        a_err = math.hypot(last.afx - a_exp[0], last.afy - a_exp[1])
+        # The centre of a clockwise (omega < 0) turn is to the right of the course.
+        right = (math.cos(c + math.pi / 2), math.sin(c + math.pi / 2))
+        towards_centre = (last.afx * right[0] + last.afy * right[1]) * (1 if w < 0 else -1) > 0
+        p_err = max(abs(last.lat_int - round(la * 1e7)), abs(last.lon_int - round(lo * 1e7)))
+        alt_err = abs(last.alt - (al + climb * 4.5))
+        check(p_err <= 1 and v_err < 1e-3 and a_err < 1e-3 and towards_centre and alt_err < 0.01,
+              f"the path is the commanded arc: at the aircraft ({p_err} e-7 deg), tangent ({v_err:.2e} m/s), "
+              f"curvature v|omega| towards the centre ({a_err:.2e} m/s^2), altitude after 4.5 s ({alt_err:.4f} m)")
+        res = {"stream_hz": round(rate, 2), "velocity_error_m_s": v_err, "acceleration_error_m_s2": a_err}
     finally:
         code = procs.stop_all()
         pr.destroy_node()
