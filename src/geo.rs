@@ -17,6 +17,16 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// Metres per degree of latitude and of longitude at `lat_deg` (the series of the WGS84
+/// ellipsoid used by `terrain::geotiff` to resample geographic DEMs and by `geodesy` to invert
+/// that grid).
+pub fn metres_per_degree(lat_deg: f64) -> (f64, f64) {
+    let p = lat_deg.to_radians();
+    let m_lat = 111_132.954 - 559.822 * (2.0 * p).cos() + 1.175 * (4.0 * p).cos();
+    let m_lon = 111_412.84 * p.cos() - 93.5 * (3.0 * p).cos();
+    (m_lat, m_lon)
+}
+
 /// A point in continuous grid coordinates (cell units; row southwards, column eastwards).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct GridPoint {

@@ -6,7 +6,7 @@
 //!   Map = CRS − origin ([`Georef`]).
 //! * A geographic DEM resampled to a local metric grid ([`CrsKind::LocalFromGeographic`]) is
 //!   inverted exactly as `terrain::geotiff` built it: constant metres per degree at the tangent
-//!   point ([`metres_per_degree`]).
+//!   point ([`crate::geo::metres_per_degree`]).
 //! * Synthetic terrain without a georeference has no place on the Earth: [`GeoError::NoCrs`].
 //!
 //! Directions: the map's north (grid north) is not true north away from a projection's central
@@ -20,7 +20,7 @@
 use nalgebra::{Matrix2, Vector2};
 use proj4rs::proj::Proj;
 
-use crate::geo::{CrsKind, Georef, MapPoint, wrap_angle};
+use crate::geo::{CrsKind, Georef, MapPoint, metres_per_degree, wrap_angle};
 
 /// WGS84 semi-major axis [m].
 const WGS84_A_M: f64 = 6_378_137.0;
@@ -59,15 +59,6 @@ pub enum GeoError {
     /// The projection failed.
     #[error("projection failed: {0}")]
     Projection(String),
-}
-
-/// Metres per degree of latitude and of longitude at `lat_deg` (the series of the WGS84
-/// ellipsoid used by `terrain::geotiff` to resample geographic DEMs).
-pub fn metres_per_degree(lat_deg: f64) -> (f64, f64) {
-    let p = lat_deg.to_radians();
-    let m_lat = 111_132.954 - 559.822 * (2.0 * p).cos() + 1.175 * (4.0 * p).cos();
-    let m_lon = 111_412.84 * p.cos() - 93.5 * (3.0 * p).cos();
-    (m_lat, m_lon)
 }
 
 /// The proj string of an EPSG code, checked to be a projected CRS in metres.

@@ -9,10 +9,12 @@ use std::path::Path;
 const LAYERS: &[(&str, u32)] = &[
     ("config", 0),
     ("geo", 0),
+    ("geodesy", 1),
     ("terrain", 1),
     ("rcs", 1),
     ("radar", 2),
     ("kinematics", 2),
+    ("autopilot", 2),
     ("certify", 3),
     ("planner", 4),
     ("mpc", 5),

@@ -63,7 +63,7 @@ pub struct ScenarioExport {
 pub struct GeorefExport {
     /// `projected` (CRS by EPSG code), `local_from_geographic` (a geographic DEM resampled to
     /// a local grid: easting = (lon − lon0)·m_lon(lat0), northing = (lat − lat0)·m_lat(lat0),
-    /// `geodesy::metres_per_degree`), or `none` (synthetic terrain without `terrain.georef`).
+    /// `geo::metres_per_degree`), or `none` (synthetic terrain without `terrain.georef`).
     pub kind: &'static str,
     /// EPSG code of the CRS (`terrain.tif` carries it too); for a local grid, of its source.
     pub epsg: Option<u32>,

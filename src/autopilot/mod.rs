@@ -1,5 +1,5 @@
 //! The autopilot link's numerics (no transport): what `mavlink_bridge` sends an autopilot for
-//! each [`GuidanceCommand`](crate::ros::GuidanceCommand), how it turns MAVLink telemetry into a
+//! each `GuidanceCommand` (the MPC's message), how it turns MAVLink telemetry into a
 //! map-frame state, and when the link counts as lost.
 //!
 //! * [`setpoints`]: a command (ENU heading rate, climb rate, ground speed) becomes

@@ -23,7 +23,9 @@ use risk_guidance::ros::convert::{
     track_status, tracks_from_msg,
 };
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
-use risk_guidance::ros::{Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray, ReferencePath};
+use risk_guidance::ros::{
+    NavSatFix, Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray, ReferencePath,
+};
 use risk_guidance::sim::Scenario;
 
 type Finished = (PlanJob, Result<PlanOutcome, PlanError>, f64);
@@ -71,7 +73,22 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     // latched goal is recovered after a restart). Duplicates are ignored.
     let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", reliable(10))?;
     let goal_latched_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", latched())?;
+    let origin_pub = publisher::<NavSatFix>(&mut node, &setup, "map_origin", latched())?;
     spawn_spinner(&mut node)?;
+    // Where `map` lies on the Earth, for every program that needs WGS84 (latched).
+    match risk_guidance::geodesy::GeoConverter::new(model.terrain.georef()).and_then(|g| {
+        risk_guidance::ros::convert::map_origin(&g, clock.now().unwrap_or(0.0), &p.common.frame_id)
+    }) {
+        Ok(o) => {
+            log::info!(
+                "map origin: {:.7} N, {:.7} E (WGS84)",
+                o.latitude,
+                o.longitude
+            );
+            send(&origin_pub, "map_origin", o).await;
+        }
+        Err(e) => log::info!("map_origin not published: {e}"),
+    }
 
     let mut core = PlannerCore::new(p.clone());
     let mut gate = TrackGate::new(p.tracks);

@@ -13,7 +13,7 @@ use mavlink::dialects::ardupilotmega::{
 
 use super::convert::header;
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
-use super::{BridgeStatus, GuidanceCommand, NavSatFix, NavSatStatus, Odometry};
+use super::{BridgeStatus, GuidanceCommand, NavSatFix, Odometry};
 use super::{Point, Pose, Quaternion};
 use crate::autopilot::AutopilotKind;
 use crate::autopilot::link::{LinkEvent, LinkMonitor, LinkState};
@@ -21,7 +21,6 @@ use crate::autopilot::setpoints::{
     RateCommand, ardupilot_messages, guided_targets, px4_message, px4_path_setpoint,
 };
 use crate::autopilot::telemetry::{PositionReport, to_map_state};
-use crate::geo::MapPoint;
 use crate::geodesy::{GeoConverter, GeoError};
 use crate::sim::Scenario;
 
@@ -192,20 +191,7 @@ impl BridgeCore {
 
     /// The WGS84 position of the map origin, latched on `map_origin`.
     pub fn map_origin(&self, stamp_s: f64) -> Result<NavSatFix, GeoError> {
-        let (lat, lon) = self.geo.to_wgs84(MapPoint { x_m: 0.0, y_m: 0.0 })?;
-        Ok(NavSatFix {
-            header: header(stamp_s, &self.p.common.frame_id),
-            status: NavSatStatus {
-                status: 0,
-                service: 0,
-            },
-            latitude: lat,
-            longitude: lon,
-            altitude: 0.0,
-            position_covariance: [0.0; 9],
-            // COVARIANCE_TYPE_UNKNOWN: the origin is a definition, not a measurement.
-            position_covariance_type: 0,
-        })
+        super::convert::map_origin(&self.geo, stamp_s, &self.p.common.frame_id)
     }
 
     /// The bridge's own heartbeat (an onboard controller, no autopilot).

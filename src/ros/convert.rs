@@ -59,6 +59,29 @@ pub fn header(t_s: f64, frame_id: &str) -> Header {
     }
 }
 
+/// The WGS84 position of the map origin as a `sensor_msgs/NavSatFix` (status fix, altitude 0,
+/// covariance unknown: the origin is a definition, not a measurement), for the latched
+/// `map_origin` topic.
+pub fn map_origin(
+    geo: &crate::geodesy::GeoConverter,
+    stamp_s: f64,
+    frame_id: &str,
+) -> Result<super::NavSatFix, crate::geodesy::GeoError> {
+    let (lat, lon) = geo.to_wgs84(crate::geo::MapPoint { x_m: 0.0, y_m: 0.0 })?;
+    Ok(super::NavSatFix {
+        header: header(stamp_s, frame_id),
+        status: super::NavSatStatus {
+            status: 0,
+            service: 0,
+        },
+        latitude: lat,
+        longitude: lon,
+        altitude: 0.0,
+        position_covariance: [0.0; 9],
+        position_covariance_type: 0,
+    })
+}
+
 fn check_frame(topic: &str, field: &str, got: &str, frame: &str) -> Result<(), InputError> {
     if got.is_empty() || got == frame || got.trim_start_matches('/') == frame {
         Ok(())

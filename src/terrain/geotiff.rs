@@ -23,8 +23,7 @@ use tiff::tags::Tag;
 
 use super::Terrain;
 use super::nodata;
-use crate::geo::{CrsKind, Georef};
-use crate::geodesy::metres_per_degree;
+use crate::geo::{CrsKind, Georef, metres_per_degree};
 
 /// Errors from reading or validating a DEM.
 #[derive(Debug, thiserror::Error)]
