@@ -72,7 +72,7 @@ fn commands_go_out_only_with_a_live_guided_link_and_are_retried_until_acknowledg
     let geo = GeoConverter::new(model.terrain.georef()).unwrap();
     let mut b = BridgeCore::new(p, model.terrain.georef()).unwrap();
     // GIVEN no autopilot yet WHEN a command arrives THEN nothing is sent, and the status says why.
-    let out = b.on_command(&command(0.05), 0.0);
+    let out = b.on_command(&command(0.05), 0.0, 0.0);
     assert_eq!(count_commands(&out.mavlink), 0);
     let st = b.status(0.0, 0.0);
     assert_eq!(st.link, BridgeStatus::LINK_WAITING);
@@ -82,7 +82,7 @@ fn commands_go_out_only_with_a_live_guided_link_and_are_retried_until_acknowledg
         st.reason
     );
     // The bridge's own heartbeat goes out regardless.
-    let out = b.tick(0.1);
+    let out = b.tick(0.1, 0.0);
     assert!(matches!(out.mavlink[0], MavMessage::HEARTBEAT(_)));
     // GIVEN a GUIDED autopilot with a fix WHEN a command arrives THEN heading, altitude, speed.
     b.on_mavlink(AP, &heartbeat(15), 0.2, 0.0);
@@ -91,7 +91,7 @@ fn commands_go_out_only_with_a_live_guided_link_and_are_retried_until_acknowledg
         .odometry
         .unwrap();
     assert!((odom.pose.pose.position.x - 5000.0).abs() < 0.02);
-    let out = b.on_command(&command(0.05), 0.4);
+    let out = b.on_command(&command(0.05), 0.4, 0.0);
     let cmds: Vec<MavCmd> = out
         .mavlink
         .iter()
@@ -120,10 +120,10 @@ fn commands_go_out_only_with_a_live_guided_link_and_are_retried_until_acknowledg
         b.on_mavlink(AP, &ack, 0.5, 0.0);
     }
     b.on_mavlink(AP, &heartbeat(15), 1.0, 0.0);
-    assert_eq!(count_commands(&b.tick(1.0).mavlink), 1);
+    assert_eq!(count_commands(&b.tick(1.0, 0.0).mavlink), 1);
     b.on_mavlink(AP, &heartbeat(15), 1.6, 0.0);
-    assert_eq!(count_commands(&b.tick(1.6).mavlink), 1);
-    let out = b.tick(2.2);
+    assert_eq!(count_commands(&b.tick(1.6, 0.0).mavlink), 1);
+    let out = b.tick(2.2, 0.0);
     assert_eq!(count_commands(&out.mavlink), 0);
     assert!(
         b.status(2.2, 0.0).reason.contains("no COMMAND_ACK"),
@@ -131,7 +131,7 @@ fn commands_go_out_only_with_a_live_guided_link_and_are_retried_until_acknowledg
         b.status(2.2, 0.0).reason
     );
     // A refusal is shown.
-    b.on_command(&command(0.0), 2.3);
+    b.on_command(&command(0.0), 2.3, 0.0);
     let nack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
         command: MavCmd::MAV_CMD_GUIDED_CHANGE_SPEED,
         result: MavResult::MAV_RESULT_DENIED,
@@ -141,25 +141,25 @@ fn commands_go_out_only_with_a_live_guided_link_and_are_retried_until_acknowledg
     assert_eq!(st.acks_rejected, 1);
     assert!(st.reason.contains("refused"), "{}", st.reason);
     // GIVEN the heartbeats stop WHEN the timeout (3 s) passes THEN lost, and nothing is sent.
-    b.tick(4.0);
+    b.tick(4.0, 0.0);
     assert_eq!(b.status(4.0, 0.0).link, BridgeStatus::LINK_UP);
-    let out = b.tick(4.7);
+    let out = b.tick(4.7, 0.0);
     assert!(out.log.iter().any(|(w, l)| *w && l.contains("link lost")));
     assert_eq!(b.status(4.7, 0.0).link, BridgeStatus::LINK_LOST);
     assert_eq!(
-        count_commands(&b.on_command(&command(0.02), 4.8).mavlink),
+        count_commands(&b.on_command(&command(0.02), 4.8, 0.0).mavlink),
         0
     );
     // ... until a heartbeat returns.
     b.on_mavlink(AP, &heartbeat(15), 6.0, 0.0);
     assert_eq!(
-        count_commands(&b.on_command(&command(0.02), 6.1).mavlink),
+        count_commands(&b.on_command(&command(0.02), 6.1, 0.0).mavlink),
         3
     );
     // A heartbeat of another mode (RTL) stops the commands; a GCS heartbeat does not count.
     b.on_mavlink(AP, &heartbeat(11), 6.5, 0.0);
     assert_eq!(
-        count_commands(&b.on_command(&command(0.02), 6.6).mavlink),
+        count_commands(&b.on_command(&command(0.02), 6.6, 0.0).mavlink),
         0
     );
     let gcs = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
@@ -171,7 +171,7 @@ fn commands_go_out_only_with_a_live_guided_link_and_are_retried_until_acknowledg
     });
     b.on_mavlink((255, 190), &gcs, 6.7, 0.0);
     assert_eq!(
-        count_commands(&b.on_command(&command(0.02), 6.8).mavlink),
+        count_commands(&b.on_command(&command(0.02), 6.8, 0.0).mavlink),
         0
     );
 }
@@ -183,7 +183,7 @@ fn bad_commands_and_reports_are_refused_by_name_and_change_nothing() {
     let mut b = BridgeCore::new(p, model.terrain.georef()).unwrap();
     b.on_mavlink(AP, &heartbeat(15), 0.0, 0.0);
     b.on_mavlink(AP, &report(&geo, 5000.0, 6000.0), 0.0, 0.0);
-    let out = b.on_command(&command(f64::NAN), 0.1);
+    let out = b.on_command(&command(f64::NAN), 0.1, 0.0);
     assert_eq!(count_commands(&out.mavlink), 0);
     let st = b.status(0.1, 0.0);
     assert!(
@@ -202,6 +202,61 @@ fn bad_commands_and_reports_are_refused_by_name_and_change_nothing() {
     let st = b.status(0.2, 0.0);
     assert_eq!(st.telemetry_rejected, 1);
     assert!(st.reason.contains("no position fix"), "{}", st.reason);
+}
+
+#[test]
+fn valid_until_bounds_the_targets_and_ends_the_command() {
+    use risk_guidance::ros::Time;
+    let (p, model) = params(&[]).unwrap();
+    let geo = GeoConverter::new(model.terrain.georef()).unwrap();
+    let mut b = BridgeCore::new(p, model.terrain.georef()).unwrap();
+    b.on_mavlink(AP, &heartbeat(15), 0.0, 100.0);
+    b.on_mavlink(AP, &report(&geo, 5000.0, 6000.0), 0.0, 100.0);
+    let heading_target = |out: &risk_guidance::ros::bridge_core::BridgeOutput| {
+        out.mavlink.iter().find_map(|m| match m {
+            MavMessage::COMMAND_INT(c) if c.command == MavCmd::MAV_CMD_GUIDED_CHANGE_HEADING => {
+                Some(f64::from(c.param2))
+            }
+            _ => None,
+        })
+    };
+    // GIVEN a command valid for 2 s more (less than the 4.5 s look-ahead) WHEN sent THEN the
+    // heading target turns 0.1 rad/s for 2 s only (course 90 deg east, ENU +ω lowers it).
+    let mut c = command(0.1);
+    c.valid_until = Time {
+        sec: 102,
+        nanosec: 0,
+    };
+    let out = b.on_command(&c, 0.1, 100.0);
+    let h = heading_target(&out).unwrap();
+    // The map's grid north is within a degree of true north here: compare the turn only.
+    let mut c0 = command(0.0);
+    c0.valid_until = Time {
+        sec: 102,
+        nanosec: 0,
+    };
+    let h0 = heading_target(&b.on_command(&c0, 0.2, 100.0)).unwrap();
+    assert!(((h0 - h) - 0.2f64.to_degrees()).abs() < 1e-3, "{h0} - {h}");
+    // After valid_until the setpoints stop and the status says why.
+    b.on_mavlink(AP, &heartbeat(15), 0.5, 102.5);
+    let st = b.status(0.5, 102.5);
+    assert!(
+        !st.commanding && st.reason.contains("expired"),
+        "{}",
+        st.reason
+    );
+    // A command already expired on arrival is refused by name and changes nothing.
+    let mut old = command(0.3);
+    old.valid_until = Time {
+        sec: 101,
+        nanosec: 0,
+    };
+    assert_eq!(count_commands(&b.on_command(&old, 0.6, 102.5).mavlink), 0);
+    assert!(
+        b.status(0.6, 102.5)
+            .reason
+            .contains("guidance_command.valid_until")
+    );
 }
 
 #[test]

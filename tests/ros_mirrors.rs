@@ -118,6 +118,11 @@ fn every_msg_file_has_a_mirror_and_constants_match() {
         ("MODE_NORMAL", GuidanceCommand::MODE_NORMAL as u64),
         ("MODE_STALL", GuidanceCommand::MODE_STALL as u64),
         ("MODE_FALLBACK", GuidanceCommand::MODE_FALLBACK as u64),
+        (
+            "MODE_GOAL_REACHED",
+            GuidanceCommand::MODE_GOAL_REACHED as u64,
+        ),
+        ("MODE_HOLD", GuidanceCommand::MODE_HOLD as u64),
     ];
     for (n, v) in want {
         assert!(
@@ -148,7 +153,7 @@ fn every_msg_file_has_a_mirror_and_constants_match() {
         );
     }
     let (_, c) = parse("MpcStatus");
-    assert_eq!(c.len(), 3);
+    assert_eq!(c.len(), 5);
     let (_, c) = parse("BridgeStatus");
     let want = [
         ("LINK_WAITING", BridgeStatus::LINK_WAITING),

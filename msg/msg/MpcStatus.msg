@@ -2,6 +2,8 @@
 uint8 MODE_NORMAL=0
 uint8 MODE_STALL=1
 uint8 MODE_FALLBACK=2
+uint8 MODE_GOAL_REACHED=3
+uint8 MODE_HOLD=4
 
 std_msgs/Header header
 uint32 candidates

@@ -174,7 +174,7 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); continue; }
             Some(m) = cmds.next() => match m {
                 Ok((msg, _)) => {
-                    let out = core.on_command(&msg, wall());
+                    let out = core.on_command(&msg, wall(), stamp(&clock));
                     core.count_sent(&out);
                     out
                 }
@@ -184,7 +184,7 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
                 let from = (u8::try_from(h.system_id).unwrap_or(0), h.component_id);
                 core.on_mavlink(from, &m, wall(), stamp(&clock))
             }
-            _ = tick.tick() => core.tick(wall()),
+            _ = tick.tick() => core.tick(wall(), stamp(&clock)),
         };
         log_out(&out);
         send_mavlink(&conn, &header, &mut seq, &out);

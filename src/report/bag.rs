@@ -536,6 +536,7 @@ pub fn write_trial_bag(
                 feasible: true,
                 min_margin: f64::NAN,
                 mode: GuidanceCommand::MODE_NORMAL,
+                valid_until: to_time(s.t_s + 1.5 * dt),
             };
             bag.write("/guidance_command", ns(s.t_s), &cmd)?;
         }

@@ -126,6 +126,16 @@ struct Pending {
     retries: u32,
 }
 
+/// The command in force.
+#[derive(Debug, Clone, Copy)]
+struct HeldCommand {
+    cmd: RateCommand,
+    /// Wall time of its arrival [s].
+    wall_s: f64,
+    /// Its `valid_until` on the node clock [s] (None: not stated).
+    valid_until_s: Option<f64>,
+}
+
 /// What handling an input produced.
 #[derive(Debug, Default)]
 pub struct BridgeOutput {
@@ -145,7 +155,9 @@ pub struct BridgeCore {
     geo: GeoConverter,
     link: LinkMonitor,
     target: Option<(u8, u8)>,
-    command: Option<(RateCommand, f64)>,
+    command: Option<HeldCommand>,
+    /// The node clock at the latest input [s] (for `valid_until`).
+    node_now_s: f64,
     report: Option<PositionReport>,
     attitude: Option<ATTITUDE_DATA>,
     course_rad: Option<f64>,
@@ -170,6 +182,7 @@ impl BridgeCore {
             geo,
             target,
             command: None,
+            node_now_s: f64::NEG_INFINITY,
             report: None,
             attitude: None,
             course_rad: None,
@@ -207,8 +220,19 @@ impl BridgeCore {
     }
 
     fn command_fresh(&self, wall_s: f64) -> bool {
-        self.command
-            .is_some_and(|(_, t)| wall_s - t <= self.p.command_timeout_s)
+        self.command.is_some_and(|c| {
+            wall_s - c.wall_s <= self.p.command_timeout_s
+                && c.valid_until_s.is_none_or(|v| self.node_now_s <= v)
+        })
+    }
+
+    /// The look-ahead for the command in force: `lookahead_s`, cut to what is left of its
+    /// validity (the targets run out when the command does).
+    fn lookahead_s(&self) -> f64 {
+        match self.command.and_then(|c| c.valid_until_s) {
+            Some(v) => self.p.lookahead_s.min(v - self.node_now_s).max(0.0),
+            None => self.p.lookahead_s,
+        }
     }
 
     fn commanding(&self, wall_s: f64) -> bool {
@@ -245,10 +269,17 @@ impl BridgeCore {
         }
         match self.command {
             None => "no guidance command yet".into(),
-            Some((_, t)) if wall_s - t > self.p.command_timeout_s => format!(
+            Some(c) if wall_s - c.wall_s > self.p.command_timeout_s => format!(
                 "last guidance command {:.1} s old (timeout {} s): setpoints stopped",
-                wall_s - t,
+                wall_s - c.wall_s,
                 self.p.command_timeout_s
+            ),
+            Some(HeldCommand {
+                valid_until_s: Some(v),
+                ..
+            }) if self.node_now_s > v => format!(
+                "guidance command expired (valid_until {v:.2} s, node clock {:.2} s): setpoints stopped",
+                self.node_now_s
             ),
             _ => String::new(),
         }
@@ -256,35 +287,34 @@ impl BridgeCore {
 
     /// The setpoints of the current command from the latest fix.
     fn setpoints(&mut self, wall_s: f64, out: &mut BridgeOutput) {
-        let (Some((cmd, _)), Some(r), Some(course), Some(target)) =
+        let (Some(HeldCommand { cmd, .. }), Some(r), Some(course), Some(target)) =
             (self.command, self.report, self.course_rad, self.target)
         else {
             return;
         };
         let fix = r.fix(course);
+        let tau = self.lookahead_s();
         match self.p.autopilot {
-            AutopilotKind::Ardupilot => {
-                match guided_targets(&cmd, &fix, &self.geo, self.p.lookahead_s) {
-                    Ok(t) => {
-                        for m in ardupilot_messages(&t, target) {
-                            if let MavMessage::COMMAND_INT(c) = &m {
-                                self.pending.retain(|(k, _)| *k != c.command);
-                                self.pending.push((
-                                    c.command,
-                                    Pending {
-                                        message: m.clone(),
-                                        sent_wall_s: wall_s,
-                                        retries: 0,
-                                    },
-                                ));
-                            }
-                            out.mavlink.push(m);
+            AutopilotKind::Ardupilot => match guided_targets(&cmd, &fix, &self.geo, tau) {
+                Ok(t) => {
+                    for m in ardupilot_messages(&t, target) {
+                        if let MavMessage::COMMAND_INT(c) = &m {
+                            self.pending.retain(|(k, _)| *k != c.command);
+                            self.pending.push((
+                                c.command,
+                                Pending {
+                                    message: m.clone(),
+                                    sent_wall_s: wall_s,
+                                    retries: 0,
+                                },
+                            ));
                         }
+                        out.mavlink.push(m);
                     }
-                    Err(e) => self.reject(wall_s, format!("setpoint not sent: {e}"), out),
                 }
-            }
-            AutopilotKind::Px4 => match px4_path_setpoint(&cmd, &fix, self.p.lookahead_s) {
+                Err(e) => self.reject(wall_s, format!("setpoint not sent: {e}"), out),
+            },
+            AutopilotKind::Px4 => match px4_path_setpoint(&cmd, &fix, tau) {
                 Ok(t) => {
                     out.mavlink.push(px4_message(&t, r.time_boot_ms, target));
                     self.last_stream_s = Some(wall_s);
@@ -304,9 +334,10 @@ impl BridgeCore {
         out.status_changed = true;
     }
 
-    /// A `GuidanceCommand` from the MPC.
-    pub fn on_command(&mut self, msg: &GuidanceCommand, wall_s: f64) -> BridgeOutput {
+    /// A `GuidanceCommand` from the MPC; `stamp_s` is the node clock.
+    pub fn on_command(&mut self, msg: &GuidanceCommand, wall_s: f64, stamp_s: f64) -> BridgeOutput {
         let mut out = BridgeOutput::default();
+        self.node_now_s = stamp_s;
         let cmd = RateCommand {
             heading_rate_rad_s: msg.heading_rate_rad_s,
             climb_rate_m_s: msg.climb_rate_m_s,
@@ -332,7 +363,25 @@ impl BridgeCore {
             );
             return out;
         }
-        self.command = Some((cmd, wall_s));
+        let valid_until_s = (msg.valid_until != super::Time::default())
+            .then(|| super::convert::time_s(&msg.valid_until));
+        if let Some(v) = valid_until_s
+            && v <= stamp_s
+        {
+            self.reject(
+                wall_s,
+                format!(
+                    "rejected guidance_command.valid_until = {v:.3} s: expired at arrival (node clock {stamp_s:.3} s)"
+                ),
+                &mut out,
+            );
+            return out;
+        }
+        self.command = Some(HeldCommand {
+            cmd,
+            wall_s,
+            valid_until_s,
+        });
         if self.commanding(wall_s) {
             self.setpoints(wall_s, &mut out);
         }
@@ -362,6 +411,7 @@ impl BridgeCore {
         stamp_s: f64,
     ) -> BridgeOutput {
         let mut out = BridgeOutput::default();
+        self.node_now_s = stamp_s;
         let from_autopilot = self.target.is_none_or(|t| t.0 == from.0);
         match msg {
             MavMessage::HEARTBEAT(h) => {
@@ -492,10 +542,11 @@ impl BridgeCore {
         }
     }
 
-    /// Periodic work at `wall_s`: own heartbeat, link timeout, ArduPilot retries, the PX4
+    /// Periodic work at `wall_s` (`stamp_s`: the node clock): own heartbeat, link timeout, ArduPilot retries, the PX4
     /// setpoint stream.
-    pub fn tick(&mut self, wall_s: f64) -> BridgeOutput {
+    pub fn tick(&mut self, wall_s: f64, stamp_s: f64) -> BridgeOutput {
         let mut out = BridgeOutput::default();
+        self.node_now_s = stamp_s;
         if self
             .last_heartbeat_sent_s
             .is_none_or(|t| wall_s - t >= self.p.heartbeat_period_s)
@@ -584,7 +635,7 @@ impl BridgeCore {
         s.heartbeat_age_s = self.link.heartbeat_age_s(wall_s).unwrap_or(-1.0);
         s.custom_mode = self.link.custom_mode().unwrap_or(0);
         s.commanding = self.commanding(wall_s);
-        s.command_age_s = self.command.map(|(_, t)| wall_s - t).unwrap_or(-1.0);
+        s.command_age_s = self.command.map(|c| wall_s - c.wall_s).unwrap_or(-1.0);
         s.link_losses = self.link.losses();
         // Why setpoints are not going out, then a rejection of the last REJECTION_SHOW_S.
         let mut parts = vec![self.why_not(wall_s)];

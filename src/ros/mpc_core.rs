@@ -97,6 +97,10 @@ impl MpcNodeParams {
     }
 }
 
+/// A command is valid for this many control periods after its stamp (`valid_until`): the
+/// next one is due after one, and one lost command is bridged.
+pub const COMMAND_VALID_PERIODS: f64 = 1.5;
+
 /// What one control period publishes.
 #[derive(Debug, Clone)]
 pub struct StepOutput {
@@ -196,7 +200,13 @@ impl MpcCore {
     /// [`safe_manoeuvre`] (a clear holding circle, a circle climbing until it clears, or a
     /// climb-out); without any state a climbing holding turn (the terrain cannot be checked).
     /// The reason says which.
-    fn safe(&mut self, now_s: f64, state: Option<UavState>, reason: String) -> StepOutput {
+    fn safe(
+        &mut self,
+        now_s: f64,
+        state: Option<UavState>,
+        reason: String,
+        mode: u8,
+    ) -> StepOutput {
         let lim = self.model.limits;
         let p = self.model.mpc;
         let frac = self.params.loiter_turn_fraction;
@@ -258,14 +268,14 @@ impl MpcCore {
                 predicted.push((s.r, s.c, s.h_asl_m));
             }
         }
-        let command = self.command(now_s, u, false, f64::NAN, MpcMode::Fallback);
+        let command = self.command(now_s, u, false, f64::NAN, mode);
         let status = MpcStatus {
             header: header(now_s, &self.params.common.frame_id),
             candidates: 0,
             feasible_count: 0,
             best_cost: f64::NAN,
             min_margin: f64::NAN,
-            mode: GuidanceCommand::MODE_FALLBACK,
+            mode,
             solve_time_s: 0.0,
             reason: format!("{reason}: {what}"),
             tracks: track_status(self.tracks.as_deref().unwrap_or(&[]), now_s),
@@ -304,7 +314,7 @@ impl MpcCore {
         u: Control,
         feasible: bool,
         margin: f64,
-        mode: MpcMode,
+        mode: u8,
     ) -> GuidanceCommand {
         GuidanceCommand {
             stamp: to_time(now_s),
@@ -314,7 +324,8 @@ impl MpcCore {
             ground_speed_m_s: self.model.limits.speed_mps,
             feasible,
             min_margin: margin,
-            mode: mode_code(mode),
+            mode,
+            valid_until: to_time(now_s + COMMAND_VALID_PERIODS * self.params.control_period_s),
         }
     }
 
@@ -364,7 +375,12 @@ impl MpcCore {
             notes.join("; ")
         };
         let Some((s, t)) = self.state else {
-            return self.safe(now_s, None, join(notes, "no UAV state yet".into()));
+            return self.safe(
+                now_s,
+                None,
+                join(notes, "no UAV state yet".into()),
+                GuidanceCommand::MODE_HOLD,
+            );
         };
         let age = now_s - t;
         // The state now: flown on with the command in force for the state's age.
@@ -399,6 +415,7 @@ impl MpcCore {
                         self.params.state_timeout_s
                     ),
                 ),
+                GuidanceCommand::MODE_HOLD,
             );
         }
         let Some(reference) = &self.reference else {
@@ -406,6 +423,7 @@ impl MpcCore {
                 now_s,
                 Some(state),
                 join(notes, "no reference path yet".into()),
+                GuidanceCommand::MODE_HOLD,
             );
         };
         let last = reference.points.last().unwrap();
@@ -419,6 +437,7 @@ impl MpcCore {
                     notes,
                     format!("goal reached ({to_goal:.0} m from the path's end)"),
                 ),
+                GuidanceCommand::MODE_GOAL_REACHED,
             );
         }
         let tracks: Vec<RadarTrack> = match &self.tracks {
@@ -455,7 +474,7 @@ impl MpcCore {
             out.control,
             out.feasible,
             out.status.min_margin,
-            out.status.mode,
+            mode_code(out.status.mode),
         );
         let status = MpcStatus {
             header: header(now_s, &self.params.common.frame_id),
@@ -496,8 +515,11 @@ mod tests {
     fn safe_behaviour_until_inputs_arrive_then_feasible_commands() {
         let (mut mpc, mut planner, model) = cores();
         let o = mpc.step(0.0);
-        assert_eq!(o.command.mode, GuidanceCommand::MODE_FALLBACK);
+        assert_eq!(o.command.mode, GuidanceCommand::MODE_HOLD);
+        assert_eq!(o.status.mode, GuidanceCommand::MODE_HOLD);
         assert!(!o.command.feasible && o.status.reason.contains("no UAV state"));
+        // Valid for 1.5 control periods (3 s by default).
+        assert_eq!(o.command.valid_until, to_time(4.5));
         mpc.on_state(model.start, 0.0);
         let o = mpc.step(0.5);
         assert!(
@@ -506,15 +528,18 @@ mod tests {
             o.status.reason
         );
         assert_eq!(o.predicted.len(), 12);
+        assert_eq!(o.command.mode, GuidanceCommand::MODE_HOLD);
         // Stale state.
         let o = mpc.step(5.0);
         assert!(o.status.reason.contains("old"), "{}", o.status.reason);
+        assert_eq!(o.command.mode, GuidanceCommand::MODE_HOLD);
         // Plan with no radar known, then a normal update.
         planner.on_goal(model.goal);
         planner.on_state(model.start, 0.0);
         planner.on_tracks(Vec::new());
         let job = planner.poll(0.0, &model).unwrap();
         let plan = job.run(&model, &|| false).unwrap();
+        let end = *plan.path.points.last().unwrap();
         mpc.on_reference(plan.path);
         mpc.on_tracks(Vec::new());
         mpc.on_state(model.start, 0.0);
@@ -532,5 +557,20 @@ mod tests {
         // The note is reported once.
         mpc.on_state(model.start, 3.0);
         assert!(!mpc.step(3.0).status.reason.contains("rejected"));
+        // At the path's end: goal reached, a hold of its own mode.
+        let at_goal = UavState {
+            r: end.r,
+            c: end.c,
+            h_asl_m: end.h_asl_m,
+            ..model.start
+        };
+        mpc.on_state(at_goal, 6.0);
+        let o = mpc.step(6.0);
+        assert_eq!(o.command.mode, GuidanceCommand::MODE_GOAL_REACHED);
+        assert!(
+            o.status.reason.contains("goal reached"),
+            "{}",
+            o.status.reason
+        );
     }
 }

@@ -143,6 +143,8 @@ pub struct GuidanceCommand {
     pub min_margin: f64,
     /// `MODE_*`.
     pub mode: u8,
+    /// Not to be flown after this (zero: no limit stated).
+    pub valid_until: Time,
 }
 
 impl GuidanceCommand {
@@ -152,6 +154,10 @@ impl GuidanceCommand {
     pub const MODE_STALL: u8 = 1;
     /// Fallback (no feasible rollout).
     pub const MODE_FALLBACK: u8 = 2;
+    /// At the goal: a terrain-checked holding manoeuvre.
+    pub const MODE_GOAL_REACHED: u8 = 3;
+    /// No (fresh) state or no path: a terrain-checked hold.
+    pub const MODE_HOLD: u8 = 4;
 }
 
 impl RosMessage for GuidanceCommand {
@@ -164,6 +170,7 @@ impl RosMessage for GuidanceCommand {
         ("bool", "feasible"),
         ("float64", "min_margin"),
         ("uint8", "mode"),
+        ("builtin_interfaces/Time", "valid_until"),
     ];
 }
 

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import rclpy
-from risk_guidance_msgs.msg import PlanStatus, RadarTrack
+from risk_guidance_msgs.msg import GuidanceCommand, PlanStatus, RadarTrack
 
 sys.path.insert(0, str(Path(__file__).parent))
 from harness import (Flight, Harness, NodeProcs, Patrol, Recorder, radars_of, read_bag, route_margin,  # noqa: E402
@@ -196,6 +196,11 @@ def case_e2e(args, world, out):
           "bag values decode (first odometry x = the start)")
     check(rec.count.get("/guidance_command", 0) == rec.count.get("/mpc_status", -1),
           "one MpcStatus per GuidanceCommand received")
+    check(all(abs(secs(c.valid_until) - secs(c.stamp) - 1.5 * period) < 1e-6 for c in h.cmds),
+          f"every GuidanceCommand is valid for 1.5 control periods (valid_until - stamp = {1.5 * period} s)")
+    holds = [c for c in h.cmds if c.mode == GuidanceCommand.MODE_HOLD]
+    check(len(holds) > 0 and all(not c.feasible for c in holds),
+          f"the holds before the first path (and after the MPC restart) say MODE_HOLD ({len(holds)} commands)")
     if not args.external_nodes:
         pairs = list(zip(h.cmds, h.twists))
         check(len(h.twists) == len(h.cmds) and all(

@@ -153,7 +153,7 @@ def main():
                 return m
         return None
 
-    following = lambda m: m.mode != MpcStatus.MODE_FALLBACK  # noqa: E731
+    following = lambda m: m.mode in (MpcStatus.MODE_NORMAL, MpcStatus.MODE_STALL)  # noqa: E731
     rec_t = {}
     for key in ("mpc_restart", "mpc_in_cut"):
         if key in marks:
@@ -189,9 +189,9 @@ def main():
     check(rec_t.get("planner_restart_new_path_wall_s") is not None,
           "the planner killed with -9 came back with goal and tracks and published a path")
     check("restored" in marks, "the link was cut and restored")
-    check(len(in_cut) > 0 and all(m.mode == MpcStatus.MODE_FALLBACK and "no reference path" in m.reason
+    check(len(in_cut) > 0 and all(m.mode == MpcStatus.MODE_HOLD and "no reference path" in m.reason
                                   for m in in_cut),
-          f"during the cut the restarted MPC kept commanding a fallback that says why "
+          f"during the cut the restarted MPC kept commanding a terrain-safe hold (MODE_HOLD) that says why "
           f"({len(in_cut)} statuses: {in_cut[0].reason if in_cut else '-'})")
     check(rec_t.get("after_cut_path_following_wall_s") is not None,
           "after the cut the MPC took the latched path and followed it again")
