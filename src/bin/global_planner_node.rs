@@ -22,9 +22,11 @@ use risk_guidance::ros::convert::{
     TrackGate, goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry,
     track_status, tracks_from_msg,
 };
+use risk_guidance::ros::diagnostics;
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
 use risk_guidance::ros::{
-    NavSatFix, Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray, ReferencePath,
+    DiagnosticArray, NavSatFix, Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray,
+    ReferencePath,
 };
 use risk_guidance::sim::Scenario;
 
@@ -74,6 +76,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", reliable(10))?;
     let goal_latched_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", latched())?;
     let origin_pub = publisher::<NavSatFix>(&mut node, &setup, "map_origin", latched())?;
+    let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
     spawn_spinner(&mut node)?;
     // Where `map` lies on the Earth, for every program that needs WGS84 (latched).
     match risk_guidance::geodesy::GeoConverter::new(model.terrain.georef()).and_then(|g| {
@@ -95,6 +98,8 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     let (done_tx, mut done_rx) = tokio::sync::mpsc::unbounded_channel::<Finished>();
     let mut running: Option<(u64, Arc<AtomicBool>)> = None;
     let mut goal: Option<(f64, f64)> = None;
+    let mut last_plan: Option<PlanStatus> = None;
+    let mut last_diag = Instant::now() - Duration::from_secs(10);
     let mut last_blocked: Option<String> = None;
     let mut last_odom_warn = Instant::now() - Duration::from_secs(10);
     let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
@@ -171,7 +176,9 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
                         send(&ref_pub, "reference_path", reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame)).await;
                         let pts: Vec<(f64, f64, f64)> = o.path.points.iter().map(|q| (q.r, q.c, q.h_asl_m)).collect();
                         send(&path_pub, "plan", nav_path(&pts, &model.terrain, job.start_time_s, &frame)).await;
-                        send(&status_pub, "plan_status", PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::NONE, format!("plan #{}: {}", job.seq, job.reason), o.planning_time_s, o.expansions as u64) }).await;
+                        let st = PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::NONE, format!("plan #{}: {}", job.seq, job.reason), o.planning_time_s, o.expansions as u64) };
+                        last_plan = Some(st.clone());
+                        send(&status_pub, "plan_status", st).await;
                     }
                     Ok(_) | Err(PlanError::Cancelled) => {
                         send(&status_pub, "plan_status", status(now, &frame, PlanStatus::CANCELED, format!("plan #{} superseded by #{}", job.seq, core.latest_seq()), wall_s, 0)).await;
@@ -179,11 +186,23 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
                     Err(e) => {
                         log::warn!("plan #{} ({}) failed: {e}; the previous reference stays in force", job.seq, job.reason);
                         let exp = match &e { PlanError::NoValidPath { expansions } | PlanError::BudgetExhausted { expansions, .. } => *expansions as u64, _ => 0 };
-                        send(&status_pub, "plan_status", PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::code_of(&e), format!("plan #{} ({}): {e}", job.seq, job.reason), wall_s, exp) }).await;
+                        let st = PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::code_of(&e), format!("plan #{} ({}): {e}", job.seq, job.reason), wall_s, exp) };
+                        last_plan = Some(st.clone());
+                        send(&status_pub, "plan_status", st).await;
                     }
                 }
             }
             _ = tick.tick() => {}
+        }
+        if last_diag.elapsed() >= Duration::from_secs(1) {
+            last_diag = Instant::now();
+            let d = diagnostics::planner(&setup.name, last_plan.as_ref(), goal.is_some());
+            send(
+                &diag_pub,
+                "diagnostics",
+                diagnostics::array(stamp(&clock), vec![d]),
+            )
+            .await;
         }
         let Some(now) = clock.now() else { continue };
         if !blind_allowed && started.elapsed().as_secs_f64() >= p.startup_wait_s {

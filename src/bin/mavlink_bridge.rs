@@ -22,7 +22,8 @@ use mavlink::{MavConnection, MavHeader, MavlinkVersion};
 
 use node_common::*;
 use risk_guidance::ros::bridge_core::{BridgeCore, BridgeOutput, BridgeParams};
-use risk_guidance::ros::{BridgeStatus, GuidanceCommand, NavSatFix, Odometry};
+use risk_guidance::ros::diagnostics;
+use risk_guidance::ros::{BridgeStatus, DiagnosticArray, GuidanceCommand, NavSatFix, Odometry};
 
 type Conn = mavlink::Connection<MavMessage>;
 
@@ -145,6 +146,7 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
     let odom_pub = publisher::<Odometry>(&mut node, &setup, "odom", reliable(10))?;
     let status_pub = publisher::<BridgeStatus>(&mut node, &setup, "bridge_status", reliable(10))?;
     let origin_pub = publisher::<NavSatFix>(&mut node, &setup, "map_origin", latched())?;
+    let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
     let cmd_sub =
         subscription::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
     spawn_spinner(&mut node)?;
@@ -167,6 +169,7 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
     let mut shutdown = Shutdown::new()?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let mut last_status = f64::NEG_INFINITY;
+    let mut last_diag = f64::NEG_INFINITY;
     log::info!("mavlink_bridge ready");
     loop {
         let out = tokio::select! {
@@ -193,13 +196,19 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
         }
         let now = wall();
         if out.status_changed || now - last_status >= 1.0 {
+            let st = core.status(now, stamp(&clock));
+            if now - last_diag >= 1.0 {
+                last_diag = now;
+                let d = diagnostics::bridge(&setup.name, &st);
+                send(
+                    &diag_pub,
+                    "diagnostics",
+                    diagnostics::array(stamp(&clock), vec![d]),
+                )
+                .await;
+            }
             last_status = now;
-            send(
-                &status_pub,
-                "bridge_status",
-                core.status(now, stamp(&clock)),
-            )
-            .await;
+            send(&status_pub, "bridge_status", st).await;
         }
     }
     stop.store(true, std::sync::atomic::Ordering::Relaxed);

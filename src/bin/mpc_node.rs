@@ -19,9 +19,11 @@ use node_common::*;
 use risk_guidance::ros::convert::{
     TrackGate, nav_path, reference_from_msg, state_from_odometry, tracks_from_msg,
 };
+use risk_guidance::ros::diagnostics;
 use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
 use risk_guidance::ros::{
-    GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath, TwistStamped,
+    DiagnosticArray, GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath,
+    TwistStamped,
 };
 use risk_guidance::terrain::Terrain;
 
@@ -70,6 +72,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
         publisher::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
     let pred_pub = publisher::<Path>(&mut node, &setup, "predicted_path", reliable(1))?;
     let status_pub = publisher::<MpcStatus>(&mut node, &setup, "mpc_status", reliable(10))?;
+    let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
     let twist_pub = if p.publish_twist {
         Some(publisher::<TwistStamped>(
             &mut node,
@@ -92,6 +95,8 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
     let mut next: Option<f64> = None;
     let mut last_odom_warn = Instant::now() - Duration::from_secs(10);
     let mut last_reason = String::new();
+    let mut last_status: Option<MpcStatus> = None;
+    let mut last_diag = Instant::now() - Duration::from_secs(10);
     let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     let mut odom = pin!(odom_sub.async_stream());
     let mut tracks = pin!(tracks_sub.async_stream());
@@ -137,6 +142,19 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
             },
             _ = tick.tick() => {}
         }
+        if last_diag.elapsed() >= Duration::from_secs(1) {
+            last_diag = Instant::now();
+            let t = clock.now().unwrap_or(0.0);
+            let d = match &last_status {
+                Some(st) => diagnostics::mpc(&setup.name, st, core.input_ages(t)),
+                None => diagnostics::starting(
+                    &setup.name,
+                    "guidance",
+                    "no update yet: waiting for state, path and tracks",
+                ),
+            };
+            send(&diag_pub, "diagnostics", diagnostics::array(t, vec![d])).await;
+        }
         let Some(now) = clock.now() else { continue };
         if next.is_none() && !core.ready() && started.elapsed().as_secs_f64() < p.startup_wait_s {
             continue;
@@ -180,6 +198,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
         if let Some(tp) = &twist_pub {
             send(tp, "twist", out.twist).await;
         }
+        last_status = Some(out.status.clone());
         send(&status_pub, "mpc_status", out.status).await;
         if !out.predicted.is_empty() {
             send(

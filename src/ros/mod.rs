@@ -9,6 +9,7 @@
 pub mod args;
 pub mod bridge_core;
 pub mod convert;
+pub mod diagnostics;
 pub mod mpc_core;
 mod msgs;
 pub mod params;

@@ -179,6 +179,17 @@ impl MpcCore {
         self.mpc.reset_tracking();
     }
 
+    /// Ages at `now_s` of the state (by its stamp) and of the oldest track (by observation).
+    pub fn input_ages(&self, now_s: f64) -> super::diagnostics::InputAges {
+        super::diagnostics::InputAges {
+            state_s: self.state.as_ref().map(|(_, t)| now_s - t),
+            tracks_s: self
+                .tracks
+                .as_ref()
+                .and_then(|v| v.iter().map(|t| now_s - t.track.t_obs_s).reduce(f64::max)),
+        }
+    }
+
     /// Whether state, reference path and tracks have all been received.
     pub fn ready(&self) -> bool {
         self.state.is_some() && self.reference.is_some() && self.tracks.is_some()

@@ -209,6 +209,50 @@ pub struct NavSatFix {
     pub position_covariance_type: u8,
 }
 
+/// `diagnostic_msgs/KeyValue`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct KeyValue {
+    /// Key.
+    pub key: String,
+    /// Value (text).
+    pub value: String,
+}
+
+/// `diagnostic_msgs/DiagnosticStatus`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    /// `OK` 0, `WARN` 1, `ERROR` 2, `STALE` 3.
+    pub level: u8,
+    /// `node: component`.
+    pub name: String,
+    /// One line: the state.
+    pub message: String,
+    /// What the status is about.
+    pub hardware_id: String,
+    /// Figures.
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    /// Level OK.
+    pub const OK: u8 = 0;
+    /// Level WARN.
+    pub const WARN: u8 = 1;
+    /// Level ERROR.
+    pub const ERROR: u8 = 2;
+    /// Level STALE.
+    pub const STALE: u8 = 3;
+}
+
+/// `diagnostic_msgs/DiagnosticArray` (published on `/diagnostics`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    /// Header.
+    pub header: Header,
+    /// One status per component.
+    pub status: Vec<DiagnosticStatus>,
+}
+
 macro_rules! ros_type {
     ($t:ty, $name:literal, [$(($ft:literal, $fnm:literal)),* $(,)?]) => {
         impl RosMessage for $t {
@@ -282,6 +326,30 @@ ros_type!(
         ("float64", "altitude"),
         ("float64[9]", "position_covariance"),
         ("uint8", "position_covariance_type"),
+    ]
+);
+ros_type!(
+    KeyValue,
+    "diagnostic_msgs/KeyValue",
+    [("string", "key"), ("string", "value")]
+);
+ros_type!(
+    DiagnosticStatus,
+    "diagnostic_msgs/DiagnosticStatus",
+    [
+        ("byte", "level"),
+        ("string", "name"),
+        ("string", "message"),
+        ("string", "hardware_id"),
+        ("KeyValue[]", "values"),
+    ]
+);
+ros_type!(
+    DiagnosticArray,
+    "diagnostic_msgs/DiagnosticArray",
+    [
+        ("std_msgs/Header", "header"),
+        ("DiagnosticStatus[]", "status")
     ]
 );
 ros_type!(

@@ -36,6 +36,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from risk_guidance_msgs.msg import BridgeStatus, GuidanceCommand  # noqa: E402
 from sensor_msgs.msg import NavSatFix  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 
 from harness import LATCHED, RELIABLE, Harness, NodeProcs, Recorder, radars_of, score, secs, stamp  # noqa: E402
 from world import World  # noqa: E402
@@ -216,6 +217,8 @@ class Probe(Node):
         self.create_subscription(BridgeStatus, "bridge_status", lambda m: self.status.append((time.monotonic(), m)), RELIABLE)
         self.create_subscription(Odometry, "odom", lambda m: self.odom.append(m), RELIABLE)
         self.create_subscription(NavSatFix, "map_origin", lambda m: self.origin.append(m), LATCHED)
+        self.diags = []
+        self.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self.diags.extend(m.status), RELIABLE)
 
     def command(self, w, climb, v):
         c = GuidanceCommand(heading_rate_rad_s=float(w), climb_rate_m_s=float(climb), ground_speed_m_s=float(v),
@@ -297,6 +300,9 @@ def case_flight(args, world, geo, out):
     h.create_subscription(BridgeStatus, "bridge_status", lambda m: bs.append(m), RELIABLE)
     h.create_subscription(Odometry, "odom", lambda m: odoms.append(m), RELIABLE)
     h.create_subscription(NavSatFix, "map_origin", lambda m: origin.append(m), LATCHED)
+    diags = []  # (wall, DiagnosticStatus)
+    h.create_subscription(DiagnosticArray, "/diagnostics",
+                          lambda m: diags.extend((time.monotonic(), st) for st in m.status), RELIABLE)
     procs = NodeProcs(args.bin_dir, args.params, args.export, out,
                       extra={"mavlink_bridge": ["-p", "mavlink_url:=udpin:127.0.0.1:14550"]})
     for n in ("global_planner_node", "mpc_node", "mavlink_bridge"):
@@ -412,6 +418,23 @@ def case_flight(args, world, geo, out):
           f"(max {max(errs['pos_m']):.4f} m, {max(errs['yaw_deg']):.5f} deg, {max(errs['speed_m_s']):.4f} m/s over "
           f"{len(errs['pos_m'])} messages)")
     check_origin_and_tiff(world, geo, args.export, origin)
+    by_node = {}
+    for w, st in diags:
+        by_node.setdefault(st.name.split(":")[0], []).append((w, st))
+    rates = {n: len(v) / max(1e-9, v[-1][0] - v[0][0]) for n, v in by_node.items() if len(v) > 1}
+    check(set(by_node) >= {"global_planner_node", "mpc_node", "mavlink_bridge"}
+          and all(0.7 <= r <= 1.3 for r in rates.values()),
+          f"/diagnostics from all three nodes at about 1 Hz ({ {n: round(r, 2) for n, r in rates.items()} })")
+    mpc_ok = [st for _, st in by_node.get("mpc_node", []) if st.level == DiagnosticStatus.OK]
+    keys = {kv.key for st in mpc_ok for kv in st.values}
+    check(len(mpc_ok) > 0 and {"solve_time_ms", "feasible_ratio", "state_age_s", "oldest_track_age_s", "mode"} <= keys,
+          f"the MPC's diagnostics report solve time, feasible ratio, input ages and mode ({len(mpc_ok)} OK statuses)")
+    br = [st for _, st in by_node.get("mavlink_bridge", [])]
+    check(any(st.level == DiagnosticStatus.OK and any(kv.key == "link" and kv.value == "up" for kv in st.values)
+              for st in br), "the bridge's diagnostics say OK, link up while commanding")
+    pl = [st for _, st in by_node.get("global_planner_node", [])]
+    check(any(st.level == DiagnosticStatus.OK and st.message == "path planned" for st in pl),
+          "the planner's diagnostics say OK after its plan")
     check(all(alive.values()), f"all three nodes kept running ({alive})")
     return {"reached": reached, "sim_time_s": t, "wall_s": round(wall, 2), "real_time_factor": round(rtf, 1),
             "score": s, "command_int": ac.counts["COMMAND_INT"], "lockstep_hold_wall_s":
@@ -450,7 +473,10 @@ def case_link(args, world, geo, out):
         ac.silent = True
         cut = ac.last_hb
         pr.status.clear()
+        pr.diags.clear()
         pr.spin(4.5, ac)
+        check(any(st.level == DiagnosticStatus.ERROR and "link lost" in st.message for st in pr.diags),
+              "/diagnostics: ERROR with the link lost")
         lost = [(w, m) for w, m in pr.status if m.link == BridgeStatus.LINK_LOST]
         detect = lost[0][0] - cut if lost else None
         check(lost and 3.0 <= detect <= 4.3 and "link lost" in lost[0][1].reason and lost[0][1].link_losses == 1,
