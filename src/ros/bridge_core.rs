@@ -14,7 +14,6 @@ use mavlink::dialects::ardupilotmega::{
 use super::convert::header;
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
 use super::{BridgeStatus, GuidanceCommand, NavSatFix, Odometry};
-use super::{Point, Pose, Quaternion};
 use crate::autopilot::AutopilotKind;
 use crate::autopilot::link::{LinkEvent, LinkMonitor, LinkState};
 use crate::autopilot::setpoints::{
@@ -482,23 +481,13 @@ impl BridgeCore {
                         self.report = Some(r);
                         self.course_rad = Some(course);
                         self.status.telemetry_received += 1;
-                        let mut o = Odometry {
-                            header: header(stamp_s, &self.p.common.frame_id),
-                            child_frame_id: self.p.child_frame_id.clone(),
-                            ..Default::default()
-                        };
-                        o.pose.pose = Pose {
-                            position: Point {
-                                x: s.x_m,
-                                y: s.y_m,
-                                z: s.z_m,
-                            },
-                            orientation: Quaternion::from_yaw(s.yaw_rad),
-                        };
-                        o.twist.twist.linear.x = s.speed_m_s;
-                        o.twist.twist.linear.z = s.climb_m_s;
-                        o.twist.twist.angular.z = s.yaw_rate_rad_s;
-                        out.odometry = Some(o);
+                        out.odometry = Some(super::convert::map_odometry(
+                            &header(stamp_s, &self.p.common.frame_id),
+                            &self.p.child_frame_id,
+                            [s.x_m, s.y_m, s.z_m],
+                            s.yaw_rad,
+                            [s.speed_m_s, s.climb_m_s, s.yaw_rate_rad_s],
+                        ));
                     }
                     Err(e) => {
                         self.status.telemetry_rejected += 1;

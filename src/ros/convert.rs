@@ -167,24 +167,43 @@ pub fn odometry_of(
     climb_mps: f64,
     yaw_rate: f64,
 ) -> Odometry {
-    let g = terrain.geometry();
-    let p = g.to_map(crate::geo::GridPoint { r: s.r, c: s.c });
+    let p = terrain
+        .geometry()
+        .to_map(crate::geo::GridPoint { r: s.r, c: s.c });
+    map_odometry(
+        &header(t_s, frame),
+        "base_link",
+        [p.x_m, p.y_m, s.h_asl_m],
+        grid_heading_to_enu_yaw(s.psi_rad),
+        [speed_mps, climb_mps, yaw_rate],
+    )
+}
+
+/// An odometry message in the map frame: position `[x, y, z]` [m], ENU `yaw` [rad], and the
+/// body twist `[forward speed, climb rate, yaw rate]` (m/s, m/s, rad/s).
+pub fn map_odometry(
+    header: &Header,
+    child_frame_id: &str,
+    xyz_m: [f64; 3],
+    yaw_rad: f64,
+    twist: [f64; 3],
+) -> Odometry {
     let mut o = Odometry {
-        header: header(t_s, frame),
-        child_frame_id: "base_link".into(),
+        header: header.clone(),
+        child_frame_id: child_frame_id.into(),
         ..Default::default()
     };
     o.pose.pose = Pose {
         position: Point {
-            x: p.x_m,
-            y: p.y_m,
-            z: s.h_asl_m,
+            x: xyz_m[0],
+            y: xyz_m[1],
+            z: xyz_m[2],
         },
-        orientation: Quaternion::from_yaw(grid_heading_to_enu_yaw(s.psi_rad)),
+        orientation: Quaternion::from_yaw(yaw_rad),
     };
-    o.twist.twist.linear.x = speed_mps;
-    o.twist.twist.linear.z = climb_mps;
-    o.twist.twist.angular.z = yaw_rate;
+    o.twist.twist.linear.x = twist[0];
+    o.twist.twist.linear.z = twist[1];
+    o.twist.twist.angular.z = twist[2];
     o
 }
 
