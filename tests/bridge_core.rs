@@ -260,6 +260,44 @@ fn valid_until_bounds_the_targets_and_ends_the_command() {
 }
 
 #[test]
+fn the_px4_stream_keeps_its_rate_whatever_the_tick() {
+    let (p, model) = params(&[("autopilot", "px4")]).unwrap();
+    let geo = GeoConverter::new(model.terrain.georef()).unwrap();
+    let mut b = BridgeCore::new(p, model.terrain.georef()).unwrap();
+    let px4_hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        custom_mode: 6 << 16,
+        ..match heartbeat(0) {
+            MavMessage::HEARTBEAT(h) => h,
+            _ => unreachable!(),
+        }
+    });
+    b.on_mavlink(AP, &px4_hb, 0.0, 0.0);
+    b.on_mavlink(AP, &report(&geo, 5000.0, 6000.0), 0.0, 0.0);
+    b.on_command(&command(0.05), 0.0, 0.0);
+    // GIVEN a 30 ms loop tick (not a divisor of the 0.2 s period) WHEN run for 10 s on one
+    // command THEN 50 setpoints (5 Hz), never two within one tick.
+    let mut n = 0;
+    for k in 1..=333 {
+        let t = f64::from(k) * 0.03;
+        let setpoints = |o: &risk_guidance::ros::bridge_core::BridgeOutput| {
+            o.mavlink
+                .iter()
+                .filter(|m| matches!(m, MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)))
+                .count()
+        };
+        if k % 30 == 0 {
+            b.on_mavlink(AP, &px4_hb, t, 0.0);
+        }
+        let sent = setpoints(&b.tick(t, 0.0));
+        assert!(sent <= 1);
+        n += sent;
+    }
+    // (Spacing each send a period after the previous one would give 10 / 0.21 = 47.)
+    assert!((49..=51).contains(&n), "{n} setpoints in 10 s");
+}
+
+#[test]
 fn parameters_are_checked_by_name() {
     let e = params(&[("autopilot", "inav")]).unwrap_err();
     assert!(e.contains("autopilot") && e.contains("inav"), "{e}");

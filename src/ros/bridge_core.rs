@@ -584,11 +584,14 @@ impl BridgeCore {
                     }
                 }
                 AutopilotKind::Px4 => {
-                    if self
-                        .last_stream_s
-                        .is_none_or(|t| wall_s - t >= self.p.stream_period_s)
-                    {
+                    // On a fixed schedule (a send at the first tick past each due time), so the
+                    // rate is 1 / stream_period_s whatever the loop's tick.
+                    let period = self.p.stream_period_s;
+                    let due = self.last_stream_s.map_or(wall_s, |t| t + period);
+                    if wall_s >= due {
                         self.setpoints(wall_s, &mut out);
+                        // Keep the schedule unless it fell a whole period behind.
+                        self.last_stream_s = Some(if wall_s - due < period { due } else { wall_s });
                     }
                 }
             }
