@@ -234,24 +234,24 @@ pub struct PlanStatus {
 impl PlanStatus {
     /// Success.
     pub const NONE: u16 = 0;
-    /// Unknown error.
+    /// Unknown error (Nav2 200).
     pub const UNKNOWN: u16 = 200;
-    /// An input message was rejected (the message names the field and value).
-    pub const INVALID_INPUT: u16 = 201;
-    /// Start outside the map.
-    pub const START_OUTSIDE_MAP: u16 = 202;
-    /// Goal outside the map.
-    pub const GOAL_OUTSIDE_MAP: u16 = 203;
-    /// Start in terrain.
-    pub const START_OCCUPIED: u16 = 204;
-    /// Goal in terrain.
-    pub const GOAL_OCCUPIED: u16 = 205;
-    /// Budget exhausted.
-    pub const TIMEOUT: u16 = 206;
-    /// No valid path.
-    pub const NO_VALID_PATH: u16 = 207;
-    /// Superseded by a newer request.
-    pub const CANCELED: u16 = 208;
+    /// Start outside the map (Nav2 203).
+    pub const START_OUTSIDE_MAP: u16 = 203;
+    /// Goal outside the map (Nav2 204).
+    pub const GOAL_OUTSIDE_MAP: u16 = 204;
+    /// Start in terrain (Nav2 205).
+    pub const START_OCCUPIED: u16 = 205;
+    /// Goal in terrain (Nav2 206).
+    pub const GOAL_OCCUPIED: u16 = 206;
+    /// Budget exhausted (Nav2 207).
+    pub const TIMEOUT: u16 = 207;
+    /// No valid path (Nav2 208).
+    pub const NO_VALID_PATH: u16 = 208;
+    /// An input message was rejected (the message names the field and value); own range.
+    pub const INVALID_INPUT: u16 = 900;
+    /// Superseded by a newer request; own range.
+    pub const CANCELED: u16 = 901;
 
     /// The wire code of a planner error.
     pub fn code_of(e: &crate::planner::PlanError) -> u16 {
