@@ -102,3 +102,18 @@ fn a_bad_domain_id_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn a_model_parameter_error_is_printed_once_in_an_error_chain() {
+    // The nodes print `{:#}` of an anyhow chain: the model error must not appear twice.
+    let p = risk_guidance::ros::params::ParamSet::from_texts(
+        "mpc_node",
+        "/",
+        &[],
+        &[("uav.speed_kmh".into(), "-1".into())],
+    )
+    .unwrap();
+    let e = risk_guidance::ros::mpc_core::MpcNodeParams::read(p).unwrap_err();
+    let chain = format!("{:#}", anyhow::Error::new(e).context("invalid parameters"));
+    assert_eq!(chain.matches("uav.speed_kmh").count(), 1, "{chain}");
+}

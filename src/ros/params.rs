@@ -55,9 +55,16 @@ pub enum ParamError {
         /// The keys the node accepts.
         known: String,
     },
-    /// The model (scenario, DEM, overrides) is invalid.
+    /// The model (scenario, DEM, overrides) is invalid. (Not a `source`: the message already
+    /// carries it, and an error chain would print it twice.)
     #[error("model parameters: {0}")]
-    Model(#[from] ConfigError),
+    Model(ConfigError),
+}
+
+impl From<ConfigError> for ParamError {
+    fn from(e: ConfigError) -> Self {
+        ParamError::Model(e)
+    }
 }
 
 /// The flat parameter set of one node, with the keys consumed so far.
