@@ -64,7 +64,9 @@ fn finite(field: &'static str, value: f64) -> Result<f64, SetpointError> {
 }
 
 impl RateCommand {
-    fn checked(&self) -> Result<RateCommand, SetpointError> {
+    /// The command if every field is usable (finite rates, positive speed), else the first
+    /// bad field.
+    pub fn validate(&self) -> Result<RateCommand, SetpointError> {
         let v = finite("ground_speed_m_s", self.ground_speed_m_s)?;
         if v <= 0.0 {
             return Err(SetpointError::Invalid {
@@ -116,7 +118,7 @@ pub fn guided_targets(
     geo: &GeoConverter,
     lookahead_s: f64,
 ) -> Result<GuidedTargets, SetpointError> {
-    let cmd = cmd.checked()?;
+    let cmd = cmd.validate()?;
     let course = finite("course_rad", fix.course_rad)?;
     let alt = finite("alt_amsl_m", fix.alt_amsl_m)?;
     let tau = effective_lookahead_s(lookahead_s, cmd.heading_rate_rad_s);
@@ -230,7 +232,7 @@ pub fn px4_path_setpoint(
     fix: &AircraftFix,
     lookahead_s: f64,
 ) -> Result<PathSetpoint, SetpointError> {
-    let cmd = cmd.checked()?;
+    let cmd = cmd.validate()?;
     let c = finite("course_rad", fix.course_rad)?;
     let alt = finite("alt_amsl_m", fix.alt_amsl_m)?;
     for (field, v, lim) in [

@@ -176,11 +176,7 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
             _ = shutdown.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); continue; }
             Some(m) = cmds.next() => match m {
-                Ok((msg, _)) => {
-                    let out = core.on_command(&msg, wall(), stamp(&clock));
-                    core.count_sent(&out);
-                    out
-                }
+                Ok((msg, _)) => core.on_command(&msg, wall(), stamp(&clock)),
                 Err(e) => { log::warn!("guidance_command: undecodable message: {e:?}"); continue; }
             },
             Some((h, m)) = mav_rx.recv() => {

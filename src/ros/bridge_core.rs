@@ -342,22 +342,10 @@ impl BridgeCore {
             climb_rate_m_s: msg.climb_rate_m_s,
             ground_speed_m_s: msg.ground_speed_m_s,
         };
-        if let Err(e) = [
-            ("heading_rate_rad_s", cmd.heading_rate_rad_s),
-            ("climb_rate_m_s", cmd.climb_rate_m_s),
-            ("ground_speed_m_s", cmd.ground_speed_m_s),
-        ]
-        .iter()
-        .try_for_each(|(f, v)| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("guidance_command.{f} = {v}: must be finite"))
-            }
-        }) {
+        if let Err(e) = cmd.validate() {
             self.reject(
                 wall_s,
-                format!("rejected {e}; keeping the previous command"),
+                format!("rejected guidance_command.{e}; keeping the previous command"),
                 &mut out,
             );
             return out;
@@ -385,6 +373,7 @@ impl BridgeCore {
             self.setpoints(wall_s, &mut out);
         }
         self.note_commanding(wall_s, &mut out);
+        self.count_setpoints(&out);
         out
     }
 
@@ -597,17 +586,12 @@ impl BridgeCore {
             }
         }
         self.note_commanding(wall_s, &mut out);
-        let sent = out
-            .mavlink
-            .iter()
-            .filter(|m| !matches!(m, MavMessage::HEARTBEAT(_)))
-            .count() as u32;
-        self.status.setpoints_sent += sent;
+        self.count_setpoints(&out);
         out
     }
 
-    /// Counts setpoints sent outside [`BridgeCore::tick`] (on a command).
-    pub fn count_sent(&mut self, out: &BridgeOutput) {
+    /// Adds the setpoints of `out` (everything but heartbeats) to the status counter.
+    fn count_setpoints(&mut self, out: &BridgeOutput) {
         self.status.setpoints_sent += out
             .mavlink
             .iter()
