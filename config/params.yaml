@@ -32,6 +32,7 @@ global_planner_node:
     goal_agl_m: 80.0             # goal height above ground [m] (goal pose z is ignored)
     state_timeout_s: 5.0         # do not plan from a state older than this [s]
     startup_wait_s: 5.0          # wait (wall) for radar tracks before the first plan [s]
+    goal_durability: volatile    # goal_pose reader: volatile (any publisher) or transient_local (a latched goal survives a restart)
 
 mpc_node:
   ros__parameters:

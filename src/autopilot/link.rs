@@ -64,6 +64,11 @@ impl LinkMonitor {
         }
     }
 
+    /// Changes the timeout (a run-time parameter change); applies from the next check.
+    pub fn set_timeout(&mut self, timeout_s: f64) {
+        self.timeout_s = timeout_s;
+    }
+
     /// An autopilot heartbeat at `now_s`.
     pub fn on_heartbeat(&mut self, now_s: f64, custom_mode: u32) -> Vec<LinkEvent> {
         let mut ev = Vec::new();

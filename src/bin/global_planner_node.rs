@@ -23,6 +23,7 @@ use risk_guidance::ros::convert::{
     track_status, tracks_from_msg,
 };
 use risk_guidance::ros::diagnostics;
+use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
 use risk_guidance::ros::{
     DiagnosticArray, NavSatFix, Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray,
@@ -35,7 +36,7 @@ type Finished = (PlanJob, Result<PlanOutcome, PlanError>, f64);
 fn main() {
     catch_signals().or_exit();
     let (setup, params) = setup("global_planner_node").or_exit();
-    let (p, model) = PlannerNodeParams::read(params)
+    let (p, model, table) = PlannerNodeParams::read_declared(params)
         .map_err(params_error)
         .or_exit();
     let refs = if model.planner.flyable_for(model.sim.altitude_model) {
@@ -47,7 +48,7 @@ fn main() {
         "{}",
         model_line(&model, refs, &p.common.frame_id, p.common.use_sim_time)
     );
-    block_on(run(setup, p, Arc::new(model))).or_exit();
+    block_on(run(setup, p, Arc::new(model), table)).or_exit();
 }
 
 fn status(now: f64, frame: &str, code: u16, msg: String, t: f64, expansions: u64) -> PlanStatus {
@@ -61,8 +62,13 @@ fn status(now: f64, frame: &str, code: u16, msg: String, t: f64, expansions: u64
     }
 }
 
-async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Result<()> {
-    let (_ctx, mut node) = make_node(&setup)?;
+async fn run(
+    setup: NodeSetup,
+    p: PlannerNodeParams,
+    model: Arc<Scenario>,
+    table: ParamTable,
+) -> Result<()> {
+    let (ctx, mut node) = make_node(&setup)?;
     let frame = p.common.frame_id.clone();
     let (clock, clock_sub) = NodeClock::new(&mut node, &setup, p.common.use_sim_time)?;
     let ref_pub = publisher::<ReferencePath>(&mut node, &setup, "reference_path", latched())?;
@@ -71,13 +77,20 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     let tracks_sub =
         subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
     let odom_sub = subscription::<Odometry>(&mut node, &setup, "odom", best_effort(5))?;
-    // Two readers on the goal: volatile (RViz, `ros2 topic pub`) and transient-local (a
-    // latched goal is recovered after a restart). Duplicates are ignored.
-    let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", reliable(10))?;
-    let goal_latched_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", latched())?;
+    // One reader on the goal. Volatile (the default) matches every publisher (RViz,
+    // `ros2 topic pub`, a latched one) without a QoS incompatibility; transient-local
+    // (`goal_durability`) also recovers a latched goal after a restart but is incompatible
+    // with volatile publishers.
+    let goal_qos = if p.goal_transient_local {
+        latched()
+    } else {
+        reliable(10)
+    };
+    let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", goal_qos)?;
     let origin_pub = publisher::<NavSatFix>(&mut node, &setup, "map_origin", latched())?;
     let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
-    spawn_spinner(&mut node)?;
+    let table = Arc::new(std::sync::Mutex::new(table));
+    let mut services = start_services(&mut node, &ctx, &setup, table.clone())?;
     // Where `map` lies on the Earth, for every program that needs WGS84 (latched).
     match risk_guidance::geodesy::GeoConverter::new(model.terrain.georef()).and_then(|g| {
         risk_guidance::ros::convert::map_origin(&g, clock.now().unwrap_or(0.0), &p.common.frame_id)
@@ -105,10 +118,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
     let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     let mut tracks = pin!(tracks_sub.async_stream());
     let mut odom = pin!(odom_sub.async_stream());
-    let mut goals = pin!(futures::stream::select(
-        goal_sub.async_stream(),
-        goal_latched_sub.async_stream()
-    ));
+    let mut goals = pin!(goal_sub.async_stream());
     let mut shutdown = Shutdown::new()?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let stamp = |clock: &NodeClock| clock.now().unwrap_or(0.0);
@@ -119,6 +129,12 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
         tokio::select! {
             _ = shutdown.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
+            Some(req) = services.sets.recv() => node_common::services::answer_set(&table, req, |t, ch| {
+                let np = core.params().with_changes(t, ch)?;
+                gate.set_params(np.tracks);
+                core.set_params(np);
+                Ok(())
+            }),
             Some(m) = tracks.next() => match m {
                 Ok((msg, _)) => match tracks_from_msg(&msg, &model.terrain, &frame).and_then(|v| gate.admit(v, stamp(&clock))) {
                     Ok(v) => core.on_tracks(v),
@@ -255,6 +271,7 @@ async fn run(setup: NodeSetup, p: PlannerNodeParams, model: Arc<Scenario>) -> Re
         }
     }
     log::info!("global_planner_node shutting down");
+    services.stop().await;
     if let Some((_, flag)) = running {
         flag.store(true, Ordering::Relaxed);
     }

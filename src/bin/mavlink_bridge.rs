@@ -23,6 +23,7 @@ use mavlink::{MavConnection, MavHeader, MavlinkVersion};
 use node_common::*;
 use risk_guidance::ros::bridge_core::{BridgeCore, BridgeOutput, BridgeParams};
 use risk_guidance::ros::diagnostics;
+use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::{BridgeStatus, DiagnosticArray, GuidanceCommand, NavSatFix, Odometry};
 
 type Conn = mavlink::Connection<MavMessage>;
@@ -30,7 +31,9 @@ type Conn = mavlink::Connection<MavMessage>;
 fn main() {
     catch_signals().or_exit();
     let (setup, params) = setup("mavlink_bridge").or_exit();
-    let (p, model) = BridgeParams::read(params).map_err(params_error).or_exit();
+    let (p, model, table) = BridgeParams::read_declared(params)
+        .map_err(params_error)
+        .or_exit();
     let core = BridgeCore::new(p, model.terrain.georef())
         .context("the map frame has no WGS84 position")
         .or_exit();
@@ -52,7 +55,7 @@ fn main() {
         model_line(&model, &link, &p.common.frame_id, p.common.use_sim_time)
     );
     let conn = open(&p.mavlink_url).or_exit();
-    block_on(run(setup, core, conn)).or_exit();
+    block_on(run(setup, core, conn, table)).or_exit();
 }
 
 /// Opens the MAVLink UDP endpoint with a read timeout (so the reader thread can stop).
@@ -139,9 +142,14 @@ fn log_out(out: &BridgeOutput) {
     }
 }
 
-async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<()> {
+async fn run(
+    setup: NodeSetup,
+    mut core: BridgeCore,
+    conn: Arc<Conn>,
+    table: ParamTable,
+) -> Result<()> {
     let p = core.params().clone();
-    let (_ctx, mut node) = make_node(&setup)?;
+    let (ctx, mut node) = make_node(&setup)?;
     let (clock, clock_sub) = NodeClock::new(&mut node, &setup, p.common.use_sim_time)?;
     let odom_pub = publisher::<Odometry>(&mut node, &setup, "odom", reliable(10))?;
     let status_pub = publisher::<BridgeStatus>(&mut node, &setup, "bridge_status", reliable(10))?;
@@ -149,7 +157,8 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
     let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
     let cmd_sub =
         subscription::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
-    spawn_spinner(&mut node)?;
+    let table = Arc::new(std::sync::Mutex::new(table));
+    let mut services = start_services(&mut node, &ctx, &setup, table.clone())?;
 
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let mut mav_rx = spawn_reader(Arc::clone(&conn), Arc::clone(&stop));
@@ -175,6 +184,14 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
         let out = tokio::select! {
             _ = shutdown.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); continue; }
+            Some(req) = services.sets.recv() => {
+                node_common::services::answer_set(&table, req, |t, ch| {
+                    let np = core.params().with_changes(t, ch)?;
+                    core.set_params(np);
+                    Ok(())
+                });
+                continue;
+            }
             Some(m) = cmds.next() => match m {
                 Ok((msg, _)) => core.on_command(&msg, wall(), stamp(&clock)),
                 Err(e) => { log::warn!("guidance_command: undecodable message: {e:?}"); continue; }
@@ -209,5 +226,6 @@ async fn run(setup: NodeSetup, mut core: BridgeCore, conn: Arc<Conn>) -> Result<
     }
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     log::info!("mavlink_bridge shutting down");
+    services.stop().await;
     Ok(())
 }

@@ -10,6 +10,7 @@
 mod node_common;
 
 use std::pin::pin;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
@@ -21,6 +22,7 @@ use risk_guidance::ros::convert::{
 };
 use risk_guidance::ros::diagnostics;
 use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
+use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::{
     DiagnosticArray, GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath,
     TwistStamped,
@@ -30,7 +32,9 @@ use risk_guidance::terrain::Terrain;
 fn main() {
     catch_signals().or_exit();
     let (setup, params) = setup("mpc_node").or_exit();
-    let (p, model) = MpcNodeParams::read(params).map_err(params_error).or_exit();
+    let (p, model, table) = MpcNodeParams::read_declared(params)
+        .map_err(params_error)
+        .or_exit();
     let steps = format!(
         "control period {} s, {} + {} steps",
         p.control_period_s, model.mpc.n1, model.mpc.n2
@@ -39,7 +43,7 @@ fn main() {
         "{}",
         model_line(&model, &steps, &p.common.frame_id, p.common.use_sim_time)
     );
-    block_on(run(setup, MpcCore::new(p, model))).or_exit();
+    block_on(run(setup, MpcCore::new(p, model), table)).or_exit();
 }
 
 fn on_odom(
@@ -63,10 +67,10 @@ fn on_odom(
     }
 }
 
-async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
+async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<()> {
     let p = core.params().clone();
     let frame = p.common.frame_id.clone();
-    let (_ctx, mut node) = make_node(&setup)?;
+    let (ctx, mut node) = make_node(&setup)?;
     let (clock, clock_sub) = NodeClock::new(&mut node, &setup, p.common.use_sim_time)?;
     let cmd_pub =
         publisher::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
@@ -87,7 +91,8 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
     let tracks_sub =
         subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
     let ref_sub = subscription::<ReferencePath>(&mut node, &setup, "reference_path", latched())?;
-    spawn_spinner(&mut node)?;
+    let table = Arc::new(Mutex::new(table));
+    let mut services = start_services(&mut node, &ctx, &setup, table.clone())?;
 
     let terrain = core.model().terrain.clone();
     let period = p.control_period_s;
@@ -109,6 +114,11 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
         tokio::select! {
             _ = shutdown.recv() => break,
             Some(c) = next_clock(&mut clock_stream) => { clock.on_clock(&c); }
+            Some(req) = services.sets.recv() => node_common::services::answer_set(&table, req, |t, ch| {
+                core.apply_changes(t, ch)?;
+                gate.set_params(core.params().tracks);
+                Ok(())
+            }),
             Some(m) = odom.next() => match m {
                 Ok((msg, _)) => on_odom(&mut core, &msg, &terrain, &frame, &mut last_odom_warn),
                 Err(e) => log::warn!("odom: undecodable message: {e:?}"),
@@ -210,5 +220,6 @@ async fn run(setup: NodeSetup, mut core: MpcCore) -> Result<()> {
         }
     }
     log::info!("mpc_node shutting down");
+    services.stop().await;
     Ok(())
 }

@@ -426,6 +426,11 @@ impl Mpc {
         }
     }
 
+    /// Replaces the cost weights (a run-time parameter change); the next update uses them.
+    pub fn set_weights(&mut self, w: CostWeights) {
+        self.params.weights = w;
+    }
+
     /// Parameters.
     pub fn params(&self) -> &MpcParams {
         &self.params

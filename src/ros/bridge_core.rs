@@ -12,6 +12,7 @@ use mavlink::dialects::ardupilotmega::{
 };
 
 use super::convert::header;
+use super::node_params::{ParamTable, ParamValue, reread};
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
 use super::{BridgeStatus, GuidanceCommand, NavSatFix, Odometry};
 use crate::autopilot::AutopilotKind;
@@ -61,8 +62,49 @@ pub struct BridgeParams {
 
 impl BridgeParams {
     /// Reads the bridge's parameters and loads the model (for its georeference).
-    pub fn read(mut p: ParamSet) -> Result<(BridgeParams, Scenario), ParamError> {
-        let common = CommonParams::read(&mut p)?;
+    pub fn read(p: ParamSet) -> Result<(BridgeParams, Scenario), ParamError> {
+        Self::read_declared(p).map(|(a, b, _)| (a, b))
+    }
+
+    /// As [`BridgeParams::read`], also returning the node's parameter table (every parameter
+    /// declared, [`BRIDGE_DYNAMIC`] settable at run time).
+    pub fn read_declared(
+        mut p: ParamSet,
+    ) -> Result<(BridgeParams, Scenario, ParamTable), ParamError> {
+        let out = Self::read_node(&mut p)?;
+        let decls = p.declarations();
+        let (model, tree) = out
+            .common
+            .load_model_declared(p.take_tree(MODEL_SECTIONS))?;
+        for k in p.finish()? {
+            log::debug!("parameter {k} (from a /** section) is not used by this node");
+        }
+        let mut table = ParamTable::new(decls);
+        table.declare_model(&tree);
+        table.make_dynamic(BRIDGE_DYNAMIC);
+        Ok((out, model, table))
+    }
+
+    /// These parameters with run-time `changes` (of [`BRIDGE_DYNAMIC`] keys, already checked
+    /// by `table`) re-validated by the start-up rules.
+    pub fn with_changes(
+        &self,
+        table: &ParamTable,
+        changes: &[(String, ParamValue)],
+    ) -> Result<BridgeParams, String> {
+        let n = reread(table, changes, Self::read_node)?;
+        Ok(BridgeParams {
+            link_timeout_s: n.link_timeout_s,
+            command_timeout_s: n.command_timeout_s,
+            ack_timeout_s: n.ack_timeout_s,
+            max_retries: n.max_retries,
+            ..self.clone()
+        })
+    }
+
+    /// The node-level keys (no model).
+    fn read_node(p: &mut ParamSet) -> Result<BridgeParams, ParamError> {
+        let common = CommonParams::read(p)?;
         let autopilot_s = p.string("autopilot", "ardupilot")?;
         let autopilot = autopilot_s
             .parse::<AutopilotKind>()
@@ -71,31 +113,23 @@ impl BridgeParams {
                 value: autopilot_s.clone(),
                 message: m,
             })?;
-        let id = |p: &mut ParamSet, key: &str, default: f64, lo: f64| -> Result<u8, ParamError> {
-            let v = p.in_range(key, default, lo, 255.0)?;
-            if v.fract() != 0.0 {
-                return Err(ParamError::Value {
-                    key: key.into(),
-                    value: v.to_string(),
-                    message: "must be an integer".into(),
-                });
-            }
-            Ok(v as u8)
+        let id = |p: &mut ParamSet, key: &str, default: i64, lo: i64| -> Result<u8, ParamError> {
+            Ok(p.integer(key, default, lo, 255)? as u8)
         };
         let out = BridgeParams {
             mavlink_url: p.string("mavlink_url", "udpin:127.0.0.1:14550")?,
             autopilot,
-            target_system: id(&mut p, "target_system", 0.0, 0.0)?,
-            target_component: id(&mut p, "target_component", 0.0, 0.0)?,
-            system_id: id(&mut p, "system_id", 1.0, 1.0)?,
-            component_id: id(&mut p, "component_id", 191.0, 1.0)?,
+            target_system: id(p, "target_system", 0, 0)?,
+            target_component: id(p, "target_component", 0, 0)?,
+            system_id: id(p, "system_id", 1, 1)?,
+            component_id: id(p, "component_id", 191, 1)?,
             lookahead_s: p.positive_at_most("lookahead_s", 4.5, 60.0)?,
             link_timeout_s: p.positive_at_most("link_timeout_s", 3.0, 600.0)?,
             command_timeout_s: p.positive_at_most("command_timeout_s", 10.0, 600.0)?,
             heartbeat_period_s: p.positive_at_most("heartbeat_period_s", 1.0, 10.0)?,
             stream_period_s: p.positive_at_most("stream_period_s", 0.2, 0.5)?,
             ack_timeout_s: p.positive_at_most("ack_timeout_s", 0.5, 10.0)?,
-            max_retries: p.in_range("max_retries", 2.0, 0.0, 10.0)? as u32,
+            max_retries: p.integer("max_retries", 2, 0, 10)? as u32,
             child_frame_id: p.string("child_frame_id", "base_link")?,
             common,
         };
@@ -106,13 +140,17 @@ impl BridgeParams {
                 message: "give udpin:HOST:PORT or udpout:HOST:PORT".into(),
             });
         }
-        let model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
-        for k in p.finish()? {
-            log::debug!("parameter {k} (from a /** section) is not used by this node");
-        }
-        Ok((out, model))
+        Ok(out)
     }
 }
+
+/// The bridge's parameters settable at run time (its timeouts and retries).
+pub const BRIDGE_DYNAMIC: &[&str] = &[
+    "link_timeout_s",
+    "command_timeout_s",
+    "ack_timeout_s",
+    "max_retries",
+];
 
 /// How long a rejection stays in `BridgeStatus.reason` [s, wall].
 pub const REJECTION_SHOW_S: f64 = 5.0;
@@ -194,6 +232,12 @@ impl BridgeCore {
             last_reject: None,
             p,
         })
+    }
+
+    /// Applies validated run-time parameters ([`BridgeParams::with_changes`]).
+    pub fn set_params(&mut self, p: BridgeParams) {
+        self.link.set_timeout(p.link_timeout_s);
+        self.p = p;
     }
 
     /// The parameters.

@@ -712,6 +712,11 @@ impl TrackGate {
         }
     }
 
+    /// Replaces the policy (a validated run-time change); the id history is kept.
+    pub fn set_params(&mut self, params: TrackGateParams) {
+        self.params = params;
+    }
+
     /// Accepts (returns the tracks) or rejects (returns why) an array received at `now_s`.
     /// Stamps: a zero stamp (unset) is taken as `now_s` (logged once); one more than
     /// `future_tolerance_s` ahead of `now_s` rejects the array.

@@ -12,6 +12,7 @@ pub mod convert;
 pub mod diagnostics;
 pub mod mpc_core;
 mod msgs;
+pub mod node_params;
 pub mod params;
 pub mod planner_core;
 mod std_types;

@@ -16,6 +16,7 @@ use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
 use super::convert::{IdTrack, TrackGateParams, header, to_time, track_status};
+use super::node_params::{ParamTable, ParamValue, reread};
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
 use super::{GuidanceCommand, MpcStatus, Twist, TwistStamped, Vector3};
 
@@ -47,7 +48,65 @@ pub struct MpcNodeParams {
 
 impl MpcNodeParams {
     /// Reads the node's keys and the model (consumes the set; unknown keys are errors).
-    pub fn read(mut p: ParamSet) -> Result<(MpcNodeParams, Scenario), ParamError> {
+    pub fn read(p: ParamSet) -> Result<(MpcNodeParams, Scenario), ParamError> {
+        Self::read_declared(p).map(|(a, b, _)| (a, b))
+    }
+
+    /// As [`MpcNodeParams::read`], also returning the node's parameter table (every parameter
+    /// declared, [`MPC_DYNAMIC`] settable at run time).
+    pub fn read_declared(
+        mut p: ParamSet,
+    ) -> Result<(MpcNodeParams, Scenario, ParamTable), ParamError> {
+        let out = Self::read_node(&mut p)?;
+        let decls = p.declarations();
+        let (mut model, tree) = out
+            .common
+            .load_model_declared(p.take_tree(MODEL_SECTIONS))?;
+        for k in p.finish()? {
+            log::debug!("parameter {k} (from a /** section) is not used by this node");
+        }
+        model.mpc.dt_s = out.control_period_s;
+        let goal_radius_m = if out.goal_radius_m < 0.0 {
+            model.goal_radius_m
+        } else {
+            out.goal_radius_m
+        };
+        let mut table = ParamTable::new(decls);
+        table.declare_model(&tree);
+        table.override_value(
+            "mpc.dt_s",
+            ParamValue::Double(out.control_period_s),
+            "this node: = control_period_s",
+        );
+        table.make_dynamic(MPC_DYNAMIC);
+        Ok((
+            MpcNodeParams {
+                goal_radius_m,
+                ..out
+            },
+            model,
+            table,
+        ))
+    }
+
+    /// These parameters with the run-time node-level `changes` (of [`MPC_DYNAMIC`] keys,
+    /// already checked by `table`) re-validated by the start-up rules.
+    pub fn with_changes(
+        &self,
+        table: &ParamTable,
+        changes: &[(String, ParamValue)],
+    ) -> Result<MpcNodeParams, String> {
+        let n = reread(table, changes, Self::read_node)?;
+        Ok(MpcNodeParams {
+            state_timeout_s: n.state_timeout_s,
+            track_timeout_s: n.track_timeout_s,
+            tracks: super::planner_core::dynamic_gate(self.tracks, n.tracks),
+            ..self.clone()
+        })
+    }
+
+    /// The node-level keys (no model; `goal_radius_m` as given, −1 = the scenario's).
+    fn read_node(p: &mut ParamSet) -> Result<MpcNodeParams, ParamError> {
         // −1 (the default): the scenario's goal radius; else a radius in [0, 100 km].
         fn goal_radius(p: &mut ParamSet) -> Result<f64, ParamError> {
             let r = p.in_range("goal_radius_m", -1.0, -1.0, 100_000.0)?;
@@ -56,7 +115,7 @@ impl MpcNodeParams {
             }
             Ok(r)
         }
-        let common = CommonParams::read(&mut p)?;
+        let common = CommonParams::read(p)?;
         let control_period_s = p.positive_at_most("control_period_s", 3.0, 60.0)?;
         let out = MpcNodeParams {
             control_period_s,
@@ -65,8 +124,8 @@ impl MpcNodeParams {
             publish_twist: p.bool("publish_twist", false)?,
             twist_topic: p.string("twist_topic", "cmd_vel")?,
             loiter_turn_fraction: p.positive_at_most("loiter_turn_fraction", 0.5, 1.0)?,
-            goal_radius_m: goal_radius(&mut p)?,
-            tracks: super::planner_core::read_gate(&mut p)?,
+            goal_radius_m: goal_radius(p)?,
+            tracks: super::planner_core::read_gate(p)?,
             startup_wait_s: p.in_range("startup_wait_s", 5.0, 0.0, 600.0)?,
             common,
         };
@@ -77,25 +136,19 @@ impl MpcNodeParams {
                 message: "must lie in [0, 1]".into(),
             });
         }
-        let mut model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
-        for k in p.finish()? {
-            log::debug!("parameter {k} (from a /** section) is not used by this node");
-        }
-        model.mpc.dt_s = control_period_s;
-        let goal_radius_m = if out.goal_radius_m < 0.0 {
-            model.goal_radius_m
-        } else {
-            out.goal_radius_m
-        };
-        Ok((
-            MpcNodeParams {
-                goal_radius_m,
-                ..out
-            },
-            model,
-        ))
+        Ok(out)
     }
 }
+
+/// The MPC node's parameters settable at run time: its timeouts and the cost weights.
+pub const MPC_DYNAMIC: &[&str] = &[
+    "state_timeout_s",
+    "track_timeout_s",
+    "id_churn_dwell_s",
+    "track_future_tolerance_s",
+    "track_drop_s",
+    "mpc.weights.*",
+];
 
 /// A command is valid for this many control periods after its stamp (`valid_until`): the
 /// next one is due after one, and one lost command is bridged.
@@ -151,6 +204,38 @@ impl MpcCore {
             rejections: Vec::new(),
             last_odom_warning_s: f64::NEG_INFINITY,
         }
+    }
+
+    /// Applies run-time parameter `changes` (checked by `table`): node keys re-validated by
+    /// the start-up rules, `mpc.weights.*` by the scenario's (`validate_mpc`). Nothing
+    /// changes unless all pass. The next update uses them.
+    pub fn apply_changes(
+        &mut self,
+        table: &ParamTable,
+        changes: &[(String, ParamValue)],
+    ) -> Result<(), String> {
+        let (weights, node): (Vec<_>, Vec<_>) = changes
+            .iter()
+            .cloned()
+            .partition(|(n, _)| n.starts_with("mpc.weights."));
+        let params = self.params.with_changes(table, &node)?;
+        let mut w = serde_norway::to_value(self.model.mpc.weights).map_err(|e| e.to_string())?;
+        for (n, v) in &weights {
+            let key = n.trim_start_matches("mpc.weights.");
+            let ParamValue::Double(x) = v else {
+                return Err(format!("parameter '{n}' must be a number"));
+            };
+            w[key] = serde_norway::Value::from(*x);
+        }
+        let w: crate::mpc::CostWeights =
+            serde_norway::from_value(w).map_err(|e| format!("mpc.weights: {e}"))?;
+        let mut mp = self.model.mpc;
+        mp.weights = w;
+        crate::sim::validate_mpc(&mp).map_err(|e| e.to_string())?;
+        self.params = params;
+        self.model.mpc.weights = w;
+        self.mpc.set_weights(w);
+        Ok(())
     }
 
     /// Parameters.

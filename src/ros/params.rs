@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde_norway::{Mapping, Value};
 
+use super::node_params::{ParamDecl, ParamValue};
 use crate::config::ConfigError;
 use crate::sim::{DEFAULT_SCENARIO_YAML, Scenario};
 
@@ -74,6 +75,7 @@ pub struct ParamSet {
     values: BTreeMap<String, (Value, String)>,
     wildcard: std::collections::BTreeSet<String>,
     known: Vec<String>,
+    decls: Vec<ParamDecl>,
 }
 
 fn flatten(prefix: &str, v: &Value, source: &str, out: &mut BTreeMap<String, (Value, String)>) {
@@ -224,12 +226,42 @@ impl ParamSet {
             values,
             wildcard,
             known: Vec::new(),
+            decls: Vec::new(),
         })
     }
 
     fn take(&mut self, key: &str) -> Option<Value> {
         self.known.push(key.to_string());
         self.values.remove(key).map(|(v, _)| v)
+    }
+
+    /// Records `key`'s effective value (the last reading wins).
+    fn declare(
+        &mut self,
+        key: &str,
+        value: ParamValue,
+        constraints: &str,
+        range: Option<(f64, f64)>,
+    ) {
+        self.decls.retain(|d| d.name != key);
+        let mut d = ParamDecl::new(key, value);
+        d.constraints = constraints.to_string();
+        d.range = range;
+        self.decls.push(d);
+    }
+
+    /// Narrows the recorded rule of `key`.
+    fn constrain(&mut self, key: &str, constraints: String, range: Option<(f64, f64)>) {
+        if let Some(d) = self.decls.iter_mut().rev().find(|d| d.name == key) {
+            d.constraints = constraints;
+            d.range = range;
+        }
+    }
+
+    /// Every parameter read so far with its effective value (read-only; see
+    /// [`super::node_params::ParamTable`]).
+    pub fn declarations(&self) -> Vec<ParamDecl> {
+        self.decls.clone()
     }
 
     fn bad(key: &str, v: &Value, message: &str) -> ParamError {
@@ -242,27 +274,32 @@ impl ParamSet {
 
     /// A boolean (default when absent).
     pub fn bool(&mut self, key: &str, default: bool) -> Result<bool, ParamError> {
-        match self.take(key) {
-            None => Ok(default),
-            Some(Value::Bool(b)) => Ok(b),
-            Some(v) => Err(Self::bad(key, &v, "expected true or false")),
-        }
+        let b = match self.take(key) {
+            None => default,
+            Some(Value::Bool(b)) => b,
+            Some(v) => return Err(Self::bad(key, &v, "expected true or false")),
+        };
+        self.declare(key, ParamValue::Bool(b), "", None);
+        Ok(b)
     }
 
     /// A finite number (integers accepted).
     pub fn f64(&mut self, key: &str, default: f64) -> Result<f64, ParamError> {
-        match self.take(key) {
-            None => Ok(default),
+        let x = match self.take(key) {
+            None => default,
             Some(v) => match v.as_f64() {
-                Some(x) if x.is_finite() => Ok(x),
-                _ => Err(Self::bad(key, &v, "expected a finite number")),
+                Some(x) if x.is_finite() => x,
+                _ => return Err(Self::bad(key, &v, "expected a finite number")),
             },
-        }
+        };
+        self.declare(key, ParamValue::Double(x), "finite", None);
+        Ok(x)
     }
 
     /// A number `> 0`.
     pub fn positive(&mut self, key: &str, default: f64) -> Result<f64, ParamError> {
         let x = self.f64(key, default)?;
+        self.constrain(key, "must be > 0".into(), None);
         if x > 0.0 {
             Ok(x)
         } else {
@@ -273,6 +310,7 @@ impl ParamSet {
     /// A number `≥ 0`.
     pub fn non_negative(&mut self, key: &str, default: f64) -> Result<f64, ParamError> {
         let x = self.f64(key, default)?;
+        self.constrain(key, "must be >= 0".into(), None);
         if x >= 0.0 {
             Ok(x)
         } else {
@@ -289,6 +327,7 @@ impl ParamSet {
         hi: f64,
     ) -> Result<f64, ParamError> {
         let x = self.f64(key, default)?;
+        self.constrain(key, format!("must be in [{lo}, {hi}]"), Some((lo, hi)));
         if (lo..=hi).contains(&x) {
             Ok(x)
         } else {
@@ -308,6 +347,7 @@ impl ParamSet {
         hi: f64,
     ) -> Result<f64, ParamError> {
         let x = self.f64(key, default)?;
+        self.constrain(key, format!("must be in (0, {hi}]"), None);
         if x > 0.0 && x <= hi {
             Ok(x)
         } else {
@@ -321,10 +361,45 @@ impl ParamSet {
 
     /// A string.
     pub fn string(&mut self, key: &str, default: &str) -> Result<String, ParamError> {
-        match self.take(key) {
-            None => Ok(default.to_string()),
-            Some(Value::String(s)) => Ok(s),
-            Some(v) => Err(Self::bad(key, &v, "expected a string")),
+        let s = match self.take(key) {
+            None => default.to_string(),
+            Some(Value::String(s)) => s,
+            Some(v) => return Err(Self::bad(key, &v, "expected a string")),
+        };
+        self.declare(key, ParamValue::String(s.clone()), "", None);
+        Ok(s)
+    }
+
+    /// An integer in `[lo, hi]` (a float with no fractional part is accepted).
+    pub fn integer(
+        &mut self,
+        key: &str,
+        default: i64,
+        lo: i64,
+        hi: i64,
+    ) -> Result<i64, ParamError> {
+        let i = match self.take(key) {
+            None => default,
+            Some(v) => match (v.as_i64(), v.as_f64()) {
+                (Some(i), _) => i,
+                (None, Some(x)) if x.fract() == 0.0 && x.abs() < 9e15 => x as i64,
+                _ => return Err(Self::bad(key, &v, "expected an integer")),
+            },
+        };
+        self.declare(
+            key,
+            ParamValue::Integer(i),
+            &format!("must be in [{lo}, {hi}]"),
+            None,
+        );
+        if (lo..=hi).contains(&i) {
+            Ok(i)
+        } else {
+            Err(Self::bad(
+                key,
+                &Value::from(i),
+                &format!("must be an integer in [{lo}, {hi}]"),
+            ))
         }
     }
 
@@ -422,6 +497,12 @@ impl CommonParams {
     /// Loads the model: the scenario (or the embedded default) with `overrides` (the tree of
     /// [`MODEL_SECTIONS`] keys) merged in and `dem` replacing its terrain, validated.
     pub fn load_model(&self, overrides: Value) -> Result<Scenario, ParamError> {
+        self.load_model_declared(overrides).map(|(m, _)| m)
+    }
+
+    /// As [`CommonParams::load_model`], also returning the effective model sections (every
+    /// default filled in) that the node declares as read-only parameters.
+    pub fn load_model_declared(&self, overrides: Value) -> Result<(Scenario, Value), ParamError> {
         let (text, source) = if self.scenario.is_empty() {
             (
                 DEFAULT_SCENARIO_YAML.to_string(),
@@ -463,12 +544,14 @@ impl CommonParams {
                 message: "file not found".into(),
             });
         }
-        Ok(Scenario::from_yaml(
+        let name = format!("{source} + parameters");
+        let model = Scenario::from_yaml(
             &merged,
-            &format!("{source} + parameters"),
+            &name,
             data_dir.as_deref(),
             dem.as_deref().map(Path::new),
-        )?)
+        )?;
+        Ok((model, Scenario::effective_model_sections(&merged, &name)?))
     }
 }
 

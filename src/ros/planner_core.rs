@@ -12,6 +12,7 @@ use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
 use super::convert::{IdTrack, TrackGateParams};
+use super::node_params::{ParamTable, ParamValue, reread};
 use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
 
 /// Parameters of `global_planner_node`.
@@ -31,22 +32,27 @@ pub struct PlannerNodeParams {
     pub startup_wait_s: f64,
     /// Track-stream policy (empty arrays, id churn).
     pub tracks: TrackGateParams,
+    /// `goal_pose` is read transient-local (a latched goal survives a restart; volatile
+    /// publishers are then incompatible) instead of volatile.
+    pub goal_transient_local: bool,
 }
 
 impl PlannerNodeParams {
     /// Reads the node's keys and the model (consumes the set; unknown keys are errors).
-    pub fn read(mut p: ParamSet) -> Result<(PlannerNodeParams, Scenario), ParamError> {
-        let common = CommonParams::read(&mut p)?;
-        let out = PlannerNodeParams {
-            replan_deviation_m: p.in_range("replan_deviation_m", 1000.0, 0.0, 1e6)?,
-            replan_min_interval_s: p.in_range("replan_min_interval_s", 1.0, 0.0, 3600.0)?,
-            goal_agl_m: p.positive_at_most("goal_agl_m", 80.0, 10_000.0)?,
-            state_timeout_s: p.positive_at_most("state_timeout_s", 5.0, 3600.0)?,
-            tracks: read_gate(&mut p)?,
-            startup_wait_s: p.in_range("startup_wait_s", 5.0, 0.0, 600.0)?,
-            common,
-        };
-        let model = out.common.load_model(p.take_tree(MODEL_SECTIONS))?;
+    pub fn read(p: ParamSet) -> Result<(PlannerNodeParams, Scenario), ParamError> {
+        Self::read_declared(p).map(|(a, b, _)| (a, b))
+    }
+
+    /// As [`PlannerNodeParams::read`], also returning the node's parameter table (every
+    /// parameter declared, [`PLANNER_DYNAMIC`] settable at run time).
+    pub fn read_declared(
+        mut p: ParamSet,
+    ) -> Result<(PlannerNodeParams, Scenario, ParamTable), ParamError> {
+        let out = Self::read_node(&mut p)?;
+        let decls = p.declarations();
+        let (model, tree) = out
+            .common
+            .load_model_declared(p.take_tree(MODEL_SECTIONS))?;
         for k in p.finish()? {
             log::debug!("parameter {k} (from a /** section) is not used by this node");
         }
@@ -58,7 +64,72 @@ impl PlannerNodeParams {
                 message: format!("must lie in [{}, {}] m", lim.h_min_agl_m, lim.h_max_agl_m),
             });
         }
-        Ok((out, model))
+        let mut table = ParamTable::new(decls);
+        table.declare_model(&tree);
+        table.make_dynamic(PLANNER_DYNAMIC);
+        Ok((out, model, table))
+    }
+
+    /// These parameters with the run-time `changes` (of [`PLANNER_DYNAMIC`] keys, already
+    /// checked by `table`) re-validated by the start-up rules.
+    pub fn with_changes(
+        &self,
+        table: &ParamTable,
+        changes: &[(String, ParamValue)],
+    ) -> Result<PlannerNodeParams, String> {
+        let n = reread(table, changes, Self::read_node)?;
+        Ok(PlannerNodeParams {
+            replan_deviation_m: n.replan_deviation_m,
+            replan_min_interval_s: n.replan_min_interval_s,
+            state_timeout_s: n.state_timeout_s,
+            tracks: dynamic_gate(self.tracks, n.tracks),
+            ..self.clone()
+        })
+    }
+
+    /// The node-level keys (no model).
+    fn read_node(p: &mut ParamSet) -> Result<PlannerNodeParams, ParamError> {
+        let common = CommonParams::read(p)?;
+        Ok(PlannerNodeParams {
+            replan_deviation_m: p.in_range("replan_deviation_m", 1000.0, 0.0, 1e6)?,
+            replan_min_interval_s: p.in_range("replan_min_interval_s", 1.0, 0.0, 3600.0)?,
+            goal_agl_m: p.positive_at_most("goal_agl_m", 80.0, 10_000.0)?,
+            state_timeout_s: p.positive_at_most("state_timeout_s", 5.0, 3600.0)?,
+            tracks: read_gate(p)?,
+            startup_wait_s: p.in_range("startup_wait_s", 5.0, 0.0, 600.0)?,
+            goal_transient_local: match p.string("goal_durability", "volatile")?.as_str() {
+                "volatile" => false,
+                "transient_local" => true,
+                other => {
+                    return Err(ParamError::Value {
+                        key: "goal_durability".into(),
+                        value: other.into(),
+                        message: "must be volatile or transient_local".into(),
+                    });
+                }
+            },
+            common,
+        })
+    }
+}
+
+/// The planner's parameters settable at run time (replan thresholds and timeouts).
+pub const PLANNER_DYNAMIC: &[&str] = &[
+    "replan_deviation_m",
+    "replan_min_interval_s",
+    "state_timeout_s",
+    "id_churn_dwell_s",
+    "track_future_tolerance_s",
+    "track_drop_s",
+];
+
+/// The track-gate fields settable at run time (the timeouts) taken from `new`.
+pub fn dynamic_gate(old: TrackGateParams, new: TrackGateParams) -> TrackGateParams {
+    TrackGateParams {
+        id_churn_dwell_s: new.id_churn_dwell_s,
+        future_tolerance_s: new.future_tolerance_s,
+        track_drop_s: new.track_drop_s,
+        ..old
     }
 }
 
@@ -195,6 +266,11 @@ impl PlannerCore {
             tracks_known: false,
             blind_ok: false,
         }
+    }
+
+    /// Replaces the parameters (a validated run-time change, [`PlannerNodeParams::with_changes`]).
+    pub fn set_params(&mut self, p: PlannerNodeParams) {
+        self.params = p;
     }
 
     /// Parameters.

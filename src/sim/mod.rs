@@ -18,5 +18,5 @@ pub use runner::{
 };
 pub use scenario::{
     DEFAULT_SCENARIO_YAML, OnInfeasible, RadarSpec, Scenario, SimParams, resolve_data_file,
-    validate_intel,
+    validate_intel, validate_mpc,
 };

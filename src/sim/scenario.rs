@@ -423,6 +423,31 @@ impl Scenario {
         Self::from_yaml(&text, &path.display().to_string(), data_dir, dem_override)
     }
 
+    /// The model sections (`uav`, `radar`, `rcs`, `los_clearance_m`, `planner`, `mpc`, `sim`)
+    /// of a scenario text with every default filled in: what the nodes declare as parameters.
+    pub fn effective_model_sections(
+        text: &str,
+        source_name: &str,
+    ) -> Result<serde_norway::Value, ConfigError> {
+        let parse = |message: String| ConfigError::Parse {
+            source_name: source_name.to_string(),
+            message,
+        };
+        let raw: RawScenario = serde_norway::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let full = serde_norway::to_value(&raw).map_err(|e| parse(e.to_string()))?;
+        let mut out = serde_norway::Mapping::new();
+        if let serde_norway::Value::Mapping(m) = full {
+            for (k, v) in m {
+                if k.as_str()
+                    .is_some_and(|k| crate::ros::params::MODEL_SECTIONS.contains(&k))
+                {
+                    out.insert(k, v);
+                }
+            }
+        }
+        Ok(serde_norway::Value::Mapping(out))
+    }
+
     /// Parses and validates YAML text.
     pub fn from_yaml(
         text: &str,
@@ -720,7 +745,9 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     Ok(())
 }
 
-fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
+/// Checks the `mpc` section (every field in range, naming the field); a node re-checks a
+/// run-time change of its weights with it.
+pub fn validate_mpc(p: &MpcParams) -> Result<(), ConfigError> {
     in_range("mpc.dt_s", p.dt_s, 0.1, 60.0)?;
     count_in_range("mpc.n1", p.n1, 1, 100)?;
     count_in_range("mpc.n2", p.n2, 1, 100)?;

@@ -129,6 +129,11 @@ class Harness(Node):
         self.twists = []
         self.create_subscription(TwistStamped, "cmd_vel", self._cb(self.twists, "/cmd_vel", "geometry_msgs/msg/TwistStamped"), RELIABLE)
         self.wall_of = {}  # id(msg) -> wall receive time
+        # The mission goal is re-sent every goal_repeat_s wall seconds (None: once), as a
+        # ground station does: the planner's goal reader is volatile by default, so a goal
+        # sent before discovery, or before a restart, would otherwise be lost. The planner
+        # ignores a repeat of its current goal.
+        self.goal_xy, self.goal_repeat_s, self._goal_wall = None, 1.0, 0.0
 
     def _cb(self, store, topic, msgtype):
         def f(m):
@@ -144,6 +149,8 @@ class Harness(Node):
         self.rec.add(topic, msgtype, msg, self.t_ns)
 
     def clock(self, t):
+        if self.goal_xy and self.goal_repeat_s and time.monotonic() - self._goal_wall > self.goal_repeat_s:
+            self.goal(*self.goal_xy)
         self.t_ns = int(round(t * 1e9))
         self.publish(self.pub_clock, "/clock", "rosgraph_msgs/msg/Clock", Clock(clock=stamp(t)))
 
@@ -167,6 +174,8 @@ class Harness(Node):
         self.publish(self.pub_tracks, "/radar_tracks", "risk_guidance_msgs/msg/RadarTrackArray", a)
 
     def goal(self, x, y, latched=True):
+        if latched:
+            self.goal_xy, self._goal_wall = (x, y), time.monotonic()
         g = PoseStamped()
         g.header.frame_id = "map"
         g.pose.position.x, g.pose.position.y = x, y

@@ -42,6 +42,9 @@ unshare -n bash -c '
     --export "$OUT/export" --msg-dir msg/msg --out "$OUT" ${DEM_EXPORT:+--dem-export $DEM_EXPORT} \
     --data-dir "${RISK_GUIDANCE_DATA_DIR:-$ROOT/../shared/data/dem}" \
     ${RISK_GUIDANCE_ROS_CASE:+--case $RISK_GUIDANCE_ROS_CASE}
+  echo "== introspection from plain rclpy: parameters, /rosout, QoS, logs"
+  (cd tests/ros && "$VENV/bin/python" -u test_introspect.py --bin-dir "$ROOT/target/release" \
+    --params "$ROOT/config/params.yaml" --export "$OUT/export" --out "$OUT")
   echo "== mavlink_bridge against a pymavlink ArduPlane / PX4 peer (loopback UDP)"
   (cd tests/ros && "$VENV/bin/python" -u test_mavlink.py --bin-dir "$ROOT/target/release" \
     --params "$ROOT/config/params.yaml" --export "$OUT/export" --out "$OUT/mavlink")

@@ -138,6 +138,12 @@ def case_e2e(args, world, out):
     print(f"  flown {f.t:.1f} s sim in {f.wall_s:.1f} s wall ({rtf:.1f}x real time), {len(f.cmd_stamps)} commands")
     check(len(h.refs) >= 1, "the reference path arrived")
     check(reached, f"the aircraft reached the goal (t = {f.t:.1f} s)")
+    if not args.external_nodes:
+        # use_sim_time: the nodes' only /clock reader is rosgraph_msgs/Clock (no second
+        # builtin_interfaces/Time reader, no "Inconsistent topic" error).
+        logs = "".join(p.read_text() for p in sorted(out.glob("*_node.*.log")))
+        check(logs != "" and "Inconsistent topic" not in logs,
+              "no 'Inconsistent topic' error in the nodes' logs under use_sim_time")
     check(s["dense_exposed_points"] == 0 and s["dense_below_h_min_points"] == 0,
           f"dense pass (<= {s['dense_spacing_m']} m apart): no point detected or below h_min "
           f"({s['dense_points']} points, peak M/eta {s['dense_peak_metric_ratio']:.3f}, "
@@ -390,6 +396,8 @@ def case_period(args, world, out):
             if now - last_tracks > 1.0:
                 h.tracks(now, radars)
                 last_tracks = now
+                if not h.refs:
+                    h.goal(g["x_m"], g["y_m"])  # until discovery has surely happened
             n = len(h.cmds)
             h.spin_for(0.1)
             if len(h.cmds) > n:

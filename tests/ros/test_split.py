@@ -78,8 +78,12 @@ def main():
     world = World(args.export)
     rec = Recorder()
     h = Harness(world, rec)
+    # The goal is sent once, latched; the planner reads it transient-local, so a planner
+    # restarted after kill -9 (or across the link cut) gets it back from DDS alone.
+    h.goal_repeat_s = None
     procs = NodeProcs(args.bin_dir, args.params, args.export, out,
-                      netns={"global_planner_node": args.ground_ns, "mpc_node": args.air_ns})
+                      netns={"global_planner_node": args.ground_ns, "mpc_node": args.air_ns},
+                      extra={"global_planner_node": ["-p", "goal_durability:=transient_local"]})
     procs.start("global_planner_node")
     procs.start("mpc_node")
     f = Flight(h, world, procs, radars_of(world), args.rate, hold_timeout=90.0)

@@ -17,7 +17,11 @@ use serde::de::DeserializeOwned;
 
 use risk_guidance::ros::args::NodeArgs;
 use risk_guidance::ros::convert::time_s;
+use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::params::ParamSet;
+
+pub mod rosout;
+pub mod services;
 use risk_guidance::ros::{Clock, RosMessage};
 
 /// Usage text shared by both nodes.
@@ -51,10 +55,6 @@ pub fn setup(default_name: &str) -> Result<(NodeSetup, ParamSet)> {
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
     let filter = std::env::var("RUST_LOG")
         .unwrap_or_else(|_| format!("{level},rustdds=error,ros2_client=warn"));
-    env_logger::Builder::new()
-        .parse_filters(&filter)
-        .format_timestamp_millis()
-        .init();
     let name = args
         .node_name
         .clone()
@@ -63,6 +63,13 @@ pub fn setup(default_name: &str) -> Result<(NodeSetup, ParamSet)> {
         None | Some("") | Some("/") => "/".to_string(),
         Some(ns) => format!("/{}", ns.trim_matches('/')),
     };
+    // The logger name ROS uses: the namespace and node name joined with dots.
+    let logger_name = if namespace == "/" {
+        name.clone()
+    } else {
+        format!("{}.{name}", namespace.trim_matches('/').replace('/', "."))
+    };
+    rosout::init(&filter, logger_name);
     let params = ParamSet::load(&name, &namespace, &args.params_files, &args.overrides)?;
     Ok((
         NodeSetup {
@@ -263,17 +270,17 @@ pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
         .map_err(|e| anyhow::anyhow!("subscription {name}: {e:?}"))
 }
 
-/// Starts the node's spinner (discovery, parameters, rosout) on the runtime.
-pub fn spawn_spinner(node: &mut Node) -> Result<()> {
-    let spinner = node
-        .spinner()
-        .map_err(|e| anyhow::anyhow!("spinner: {e:?}"))?;
-    tokio::spawn(async move {
-        if let Err(e) = spinner.spin().await {
-            log::error!("spinner stopped: {e:?}");
-        }
-    });
-    Ok(())
+/// Starts the node's background services: logs to `/rosout` from now on, and the parameter
+/// services over `table` (see [`services`]); returns the set requests for the main loop.
+/// (ros2-client's `Spinner` is not run: see [`services`].)
+pub fn start_services(
+    node: &mut Node,
+    ctx: &Context,
+    setup: &NodeSetup,
+    table: Arc<Mutex<ParamTable>>,
+) -> Result<services::Services> {
+    rosout::attach(node.logging_handle());
+    services::spawn_parameter_services(node, ctx, setup, table)
 }
 
 /// Publishes, logging (not propagating) a failure: a node keeps running.

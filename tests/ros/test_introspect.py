@@ -1,0 +1,251 @@
+"""The nodes as ROS 2 tools see them, checked from plain rclpy (no project helper on the client
+side beyond starting the nodes and feeding the default scenario's world):
+
+  * parameters: `rcl_interfaces` services of both nodes: list (every parameter declared,
+    node and model keys), get, describe (read-only flags, constraints), set (a valid change
+    of a run-time parameter succeeds and is visible; an out-of-range value, a read-only key,
+    a wrong type and an undeclared name are refused with a reason naming key and value;
+    atomic sets are all or nothing), `/parameter_events`;
+  * `/rosout`: both nodes' log lines arrive (rcl_interfaces/msg/Log, named after the node);
+  * a plain volatile `goal_pose` publisher (what RViz and `ros2 topic pub` use): no
+    incompatible-QoS event on either side, exactly one plan (one PlanStatus) for one goal;
+  * no ERROR line and no "Inconsistent topic" in the nodes' logs (the `/clock` reader).
+
+Run inside `unshare -n` (tests/ros/run.sh). Writes introspect.json to --out.
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import Log, Parameter, ParameterEvent, ParameterType, ParameterValue
+from rcl_interfaces.srv import (DescribeParameters, GetParameters, ListParameters, SetParameters,
+                                SetParametersAtomically)
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from risk_guidance_msgs.msg import PlanStatus
+
+sys.path.insert(0, str(Path(__file__).parent))
+from harness import Harness, NodeProcs, Recorder, radars_of  # noqa: E402
+from world import World  # noqa: E402
+
+FAILURES = []
+
+
+def check(cond, what):
+    print(("  ok   " if cond else "  FAIL ") + what, flush=True)
+    if not cond:
+        FAILURES.append(what)
+
+
+def call(node, client, req, timeout=10.0):
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise AssertionError(f"service {client.srv_name} not available")
+    fut = client.call_async(req)
+    end = time.monotonic() + timeout
+    while not fut.done() and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if not fut.done():
+        raise AssertionError(f"service {client.srv_name}: no answer in {timeout} s")
+    return fut.result()
+
+
+def pvalue(v):
+    pv = ParameterValue()
+    if isinstance(v, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
+    elif isinstance(v, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
+    elif isinstance(v, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
+    else:
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
+    return pv
+
+
+def plain(pv):
+    return {1: pv.bool_value, 2: pv.integer_value, 3: pv.double_value, 4: pv.string_value,
+            8: list(pv.double_array_value), 7: list(pv.integer_array_value),
+            9: list(pv.string_array_value)}.get(pv.type)
+
+
+class Params:
+    """rclpy clients of one node's parameter services."""
+
+    def __init__(self, h, node):
+        self.h = h
+        mk = lambda t, s: h.create_client(t, f"/{node}/{s}")  # noqa: E731
+        self.list = mk(ListParameters, "list_parameters")
+        self.get = mk(GetParameters, "get_parameters")
+        self.describe = mk(DescribeParameters, "describe_parameters")
+        self.set = mk(SetParameters, "set_parameters")
+        self.atomic = mk(SetParametersAtomically, "set_parameters_atomically")
+
+    def names(self):
+        return list(call(self.h, self.list, ListParameters.Request()).result.names)
+
+    def value(self, name):
+        return plain(call(self.h, self.get, GetParameters.Request(names=[name])).values[0])
+
+    def desc(self, name):
+        return call(self.h, self.describe, DescribeParameters.Request(names=[name])).descriptors[0]
+
+    def put(self, **kv):
+        req = SetParameters.Request(parameters=[Parameter(name=k.replace("__", "."), value=pvalue(v))
+                                                for k, v in kv.items()])
+        return list(call(self.h, self.set, req).results)
+
+    def put_atomic(self, kv):
+        req = SetParametersAtomically.Request(parameters=[Parameter(name=k, value=pvalue(v)) for k, v in kv.items()])
+        return call(self.h, self.atomic, req).result
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin-dir", required=True)
+    ap.add_argument("--params", required=True)
+    ap.add_argument("--export", required=True)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args()
+    out = Path(args.out) / "introspect"
+    out.mkdir(parents=True, exist_ok=True)
+    rclpy.init()
+    world = World(args.export)
+    h = Harness(world, Recorder())
+    h.goal_repeat_s = None  # one goal message, from a plain volatile publisher below
+    procs = NodeProcs(args.bin_dir, args.params, args.export, out, sim_time=False)
+    report = {}
+    rosout, events, statuses = [], [], []
+    incompatible = {"publisher": 0, "subscription": 0}
+
+    def inc(kind):
+        def f(_ev):
+            incompatible[kind] += 1
+        return f
+
+    h.create_subscription(Log, "/rosout", rosout.append,
+                          QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                     reliability=ReliabilityPolicy.RELIABLE),
+                          event_callbacks=SubscriptionEventCallbacks(incompatible_qos=inc("subscription")))
+    h.create_subscription(ParameterEvent, "/parameter_events", events.append, 100)
+    h.create_subscription(PlanStatus, "plan_status", statuses.append, 100)
+    goal_pub = h.create_publisher(PoseStamped, "goal_pose", 10,
+                                  event_callbacks=PublisherEventCallbacks(incompatible_qos=inc("publisher")))
+    procs.start("global_planner_node")
+    procs.start("mpc_node")
+    try:
+        planner, mpc = Params(h, "global_planner_node"), Params(h, "mpc_node")
+        # -- list / get / describe
+        pn, mn = planner.names(), mpc.names()
+        report["parameters"] = {"global_planner_node": len(pn), "mpc_node": len(mn)}
+        print(f"  global_planner_node: {len(pn)} parameters, mpc_node: {len(mn)}", flush=True)
+        for need in ("use_sim_time", "frame_id", "replan_deviation_m", "goal_durability", "planner.max_expansions",
+                     "uav.speed_kmh", "radar.r_max_m"):
+            check(need in pn, f"planner declares {need}")
+        for need in ("control_period_s", "state_timeout_s", "mpc.weights.risk", "mpc.n1", "rcs.sigma_front_m2", "radar.sigma_ref_m2"):
+            check(need in mn, f"mpc_node declares {need}")
+        check(planner.value("replan_deviation_m") == 1000.0, "get replan_deviation_m = 1000.0 (params file)")
+        check(mpc.value("mpc.dt_s") == mpc.value("control_period_s"), "mpc.dt_s reads as control_period_s")
+        d = planner.desc("frame_id")
+        check(d.read_only and "frame" in d.description, f"frame_id is read-only and described ({d.description!r})")
+        d = planner.desc("replan_deviation_m")
+        check(not d.read_only and d.floating_point_range and d.floating_point_range[0].to_value == 1e6,
+              "replan_deviation_m is settable, with its range [0, 1e6]")
+        check(not mpc.desc("mpc.weights.risk").read_only and mpc.desc("mpc.n1").read_only,
+              "mpc.weights.* settable, mpc.n1 read-only")
+        # -- set
+        r = planner.put(replan_deviation_m=500.0)
+        check(r[0].successful and planner.value("replan_deviation_m") == 500.0, "set replan_deviation_m 500 takes effect")
+        r = planner.put(replan_deviation_m=250)  # an integer for a double
+        check(r[0].successful and planner.value("replan_deviation_m") == 250.0, "an integer is accepted for a double")
+        r = planner.put(replan_deviation_m=-5.0)
+        check(not r[0].successful and "replan_deviation_m" in r[0].reason and "-5" in r[0].reason,
+              f"an out-of-range value is refused naming key and value ({r[0].reason!r})")
+        check(planner.value("replan_deviation_m") == 250.0, "... and nothing changed")
+        r = planner.put(frame_id="odom")
+        check(not r[0].successful and "read-only" in r[0].reason, f"a read-only key is refused ({r[0].reason!r})")
+        r = planner.put(state_timeout_s="long")
+        check(not r[0].successful and "double" in r[0].reason, f"a wrong type is refused ({r[0].reason!r})")
+        r = planner.put(no_such_key=1.0)
+        check(not r[0].successful and "not declared" in r[0].reason, f"an undeclared name is refused ({r[0].reason!r})")
+        r = mpc.put(mpc__weights__risk=2.5, state_timeout_s=0.0)
+        check(r[0].successful and not r[1].successful and "state_timeout_s" in r[1].reason,
+              f"set_parameters answers per parameter ({r[1].reason!r})")
+        check(mpc.value("mpc.weights.risk") == 2.5, "mpc.weights.risk = 2.5 took effect")
+        r = mpc.put_atomic({"mpc.weights.risk": 3.0, "mpc.weights.tracking": -1.0})
+        check(not r.successful and "mpc.weights.tracking" in r.reason, f"an atomic set with one bad value fails ({r.reason!r})")
+        check(mpc.value("mpc.weights.risk") == 2.5, "... and changes nothing")
+        r = mpc.put_atomic({"mpc.weights.risk": 3.0, "track_timeout_s": 60.0})
+        check(r.successful and mpc.value("mpc.weights.risk") == 3.0 and mpc.value("track_timeout_s") == 60.0,
+              "an atomic set of good values applies all")
+        h.spin_for(1.0)
+        changed = [(e.node, p.name) for e in events for p in e.changed_parameters]
+        check(("/global_planner_node", "replan_deviation_m") in changed and ("/mpc_node", "mpc.weights.risk") in changed,
+              f"/parameter_events reports the changes ({len(changed)} changed entries)")
+        report["parameter_events"] = len(changed)
+
+        # -- one goal from a plain volatile publisher: one plan
+        radars = radars_of(world)
+        s, g = world.sc["start"], world.sc["goal"]
+        from harness import Uav
+        uav = Uav(world, s["x_m"], s["y_m"], s["h_asl_m"], s["yaw_rad"])
+        end = time.monotonic() + 30
+        while goal_pub.get_subscription_count() < 1 and time.monotonic() < end:
+            now = time.time()
+            h.odom(now, uav, 0.0, 0.0, world.uav["speed_mps"])
+            h.tracks(now, radars)
+            h.spin_for(0.2)
+        check(goal_pub.get_subscription_count() == 1, "the planner's goal reader matched the volatile publisher")
+        n0 = len(statuses)
+        msg = PoseStamped()
+        msg.header.frame_id = "map"
+        msg.pose.position.x, msg.pose.position.y, msg.pose.orientation.w = g["x_m"], g["y_m"], 1.0
+        goal_pub.publish(msg)
+        end = time.monotonic() + 60
+        plans = []
+        while time.monotonic() < end:
+            now = time.time()
+            h.odom(now, uav, 0.0, 0.0, world.uav["speed_mps"])
+            h.tracks(now, radars)
+            h.spin_for(0.2)
+            plans = [st for st in statuses[n0:] if st.error_msg.startswith("plan #")]
+            if plans and time.monotonic() > end - 55:
+                # Give a duplicate reply time to show up.
+                h.spin_for(3.0)
+                plans = [st for st in statuses[n0:] if st.error_msg.startswith("plan #")]
+                break
+        check(len(plans) == 1, f"one goal message, one plan status ({[p.error_msg for p in plans]})")
+        check(incompatible == {"publisher": 0, "subscription": 0},
+              f"no incompatible-QoS event on the rclpy side ({incompatible})")
+        # -- rosout
+        h.spin_for(1.0)
+        names = {m.name for m in rosout}
+        check({"global_planner_node", "mpc_node"} <= names,
+              f"/rosout carries both nodes' logs ({len(rosout)} lines from {sorted(names)})")
+        check(any("parameter replan_deviation_m set to 500" in m.msg for m in rosout),
+              "a parameter change is logged on /rosout")
+        report["rosout_lines"] = len(rosout)
+    finally:
+        codes = procs.stop_all()
+        h.destroy_node()
+        rclpy.shutdown()
+    check(all(c == 0 for c in codes.values()), f"both nodes exit 0 on SIGINT ({codes})")
+    for name in ("global_planner_node", "mpc_node"):
+        text = (out / f"{name}.1.log").read_text()
+        # rustdds cannot leave the multicast group on exit here: the test's namespace has
+        # only loopback (no multicast device). Environmental; every other ERROR counts.
+        bad = [ln for ln in text.splitlines() if (" ERROR " in ln and "leave_multicast_group" not in ln)
+               or "Inconsistent topic" in ln or "ncompatible" in ln]
+        check(not bad, f"{name}: no ERROR / inconsistent-topic / incompatible-QoS line ({bad[:3]})")
+    report["failures"] = FAILURES
+    (out / "introspect.json").write_text(json.dumps(report, indent=2))
+    print(json.dumps(report, indent=2))
+    sys.exit(1 if FAILURES else 0)
+
+
+if __name__ == "__main__":
+    main()
