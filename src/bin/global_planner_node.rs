@@ -22,13 +22,13 @@ use risk_guidance::ros::convert::{
     TrackGate, goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry,
     track_status, tracks_from_msg,
 };
-use risk_guidance::ros::diagnostics;
 use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
 use risk_guidance::ros::{
-    DiagnosticArray, NavSatFix, Odometry, Path, PlanStatus, PoseStamped, RadarTrackArray,
-    ReferencePath,
+    DiagnosticArray, MarkerArray, NavSatFix, Odometry, Path, PlanStatus, PoseStamped,
+    RadarTrackArray, ReferencePath,
 };
+use risk_guidance::ros::{diagnostics, markers};
 use risk_guidance::sim::Scenario;
 
 type Finished = (PlanJob, Result<PlanOutcome, PlanError>, f64);
@@ -88,6 +88,7 @@ async fn run(
     };
     let goal_sub = subscription::<PoseStamped>(&mut node, &setup, "goal_pose", goal_qos)?;
     let origin_pub = publisher::<NavSatFix>(&mut node, &setup, "map_origin", latched())?;
+    let marker_pub = publisher::<MarkerArray>(&mut node, &setup, "plan_markers", latched())?;
     let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
     let table = Arc::new(std::sync::Mutex::new(table));
     let mut services = start_services(&mut node, &ctx, &setup, table.clone())?;
@@ -112,6 +113,7 @@ async fn run(
     let mut running: Option<(u64, Arc<AtomicBool>)> = None;
     let mut goal: Option<(f64, f64)> = None;
     let mut last_plan: Option<PlanStatus> = None;
+    let mut last_ref: Option<ReferencePath> = None;
     let mut last_diag = Instant::now() - Duration::from_secs(10);
     let mut last_blocked: Option<String> = None;
     let mut last_odom_warn = Instant::now() - Duration::from_secs(10);
@@ -189,7 +191,9 @@ async fn run(
                             "plan #{} ({}): {} waypoints, {:.0} m, {} expansions, {:.2} s wall, min margin {:.0}",
                             job.seq, job.reason, o.path.points.len(), o.path.length_m(), o.expansions, wall_s, o.path.min_margin()
                         );
-                        send(&ref_pub, "reference_path", reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame)).await;
+                        let msg = reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame);
+                        last_ref = Some(msg.clone());
+                        send(&ref_pub, "reference_path", msg).await;
                         let pts: Vec<(f64, f64, f64)> = o.path.points.iter().map(|q| (q.r, q.c, q.h_asl_m)).collect();
                         send(&path_pub, "plan", nav_path(&pts, &model.terrain, job.start_time_s, &frame)).await;
                         let st = PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::NONE, format!("plan #{}: {}", job.seq, job.reason), o.planning_time_s, o.expansions as u64) };
@@ -212,6 +216,25 @@ async fn run(
         }
         if last_diag.elapsed() >= Duration::from_secs(1) {
             last_diag = Instant::now();
+            // RViz: the reference by margin, the radars (gates, uncertainty, forecast) now.
+            let failed = last_plan
+                .as_ref()
+                .filter(|s| s.error_code != PlanStatus::NONE);
+            let goal_xy = goal.map(|(r, c)| {
+                model
+                    .terrain
+                    .geometry()
+                    .to_map(risk_guidance::geo::GridPoint { r, c })
+            });
+            let m = markers::planner_markers(
+                stamp(&clock),
+                &frame,
+                &model,
+                last_ref.as_ref(),
+                core.tracks(),
+                failed.zip(goal_xy).map(|(s, g)| (s.error_msg.as_str(), g)),
+            );
+            send(&marker_pub, "plan_markers", m).await;
             let d = diagnostics::planner(&setup.name, last_plan.as_ref(), goal.is_some());
             send(
                 &diag_pub,

@@ -24,8 +24,8 @@ use risk_guidance::ros::diagnostics;
 use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
 use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::{
-    DiagnosticArray, GuidanceCommand, MpcStatus, Odometry, Path, RadarTrackArray, ReferencePath,
-    TwistStamped,
+    DiagnosticArray, GuidanceCommand, MarkerArray, MpcStatus, Odometry, Path, RadarTrackArray,
+    ReferencePath, TwistStamped,
 };
 use risk_guidance::terrain::Terrain;
 
@@ -75,6 +75,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<(
     let cmd_pub =
         publisher::<GuidanceCommand>(&mut node, &setup, "guidance_command", reliable(10))?;
     let pred_pub = publisher::<Path>(&mut node, &setup, "predicted_path", reliable(1))?;
+    let marker_pub = publisher::<MarkerArray>(&mut node, &setup, "mpc_markers", reliable(1))?;
     let status_pub = publisher::<MpcStatus>(&mut node, &setup, "mpc_status", reliable(10))?;
     let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
     let twist_pub = if p.publish_twist {
@@ -204,6 +205,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<(
             out.status.candidates,
             out.status.solve_time_s * 1e3
         );
+        let markers = core.markers(&out);
         send(&cmd_pub, "guidance_command", out.command).await;
         if let Some(tp) = &twist_pub {
             send(tp, "twist", out.twist).await;
@@ -218,6 +220,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<(
             )
             .await;
         }
+        send(&marker_pub, "mpc_markers", markers).await;
     }
     log::info!("mpc_node shutting down");
     services.stop().await;

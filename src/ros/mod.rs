@@ -10,6 +10,7 @@ pub mod args;
 pub mod bridge_core;
 pub mod convert;
 pub mod diagnostics;
+pub mod markers;
 pub mod mpc_core;
 mod msgs;
 pub mod node_params;

@@ -180,6 +180,8 @@ pub struct MpcCore {
     rejections: Vec<String>,
     /// Node time of the last odometry-band warning logged [s].
     last_odom_warning_s: f64,
+    /// The (propagated) state the last update solved from; `None` after a safe behaviour.
+    solved: Option<UavState>,
 }
 
 fn mode_code(m: MpcMode) -> u8 {
@@ -203,6 +205,7 @@ impl MpcCore {
             prev: Control::default(),
             rejections: Vec::new(),
             last_odom_warning_s: f64::NEG_INFINITY,
+            solved: None,
         }
     }
 
@@ -462,6 +465,7 @@ impl MpcCore {
 
     /// One control update at node time `now_s`.
     pub fn step(&mut self, now_s: f64) -> StepOutput {
+        self.solved = None;
         let mut notes: Vec<String> = std::mem::take(&mut self.rejections)
             .into_iter()
             .map(|r| format!("rejected input: {r}"))
@@ -562,6 +566,7 @@ impl MpcCore {
                 .mpc_input(state, now_s, self.prev, reference, &fc),
         );
         self.prev = out.control;
+        self.solved = Some(state);
         if let Some(r) = &out.status.reason {
             notes.insert(0, r.clone());
         }
@@ -586,6 +591,75 @@ impl MpcCore {
         let mut predicted = vec![(state.r, state.c, state.h_asl_m)];
         predicted.extend(out.predicted.iter().map(|p| (p.r, p.c, p.h_asl_m)));
         self.output(now_s, command, status, predicted)
+    }
+
+    /// RViz markers of the update that produced `out` ([`super::markers::mpc_markers`]): the
+    /// first-step fan (feasible / infeasible candidates) and the radar sites per instant when
+    /// the MPC solved; the status text always.
+    pub fn markers(&self, out: &StepOutput) -> super::MarkerArray {
+        let t = &self.model.terrain;
+        let g = t.geometry();
+        let to_point = |r: f64, c: f64, h: f64| {
+            let m = g.to_map(crate::geo::GridPoint { r, c });
+            super::Point {
+                x: m.x_m,
+                y: m.y_m,
+                z: h,
+            }
+        };
+        let aircraft = out
+            .predicted
+            .first()
+            .map(|&(r, c, h)| to_point(r, c, h))
+            .unwrap_or_default();
+        let mut fan: Vec<super::markers::FanRay> = Vec::new();
+        let mut sites = Vec::new();
+        if let Some(s) = self.solved {
+            let dt = self.model.mpc.dt_s;
+            let speed_px = self.model.limits.speed_mps / t.cell_size_m();
+            let mut seen: std::collections::BTreeMap<usize, usize> = Default::default();
+            for e in self.mpc.last_rollouts() {
+                let k = *seen.entry(e.first).or_insert_with(|| {
+                    let (r, c, _) = crate::kinematics::advance_horizontal(
+                        &s,
+                        e.first_heading_rate_rad_s,
+                        speed_px,
+                        dt,
+                        Integration::Arc,
+                    );
+                    fan.push(super::markers::FanRay {
+                        end: to_point(r, c, s.h_asl_m + e.first_climb_m_s * dt),
+                        feasible: false,
+                    });
+                    fan.len() - 1
+                });
+                fan[k].feasible |= e.feasible;
+            }
+            sites = self.mpc.last_instant_sites();
+        }
+        let mode = match out.command.mode {
+            GuidanceCommand::MODE_NORMAL => "normal",
+            GuidanceCommand::MODE_STALL => "stall",
+            GuidanceCommand::MODE_FALLBACK => "fallback",
+            GuidanceCommand::MODE_GOAL_REACHED => "goal reached",
+            GuidanceCommand::MODE_HOLD => "hold",
+            _ => "?",
+        };
+        let reason: String = out.status.reason.chars().take(120).collect();
+        super::markers::mpc_markers(
+            super::convert::time_s(&out.command.stamp),
+            &self.params.common.frame_id,
+            t,
+            aircraft,
+            &fan,
+            &sites,
+            &format!(
+                "{mode}: {}/{} feasible{}{reason}",
+                out.status.feasible_count,
+                out.status.candidates,
+                if reason.is_empty() { "" } else { " — " }
+            ),
+        )
     }
 
     /// ENU yaw of a state [rad] (for logs).

@@ -273,6 +273,11 @@ impl PlannerCore {
         self.params = p;
     }
 
+    /// The radar tracks in force.
+    pub fn tracks(&self) -> &[IdTrack] {
+        &self.tracks
+    }
+
     /// Parameters.
     pub fn params(&self) -> &PlannerNodeParams {
         &self.params

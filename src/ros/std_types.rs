@@ -253,6 +253,126 @@ pub struct DiagnosticArray {
     pub status: Vec<DiagnosticStatus>,
 }
 
+/// `std_msgs/ColorRGBA` (components in [0, 1]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ColorRGBA {
+    /// Red.
+    pub r: f32,
+    /// Green.
+    pub g: f32,
+    /// Blue.
+    pub b: f32,
+    /// Opacity.
+    pub a: f32,
+}
+
+/// `builtin_interfaces/Duration`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Duration {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds.
+    pub nanosec: u32,
+}
+
+/// `sensor_msgs/CompressedImage` (only as `Marker.texture`, left empty).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    /// Header.
+    pub header: Header,
+    /// Format.
+    pub format: String,
+    /// Bytes.
+    pub data: Vec<u8>,
+}
+
+/// `visualization_msgs/UVCoordinate`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct UVCoordinate {
+    /// u.
+    pub u: f32,
+    /// v.
+    pub v: f32,
+}
+
+/// `visualization_msgs/MeshFile` (unused, empty).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeshFile {
+    /// File name.
+    pub filename: String,
+    /// Bytes.
+    pub data: Vec<u8>,
+}
+
+/// `visualization_msgs/Marker` (the Iron-and-later layout, with texture and mesh fields).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Marker {
+    /// Header (frame and stamp).
+    pub header: Header,
+    /// Namespace: with `id` the marker's identity.
+    pub ns: String,
+    /// Id within the namespace.
+    pub id: i32,
+    /// `ARROW` … `ARROW_STRIP`.
+    pub r#type: i32,
+    /// `ADD`, `DELETE`, `DELETEALL`.
+    pub action: i32,
+    /// Pose of the marker.
+    pub pose: Pose,
+    /// Size [m] (meaning per type).
+    pub scale: Vector3,
+    /// Colour (when `colors` is empty).
+    pub color: ColorRGBA,
+    /// How long the marker lives (0 = until replaced).
+    pub lifetime: Duration,
+    /// Re-transform every frame.
+    pub frame_locked: bool,
+    /// Points (line strips, lists, points).
+    pub points: Vec<Point>,
+    /// One colour per point (or empty).
+    pub colors: Vec<ColorRGBA>,
+    /// Unused.
+    pub texture_resource: String,
+    /// Unused.
+    pub texture: CompressedImage,
+    /// Unused.
+    pub uv_coordinates: Vec<UVCoordinate>,
+    /// Text (`TEXT_VIEW_FACING`).
+    pub text: String,
+    /// Unused.
+    pub mesh_resource: String,
+    /// Unused.
+    pub mesh_file: MeshFile,
+    /// Unused.
+    pub mesh_use_embedded_materials: bool,
+}
+
+impl Marker {
+    /// Type `CYLINDER`.
+    pub const CYLINDER: i32 = 3;
+    /// Type `SPHERE`.
+    pub const SPHERE: i32 = 2;
+    /// Type `LINE_STRIP`.
+    pub const LINE_STRIP: i32 = 4;
+    /// Type `SPHERE_LIST`.
+    pub const SPHERE_LIST: i32 = 7;
+    /// Type `POINTS`.
+    pub const POINTS: i32 = 8;
+    /// Type `TEXT_VIEW_FACING`.
+    pub const TEXT_VIEW_FACING: i32 = 9;
+    /// Action `ADD` (= `MODIFY`).
+    pub const ADD: i32 = 0;
+    /// Action `DELETEALL` (of the namespace; every namespace with an empty `ns`).
+    pub const DELETEALL: i32 = 3;
+}
+
+/// `visualization_msgs/MarkerArray`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MarkerArray {
+    /// Markers, applied in order.
+    pub markers: Vec<Marker>,
+}
+
 macro_rules! ros_type {
     ($t:ty, $name:literal, [$(($ft:literal, $fnm:literal)),* $(,)?]) => {
         impl RosMessage for $t {
@@ -351,6 +471,46 @@ ros_type!(
         ("std_msgs/Header", "header"),
         ("DiagnosticStatus[]", "status")
     ]
+);
+ros_type!(
+    ColorRGBA,
+    "std_msgs/ColorRGBA",
+    [
+        ("float32", "r"),
+        ("float32", "g"),
+        ("float32", "b"),
+        ("float32", "a")
+    ]
+);
+ros_type!(
+    Marker,
+    "visualization_msgs/Marker",
+    [
+        ("std_msgs/Header", "header"),
+        ("string", "ns"),
+        ("int32", "id"),
+        ("int32", "type"),
+        ("int32", "action"),
+        ("geometry_msgs/Pose", "pose"),
+        ("geometry_msgs/Vector3", "scale"),
+        ("std_msgs/ColorRGBA", "color"),
+        ("builtin_interfaces/Duration", "lifetime"),
+        ("bool", "frame_locked"),
+        ("geometry_msgs/Point[]", "points"),
+        ("std_msgs/ColorRGBA[]", "colors"),
+        ("string", "texture_resource"),
+        ("sensor_msgs/CompressedImage", "texture"),
+        ("UVCoordinate[]", "uv_coordinates"),
+        ("string", "text"),
+        ("string", "mesh_resource"),
+        ("MeshFile", "mesh_file"),
+        ("bool", "mesh_use_embedded_materials"),
+    ]
+);
+ros_type!(
+    MarkerArray,
+    "visualization_msgs/MarkerArray",
+    [("Marker[]", "markers")]
 );
 ros_type!(
     Clock,

@@ -9,6 +9,10 @@ side beyond starting the nodes and feeding the default scenario's world):
   * `/rosout`: both nodes' log lines arrive (rcl_interfaces/msg/Log, named after the node);
   * a plain volatile `goal_pose` publisher (what RViz and `ros2 topic pub` use): no
     incompatible-QoS event on either side, exactly one plan (one PlanStatus) for one goal;
+  * RViz markers: `plan_markers` (latched; the reference coloured by its own detection
+    margins, a range gate of R_max per radar, forecasts) and `mpc_markers` (the first-step
+    fan, green/red by feasibility, radar sites per predicted instant, the status text),
+    checked against the ReferencePath, the scenario and MpcStatus received beside them;
   * no ERROR line and no "Inconsistent topic" in the nodes' logs (the `/clock` reader).
 
 Run inside `unshare -n` (tests/ros/run.sh). Writes introspect.json to --out.
@@ -27,7 +31,8 @@ from rcl_interfaces.srv import (DescribeParameters, GetParameters, ListParameter
                                 SetParametersAtomically)
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from risk_guidance_msgs.msg import PlanStatus
+from risk_guidance_msgs.msg import MpcStatus, PlanStatus, ReferencePath
+from visualization_msgs.msg import Marker, MarkerArray
 
 sys.path.insert(0, str(Path(__file__).parent))
 from harness import Harness, NodeProcs, Recorder, radars_of  # noqa: E402
@@ -104,6 +109,73 @@ class Params:
         return call(self.h, self.atomic, req).result
 
 
+def margin_rgb(margin, eta):
+    # The colour rule of docs (src/ros/markers.rs), restated: red detected, green unseen,
+    # yellow-orange visible below the threshold.
+    if margin <= 0:
+        return "red"
+    if margin >= eta * (1 - 1e-9):
+        return "green"
+    return "amber"
+
+
+def colour_name(c):
+    if c.r == 1.0 and c.g == 0.0:
+        return "red"
+    if c.g > 0.7 and c.r < 0.5:
+        return "green"
+    if c.r == 1.0 and 0.4 < c.g < 1.0 and c.b == 0.0:
+        return "amber"
+    return "?"
+
+
+def check_markers(world, refs, plan_markers, mpc_markers, mstats, report):
+    check(bool(refs) and bool(plan_markers) and bool(mpc_markers),
+          f"reference_path, plan_markers and mpc_markers arrived ({len(refs)}, {len(plan_markers)}, {len(mpc_markers)})")
+    if not (refs and plan_markers and mpc_markers):
+        return
+    ref = refs[-1]
+    pm = [a for a in plan_markers if any(m.ns == "reference" for m in a.markers)]
+    check(bool(pm), "plan_markers carry the reference")
+    if not pm:
+        return
+    a = pm[-1].markers
+    check(a[0].action == Marker.DELETEALL, "plan_markers start with DELETEALL")
+    line = next(m for m in a if m.ns == "reference")
+    eta = world.eta
+    want = [margin_rgb(w.detection_margin, eta) for w in ref.waypoints]
+    got = [colour_name(c) for c in line.colors]
+    check(line.type == Marker.LINE_STRIP and len(line.points) == len(ref.waypoints) and got == want,
+          f"the reference line is coloured by its margins ({len(got)} points: "
+          f"{ {k: got.count(k) for k in set(got)} })")
+    n_radars = len(world.sc["radars"])
+    gates = [m for m in a if m.ns == "radar_gate"]
+    r_max = world.radar_eq["r_max_m"]
+    check(len(gates) == n_radars and all(abs(m.scale.x - 2 * r_max) < 1e-6 for m in gates),
+          f"one range gate of diameter 2 R_max per radar ({len(gates)} / {n_radars})")
+    check(sum(m.ns == "radar_forecast" and len(m.points) > 1 for m in a) == n_radars,
+          "one forecast line per radar")
+    labels = sorted(m.text for m in a if m.ns == "radar_label")
+    check(labels == sorted(r["id"] for r in world.sc["radars"]), f"radar labels are the track ids ({labels})")
+    ms = [x for x in mpc_markers if any(m.ns == "first_step" and m.points for m in x.markers)]
+    check(bool(ms), "an mpc_markers array from a solved update")
+    if not ms:
+        return
+    b = ms[-1].markers
+    fan = next(m for m in b if m.ns == "first_step")
+    green = sum(colour_name(c) == "green" for c in fan.colors)
+    check(len(fan.colors) == len(fan.points) > 0, f"the first-step fan: {len(fan.points)} candidates, {green} feasible")
+    sites = next(m for m in b if m.ns == "radar_sites")
+    check(len(sites.points) > 0 and len(sites.points) % n_radars == 0,
+          f"radar sites per predicted instant ({len(sites.points)} = {len(sites.points) // max(n_radars, 1)} x {n_radars})")
+    text = next(m for m in b if m.ns == "mpc_status").text
+    stamp = ms[-1].markers[1].header.stamp
+    st = [s for s in mstats if s.header.stamp == stamp]
+    check(bool(st) and f"{st[0].feasible_count}/{st[0].candidates} feasible" in text,
+          f"the status text matches that update's MpcStatus ({text[:60]!r})")
+    report["markers"] = {"plan": len(a), "mpc": len(b), "fan": len(fan.points), "fan_feasible": green}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin-dir", required=True)
@@ -133,6 +205,12 @@ def main():
                           event_callbacks=SubscriptionEventCallbacks(incompatible_qos=inc("subscription")))
     h.create_subscription(ParameterEvent, "/parameter_events", events.append, 100)
     h.create_subscription(PlanStatus, "plan_status", statuses.append, 100)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+    plan_markers, mpc_markers, refs, mstats = [], [], [], []
+    h.create_subscription(MarkerArray, "plan_markers", plan_markers.append, latched)
+    h.create_subscription(MarkerArray, "mpc_markers", mpc_markers.append, 10)
+    h.create_subscription(ReferencePath, "reference_path", refs.append, latched)
+    h.create_subscription(MpcStatus, "mpc_status", mstats.append, 10)
     goal_pub = h.create_publisher(PoseStamped, "goal_pose", 10,
                                   event_callbacks=PublisherEventCallbacks(incompatible_qos=inc("publisher")))
     procs.start("global_planner_node")
@@ -219,6 +297,17 @@ def main():
                 plans = [st for st in statuses[n0:] if st.error_msg.startswith("plan #")]
                 break
         check(len(plans) == 1, f"one goal message, one plan status ({[p.error_msg for p in plans]})")
+        # -- markers
+        end = time.monotonic() + 30
+        def solved(ma):
+            return any(m.ns == "first_step" and m.points for m in ma.markers)
+        while time.monotonic() < end and not (refs and any(solved(a) for a in mpc_markers)
+                                              and any(any(m.ns == "reference" for m in a.markers) for a in plan_markers)):
+            now = time.time()
+            h.odom(now, uav, 0.0, 0.0, world.uav["speed_mps"])
+            h.tracks(now, radars)
+            h.spin_for(0.2)
+        check_markers(world, refs, plan_markers, mpc_markers, mstats, report)
         check(incompatible == {"publisher": 0, "subscription": 0},
               f"no incompatible-QoS event on the rclpy side ({incompatible})")
         # -- rosout
