@@ -5,7 +5,8 @@ FROM ros:kilted-ros-base
 
 RUN apt-get update && apt-get install -y --no-install-recommends \
       curl ca-certificates build-essential python3-pip python3-numpy python3-yaml \
-      ros-kilted-nav-msgs ros-kilted-geometry-msgs ros-kilted-rosgraph-msgs \
+      ros-kilted-nav-msgs ros-kilted-geometry-msgs ros-kilted-rosgraph-msgs ros-kilted-sensor-msgs \
+      ros-kilted-diagnostic-msgs ros-kilted-visualization-msgs \
     && rm -rf /var/lib/apt/lists/* \
     && pip3 install --break-system-packages 'rosbags==0.11.9' tifffile
 RUN curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh -s -- -y --profile minimal

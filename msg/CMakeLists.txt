@@ -6,6 +6,8 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(nav_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RadarTrack.msg"
@@ -17,7 +19,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlanStatus.msg"
   "msg/MpcStatus.msg"
   "msg/BridgeStatus.msg"
-  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
+  "action/ComputeReferencePath.action"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs nav_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

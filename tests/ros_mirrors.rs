@@ -12,6 +12,10 @@ fn parse(name: &str) -> Parsed {
         .join("msg/msg")
         .join(format!("{name}.msg"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    parse_text(&text)
+}
+
+fn parse_text(text: &str) -> Parsed {
     let (mut fields, mut consts) = (Vec::new(), Vec::new());
     for line in text.lines() {
         let line = line.split('#').next().unwrap().trim();
@@ -47,6 +51,10 @@ fn kind_ok(ros_type: &str, v: &serde_json::Value) -> bool {
 fn check<M: RosMessage + Serialize + Default>() {
     let name = M::TYPE.split('/').nth(1).unwrap();
     let (fields, _) = parse(name);
+    check_fields::<M>(&fields);
+}
+
+fn check_fields<M: RosMessage + Serialize + Default>(fields: &[(String, String)]) {
     let declared: Vec<(String, String)> = M::FIELDS
         .iter()
         .map(|(t, n)| (t.to_string(), n.to_string()))
@@ -63,7 +71,7 @@ fn check<M: RosMessage + Serialize + Default>() {
         "{}: struct fields differ from the .msg",
         M::TYPE
     );
-    for (ty, n) in &fields {
+    for (ty, n) in fields {
         assert!(
             kind_ok(ty, &obj[n]),
             "{}: field {n} does not serialize as {ty}",
@@ -83,6 +91,19 @@ fn mirrors_match_msg_files() {
     check::<MpcStatus>();
     check::<TrackStatus>();
     check::<BridgeStatus>();
+}
+
+/// The action's goal, result and feedback mirrors against `msg/action/*.action`.
+#[test]
+fn action_mirrors_match_the_action_file() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("msg/action/ComputeReferencePath.action");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let parts: Vec<&str> = text.split("\n---\n").collect();
+    assert_eq!(parts.len(), 3, "goal --- result --- feedback");
+    check_fields::<ComputeReferencePathGoal>(&parse_text(parts[0]).0);
+    check_fields::<ComputeReferencePathResult>(&parse_text(parts[1]).0);
+    check_fields::<ComputeReferencePathFeedback>(&parse_text(parts[2]).0);
 }
 
 #[test]

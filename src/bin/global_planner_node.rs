@@ -7,6 +7,7 @@
 //! one. The decisions are `risk_guidance::ros::planner_core`; this file is transport only.
 
 mod node_common;
+mod planner_action;
 
 use std::pin::pin;
 use std::sync::Arc;
@@ -19,8 +20,8 @@ use futures::StreamExt;
 use node_common::*;
 use risk_guidance::planner::{PlanError, PlanOutcome};
 use risk_guidance::ros::convert::{
-    TrackGate, goal_from_pose, header, nav_path, reference_to_msg, state_from_odometry,
-    track_status, tracks_from_msg,
+    TrackGate, goal_from_pose, header, nav_path, reference_to_msg, start_from_pose,
+    state_from_odometry, track_status, tracks_from_msg,
 };
 use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
@@ -32,6 +33,67 @@ use risk_guidance::ros::{diagnostics, markers};
 use risk_guidance::sim::Scenario;
 
 type Finished = (PlanJob, Result<PlanOutcome, PlanError>, f64);
+
+/// An action goal (without `use_start`) waiting for the plan toward it.
+struct ActionWait {
+    /// Plans with this sequence number or later are for it.
+    seq_min: u64,
+    /// The goal before it (put back on cancel).
+    prev_goal: Option<(f64, f64)>,
+    cancel: Arc<AtomicBool>,
+    progress: Arc<std::sync::atomic::AtomicU64>,
+    reply: tokio::sync::oneshot::Sender<risk_guidance::ros::ComputeReferencePathResult>,
+}
+
+/// The action result of a finished plan.
+fn action_result(
+    res: &Result<PlanOutcome, PlanError>,
+    model: &Scenario,
+    job: &PlanJob,
+    frame: &str,
+    wall_s: f64,
+) -> risk_guidance::ros::ComputeReferencePathResult {
+    match res {
+        Ok(o) => {
+            let pts: Vec<(f64, f64, f64)> = o
+                .path
+                .points
+                .iter()
+                .map(|q| (q.r, q.c, q.h_asl_m))
+                .collect();
+            risk_guidance::ros::ComputeReferencePathResult {
+                reference: reference_to_msg(&o.path, &model.terrain, job.start_time_s, frame),
+                path: nav_path(&pts, &model.terrain, job.start_time_s, frame),
+                planning_time: planner_action::duration(o.planning_time_s),
+                error_code: PlanStatus::NONE,
+                error_msg: format!(
+                    "{}: {} waypoints, {:.0} m, {} expansions",
+                    plan_name(job),
+                    o.path.points.len(),
+                    o.path.length_m(),
+                    o.expansions
+                ),
+            }
+        }
+        Err(e) => planner_action::failure(
+            PlanStatus::code_of(e),
+            format!("{}: {e}", plan_name(job)),
+            wall_s,
+        ),
+    }
+}
+
+/// First sequence number of the paths an action computes from a given start (kept apart
+/// from the node's plan numbers).
+const SIDE_SEQ0: u64 = u64::MAX / 2;
+
+fn plan_name(job: &PlanJob) -> String {
+    if job.seq > SIDE_SEQ0 {
+        format!("path #{} from the given start", job.seq - SIDE_SEQ0)
+    } else {
+        format!("plan #{}", job.seq)
+    }
+}
 
 fn main() {
     catch_signals().or_exit();
@@ -92,6 +154,10 @@ async fn run(
     let diag_pub = publisher::<DiagnosticArray>(&mut node, &setup, "/diagnostics", reliable(10))?;
     let table = Arc::new(std::sync::Mutex::new(table));
     let mut services = start_services(&mut node, &ctx, &setup, table.clone())?;
+    let mut action =
+        planner_action::spawn(&mut node, topic_name(&setup, "compute_reference_path")?)?;
+    let mut action_wait: Option<ActionWait> = None;
+    let mut side_seq = SIDE_SEQ0;
     // Where `map` lies on the Earth, for every program that needs WGS84 (latched).
     match risk_guidance::geodesy::GeoConverter::new(model.terrain.georef()).and_then(|g| {
         risk_guidance::ros::convert::map_origin(&g, clock.now().unwrap_or(0.0), &p.common.frame_id)
@@ -165,6 +231,9 @@ async fn run(
                 Ok((msg, _)) => match goal_from_pose(&msg, &model.terrain, &frame) {
                     Ok(g) => {
                         let same = goal.is_some_and(|o: (f64, f64)| (o.0 - g.0).hypot(o.1 - g.1) * model.terrain.cell_size_m() < 1.0);
+                        if !same && let Some(w) = action_wait.take() {
+                            let _ = w.reply.send(planner_action::failure(PlanStatus::CANCELED, "superseded by a new goal on goal_pose".into(), 0.0));
+                        }
                         if !same {
                             log::info!("new goal ({:.1}, {:.1}) m", msg.pose.position.x, msg.pose.position.y);
                             goal = Some(g);
@@ -179,9 +248,54 @@ async fn run(
                 },
                 Err(e) => log::warn!("goal_pose: undecodable message: {e:?}"),
             },
+            Some(a) = action.goals.recv() => {
+                let now = stamp(&clock);
+                match goal_from_pose(&a.goal.goal, &model.terrain, &frame) {
+                    Err(e) => {
+                        let code = if e.reason.contains("outside the map") { PlanStatus::GOAL_OUTSIDE_MAP } else { PlanStatus::INVALID_INPUT };
+                        log::warn!("compute_reference_path: rejected {e}");
+                        let _ = a.reply.send(planner_action::failure(code, format!("rejected {e}"), 0.0));
+                    }
+                    Ok(g) if a.goal.use_start => match start_from_pose(&a.goal.start, &model.terrain, &frame) {
+                        Err(e) => {
+                            let code = if e.reason.contains("outside the map") { PlanStatus::START_OUTSIDE_MAP } else { PlanStatus::INVALID_INPUT };
+                            let _ = a.reply.send(planner_action::failure(code, format!("rejected {e}"), 0.0));
+                        }
+                        Ok(start) => {
+                            // Returned only: outside the replan logic, nothing published.
+                            side_seq += 1;
+                            let job = core.job_from(side_seq, start, now, g);
+                            let (model, cancel, progress) = (model.clone(), a.cancel.clone(), a.progress.clone());
+                            let frame = frame.clone();
+                            tokio::task::spawn_blocking(move || {
+                                let t0 = Instant::now();
+                                let res = job.run(&model, &|| { progress.fetch_add(1, Ordering::Relaxed); cancel.load(Ordering::Relaxed) });
+                                let r = match &res {
+                                    Err(PlanError::Cancelled) => planner_action::failure(PlanStatus::CANCELED, "canceled by the client".into(), t0.elapsed().as_secs_f64()),
+                                    _ => action_result(&res, &model, &job, &frame, t0.elapsed().as_secs_f64()),
+                                };
+                                let _ = a.reply.send(r);
+                            });
+                        }
+                    },
+                    Ok(g) => {
+                        if let Some(w) = action_wait.take() {
+                            let _ = w.reply.send(planner_action::failure(PlanStatus::CANCELED, "superseded by a newer compute_reference_path goal".into(), 0.0));
+                        }
+                        log::info!("new goal ({:.1}, {:.1}) m from compute_reference_path", a.goal.goal.pose.position.x, a.goal.goal.pose.position.y);
+                        action_wait = Some(ActionWait { seq_min: core.latest_seq() + 1, prev_goal: goal, cancel: a.cancel, progress: a.progress, reply: a.reply });
+                        goal = Some(g);
+                        core.on_goal(g);
+                    }
+                }
+            }
             Some((job, res, wall_s)) = done_rx.recv() => {
                 let now = stamp(&clock);
                 let superseded = job.seq != core.latest_seq();
+                if !superseded && action_wait.as_ref().is_some_and(|w| job.seq >= w.seq_min) && !matches!(res, Err(PlanError::Cancelled)) {
+                    let w = action_wait.take().expect("checked");
+                    let _ = w.reply.send(action_result(&res, &model, &job, &frame, wall_s));
+                }
                 if running.as_ref().is_some_and(|(s, _)| *s == job.seq) {
                     running = None;
                 }
@@ -213,6 +327,27 @@ async fn run(
                 }
             }
             _ = tick.tick() => {}
+        }
+        if action_wait
+            .as_ref()
+            .is_some_and(|w| w.cancel.load(Ordering::Relaxed))
+        {
+            let w = action_wait.take().expect("checked");
+            if let Some((seq, flag)) = &running
+                && *seq >= w.seq_min
+            {
+                flag.store(true, Ordering::Relaxed);
+            }
+            log::info!(
+                "compute_reference_path canceled: the previous goal and reference stay in force"
+            );
+            goal = w.prev_goal;
+            core.restore_goal(w.prev_goal);
+            let _ = w.reply.send(planner_action::failure(
+                PlanStatus::CANCELED,
+                "canceled by the client".into(),
+                0.0,
+            ));
         }
         if last_diag.elapsed() >= Duration::from_secs(1) {
             last_diag = Instant::now();
@@ -265,9 +400,17 @@ async fn run(
                 }
                 log::info!("planning #{} ({})", job.seq, job.reason);
                 let (model, tx) = (model.clone(), done_tx.clone());
+                let progress = action_wait
+                    .as_ref()
+                    .filter(|w| job.seq >= w.seq_min)
+                    .map(|w| w.progress.clone())
+                    .unwrap_or_default();
                 tokio::task::spawn_blocking(move || {
                     let t0 = Instant::now();
-                    let res = job.run(&model, &|| flag.load(Ordering::Relaxed));
+                    let res = job.run(&model, &|| {
+                        progress.fetch_add(1, Ordering::Relaxed);
+                        flag.load(Ordering::Relaxed)
+                    });
                     let _ = tx.send((job, res, t0.elapsed().as_secs_f64()));
                 });
             }
@@ -295,6 +438,7 @@ async fn run(
     }
     log::info!("global_planner_node shutting down");
     services.stop().await;
+    action.stop().await;
     if let Some((_, flag)) = running {
         flag.store(true, Ordering::Relaxed);
     }

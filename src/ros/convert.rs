@@ -157,6 +157,35 @@ pub fn state_from_odometry(
     ))
 }
 
+/// The start state of a `ComputeReferencePath` goal with `use_start` (`start`: x, y on the
+/// map, z altitude ASL, orientation the heading), validated like odometry.
+pub fn start_from_pose(
+    m: &PoseStamped,
+    terrain: &Terrain,
+    frame: &str,
+) -> Result<UavState, InputError> {
+    const T: &str = "compute_reference_path";
+    check_frame(T, "start.header.frame_id", &m.header.frame_id, frame)?;
+    let p = &m.pose.position;
+    let (r, c) = on_map(T, "start.pose.position", terrain, p.x, p.y)?;
+    let h = finite(T, "start.pose.position.z", p.z)?;
+    let yaw = m.pose.orientation.yaw().ok_or_else(|| {
+        let q = m.pose.orientation;
+        err(
+            T,
+            "start.pose.orientation",
+            format!("({}, {}, {}, {})", q.x, q.y, q.z, q.w),
+            "must be a finite, non-zero quaternion",
+        )
+    })?;
+    Ok(UavState {
+        r,
+        c,
+        psi_rad: enu_yaw_to_grid_heading(yaw),
+        h_asl_m: h,
+    })
+}
+
 /// An odometry message of a state (twist: forward speed and climb rate in the body frame).
 pub fn odometry_of(
     s: &UavState,

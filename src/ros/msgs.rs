@@ -376,3 +376,66 @@ impl RosMessage for BridgeStatus {
         ("string", "reason"),
     ];
 }
+
+/// `risk_guidance_msgs/action/ComputeReferencePath` goal.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ComputeReferencePathGoal {
+    /// Goal (x, y in the map frame; z ignored).
+    pub goal: super::PoseStamped,
+    /// Start (with `use_start`): z = altitude ASL, orientation = heading.
+    pub start: super::PoseStamped,
+    /// Plan from `start` and only return the path.
+    pub use_start: bool,
+}
+
+impl RosMessage for ComputeReferencePathGoal {
+    const TYPE: &'static str = "risk_guidance_msgs/ComputeReferencePath_Goal";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("geometry_msgs/PoseStamped", "goal"),
+        ("geometry_msgs/PoseStamped", "start"),
+        ("bool", "use_start"),
+    ];
+}
+
+/// `risk_guidance_msgs/action/ComputeReferencePath` result.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ComputeReferencePathResult {
+    /// The reference path (empty on failure).
+    pub reference: ReferencePath,
+    /// The same as `nav_msgs/Path`.
+    pub path: super::Path,
+    /// Planning time.
+    pub planning_time: super::Duration,
+    /// [`PlanStatus`]'s codes.
+    pub error_code: u16,
+    /// What happened.
+    pub error_msg: String,
+}
+
+impl RosMessage for ComputeReferencePathResult {
+    const TYPE: &'static str = "risk_guidance_msgs/ComputeReferencePath_Result";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("ReferencePath", "reference"),
+        ("nav_msgs/Path", "path"),
+        ("builtin_interfaces/Duration", "planning_time"),
+        ("uint16", "error_code"),
+        ("string", "error_msg"),
+    ];
+}
+
+/// `risk_guidance_msgs/action/ComputeReferencePath` feedback.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ComputeReferencePathFeedback {
+    /// Risk-A* expansions so far (counted every 4096).
+    pub expansions: u64,
+    /// Time since the goal was accepted.
+    pub elapsed_time: super::Duration,
+}
+
+impl RosMessage for ComputeReferencePathFeedback {
+    const TYPE: &'static str = "risk_guidance_msgs/ComputeReferencePath_Feedback";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("uint64", "expansions"),
+        ("builtin_interfaces/Duration", "elapsed_time"),
+    ];
+}

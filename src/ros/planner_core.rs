@@ -301,6 +301,33 @@ impl PlannerCore {
         self.goal = Some(goal);
     }
 
+    /// Puts back a goal without asking for a plan (a cancelled action: the previous goal and
+    /// its reference stay in force).
+    pub fn restore_goal(&mut self, goal: Option<(f64, f64)>) {
+        self.goal = goal;
+        self.pending = None;
+    }
+
+    /// The goal in force `(r, c)`.
+    pub fn goal(&self) -> Option<(f64, f64)> {
+        self.goal
+    }
+
+    /// A plan job from an explicit `start` at `now_s` to `goal` with the current tracks,
+    /// outside the replan logic (an action with `use_start`: returned, not published). Its
+    /// sequence number is `seq` (callers keep it apart from [`PlannerCore::latest_seq`]).
+    pub fn job_from(&self, seq: u64, start: UavState, now_s: f64, goal: (f64, f64)) -> PlanJob {
+        PlanJob {
+            seq,
+            start,
+            start_time_s: now_s,
+            goal,
+            goal_agl_m: self.params.goal_agl_m,
+            tracks: self.tracks.clone(),
+            reason: ReplanReason::NewGoal,
+        }
+    }
+
     /// Allows planning before any radar track has arrived (the node calls this once its
     /// start-up wait has passed: a plan without radar knowledge is flagged in the log).
     pub fn allow_without_tracks(&mut self) {

@@ -15,7 +15,7 @@ if [ -z "$PY" ]; then
 fi
 [ -n "$PY" ] || { echo "setup_venv: need python3.11 or python3.12 (the Kilted wheels are cp311/cp312)" >&2; exit 1; }
 
-STAMP_IN="$( (cat "$0"; cat msg/package.xml msg/CMakeLists.txt msg/msg/*.msg) | sha256sum | cut -d' ' -f1)"
+STAMP_IN="$( (cat "$0"; cat msg/package.xml msg/CMakeLists.txt msg/msg/*.msg msg/action/*.action) | sha256sum | cut -d' ' -f1)"
 if [ -f "$VENV/.risk_guidance_stamp" ] && [ "$(cat "$VENV/.risk_guidance_stamp")" = "$STAMP_IN" ]; then
   echo "setup_venv: $VENV is up to date"
   exit 0
@@ -28,7 +28,7 @@ echo "setup_venv: creating $VENV with $PY"
 python -m pip install --quiet --upgrade pip
 python -m pip install --quiet \
   'ros-kilted-rclpy[fastrtps]' ros-kilted-std-msgs ros-kilted-geometry-msgs ros-kilted-nav-msgs \
-  ros-kilted-rosgraph-msgs ros-kilted-sensor-msgs ros-kilted-diagnostic-msgs ros-kilted-visualization-msgs 'pymavlink==2.4.50' 'pyproj>=3.6,<4' \
+  ros-kilted-rosgraph-msgs ros-kilted-sensor-msgs ros-kilted-diagnostic-msgs ros-kilted-visualization-msgs ros-kilted-action-msgs 'pymavlink==2.4.50' 'pyproj>=3.6,<4' \
   ros-kilted-ament-cmake ros-kilted-ament-cmake-include-directories ros-kilted-ament-cmake-ros-core \
   ros-kilted-ament-package ros-kilted-rosidl-default-generators ros-kilted-rosidl-core-generators \
   catkin_pkg 'cmake>=3.22' 'rosbags==0.11.9' numpy tifffile pyyaml
@@ -50,5 +50,5 @@ cmake -S msg -B "$BUILD" -DCMAKE_PREFIX_PATH="$VENV" -DCMAKE_INSTALL_PREFIX="$VE
   || { cat "$BUILD/configure.log" >&2; exit 1; }
 cmake --build "$BUILD" -j2 >"$BUILD/build.log" 2>&1 || { tail -50 "$BUILD/build.log" >&2; exit 1; }
 cmake --install "$BUILD" >/dev/null
-python -c 'import rclpy, risk_guidance_msgs.msg as m, nav_msgs.msg, sensor_msgs.msg, diagnostic_msgs.msg, visualization_msgs.msg, rosbags, pymavlink, pyproj; print("setup_venv: rclpy + risk_guidance_msgs OK:", m.RadarTrackArray.__name__)'
+python -c 'import rclpy, risk_guidance_msgs.msg as m, nav_msgs.msg, sensor_msgs.msg, diagnostic_msgs.msg, visualization_msgs.msg, rosbags, pymavlink, pyproj; print("setup_venv: rclpy + risk_guidance_msgs OK:", m.RadarTrackArray.__name__); import risk_guidance_msgs.action'
 echo "$STAMP_IN" >"$VENV/.risk_guidance_stamp"

@@ -13,6 +13,11 @@ side beyond starting the nodes and feeding the default scenario's world):
     margins, a range gate of R_max per radar, forecasts) and `mpc_markers` (the first-step
     fan, green/red by feasibility, radar sites per predicted instant, the status text),
     checked against the ReferencePath, the scenario and MpcStatus received beside them;
+  * the `compute_reference_path` action: a goal is planned (feedback, SUCCEEDED, the result's
+    reference equals the one published on reference_path), an off-map goal is ABORTED with
+    Nav2's GOAL_OUTSIDE_MAP (204), `use_start` returns a path without publishing one, and a
+    cancel of a goal that cannot be planned yet (stale state) ends CANCELED with the previous
+    goal and reference kept;
   * no ERROR line and no "Inconsistent topic" in the nodes' logs (the `/clock` reader).
 
 Run inside `unshare -n` (tests/ros/run.sh). Writes introspect.json to --out.
@@ -30,7 +35,10 @@ from rcl_interfaces.msg import Log, Parameter, ParameterEvent, ParameterType, Pa
 from rcl_interfaces.srv import (DescribeParameters, GetParameters, ListParameters, SetParameters,
                                 SetParametersAtomically)
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from action_msgs.msg import GoalStatus
+from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from risk_guidance_msgs.action import ComputeReferencePath
 from risk_guidance_msgs.msg import MpcStatus, PlanStatus, ReferencePath
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -176,6 +184,88 @@ def check_markers(world, refs, plan_markers, mpc_markers, mstats, report):
     report["markers"] = {"plan": len(a), "mpc": len(b), "fan": len(fan.points), "fan_feasible": green}
 
 
+def wait(h, fut, timeout, feed=None):
+    end = time.monotonic() + timeout
+    while not fut.done() and time.monotonic() < end:
+        if feed:
+            feed()
+        h.spin_for(0.1)
+    if not fut.done():
+        raise AssertionError(f"no answer in {timeout} s")
+    return fut.result()
+
+
+def pose(x, y, z=0.0, yaw=0.0):
+    import math
+    p = PoseStamped()
+    p.header.frame_id = "map"
+    p.pose.position.x, p.pose.position.y, p.pose.position.z = x, y, z
+    p.pose.orientation.z, p.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    return p
+
+
+def check_action(h, world, refs, uav, radars, report):
+    ac = ActionClient(h, ComputeReferencePath, "compute_reference_path")
+    check(ac.wait_for_server(timeout_sec=10.0), "the compute_reference_path action server is up")
+    fresh = {"on": True}
+
+    def feed():
+        if fresh["on"]:
+            now = time.time()
+            h.odom(now, uav, 0.0, 0.0, world.uav["speed_mps"])
+            h.tracks(now, radars)
+
+    def run(goal, timeout=120.0):
+        fb = []
+        gh = wait(h, ac.send_goal_async(goal, feedback_callback=lambda m: fb.append(m.feedback)), 10.0, feed)
+        if not gh.accepted:
+            return None, fb, gh
+        r = wait(h, gh.get_result_async(), timeout, feed)
+        return r, fb, gh
+
+    g = world.sc["goal"]
+    n_refs = len(refs)
+    goal = ComputeReferencePath.Goal(goal=pose(g["x_m"] - 500.0, g["y_m"]))
+    r, fb, _ = run(goal)
+    res = r.result
+    check(r.status == GoalStatus.STATUS_SUCCEEDED and res.error_code == 0 and len(res.reference.waypoints) > 1
+          and len(res.path.poses) == len(res.reference.waypoints),
+          f"a goal is planned: SUCCEEDED, {len(res.reference.waypoints)} waypoints ({res.error_msg!r})")
+    check(len(fb) >= 1 and all(f.elapsed_time.sec >= 0 for f in fb), f"feedback arrived ({len(fb)} messages)")
+    end = time.monotonic() + 10
+    while len(refs) <= n_refs and time.monotonic() < end:
+        feed()
+        h.spin_for(0.1)
+    check(len(refs) > n_refs and [w.position for w in refs[-1].waypoints] == [w.position for w in res.reference.waypoints],
+          "the result's reference is the one published on reference_path")
+    r, _, _ = run(ComputeReferencePath.Goal(goal=pose(1e7, 5.0)))
+    check(r.status == GoalStatus.STATUS_ABORTED and r.result.error_code == 204,
+          f"an off-map goal: ABORTED, GOAL_OUTSIDE_MAP ({r.result.error_code}, {r.result.error_msg!r})")
+    s = world.sc["start"]
+    n_refs = len(refs)
+    r, _, _ = run(ComputeReferencePath.Goal(goal=pose(g["x_m"], g["y_m"]),
+                                             start=pose(s["x_m"], s["y_m"], s["h_asl_m"], s["yaw_rad"]),
+                                             use_start=True))
+    h.spin_for(2.0)
+    check(r.status == GoalStatus.STATUS_SUCCEEDED and len(r.result.reference.waypoints) > 1 and len(refs) == n_refs,
+          f"use_start: a path is returned ({len(r.result.reference.waypoints)} waypoints) and nothing is published "
+          f"({len(refs) - n_refs} new references; {r.result.error_msg!r})")
+    # Cancel: with the state stale (no odometry for > state_timeout_s) the goal cannot be planned yet.
+    fresh["on"] = False
+    h.spin_for(6.0)
+    n_refs = len(refs)
+    gh = wait(h, ac.send_goal_async(ComputeReferencePath.Goal(goal=pose(g["x_m"], g["y_m"] - 500.0))), 10.0)
+    h.spin_for(1.0)
+    wait(h, gh.cancel_goal_async(), 10.0)
+    r = wait(h, gh.get_result_async(), 20.0)
+    fresh["on"] = True
+    h.spin_for(3.0)
+    check(r.status == GoalStatus.STATUS_CANCELED and r.result.error_code == 901 and len(refs) == n_refs,
+          f"a cancel: CANCELED (901), no new plan ({r.status}, {r.result.error_msg!r}, {len(refs) - n_refs} new references)")
+    report["action"] = {"waypoints": len(res.reference.waypoints), "feedback": len(fb)}
+    ac.destroy()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin-dir", required=True)
@@ -308,6 +398,7 @@ def main():
             h.tracks(now, radars)
             h.spin_for(0.2)
         check_markers(world, refs, plan_markers, mpc_markers, mstats, report)
+        check_action(h, world, refs, uav, radars, report)
         check(incompatible == {"publisher": 0, "subscription": 0},
               f"no incompatible-QoS event on the rclpy side ({incompatible})")
         # -- rosout

@@ -223,7 +223,7 @@ fn type_name<M: RosMessage>() -> MessageTypeName {
 
 /// The absolute topic name of `name` (after remapping): relative names are resolved in the
 /// node's namespace here (ros2-client would turn `odom` in `/` into `//odom`).
-fn topic_name(setup: &NodeSetup, name: &str) -> Result<Name> {
+pub fn topic_name(setup: &NodeSetup, name: &str) -> Result<Name> {
     let n = setup.args.remap(name);
     let full = if n.starts_with('/') {
         n.to_string()
