@@ -11,6 +11,7 @@ mod export;
 mod figures;
 mod mpc_step;
 mod plan;
+mod replay;
 mod simulate;
 
 use std::path::{Path, PathBuf};
@@ -29,6 +30,7 @@ pub use mpc_step::{
     StepState, mpc_step, nominal_or_realized_tracks, request_from_trajectory,
 };
 pub use plan::{PlanReport, plan};
+pub use replay::replay;
 pub use simulate::{SimulateOptions, SimulateOutcome, TrialProgress, simulate};
 
 use crate::config::ConfigError;

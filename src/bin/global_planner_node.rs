@@ -24,7 +24,7 @@ use risk_guidance::ros::convert::{
     state_from_odometry, track_status, tracks_from_msg,
 };
 use risk_guidance::ros::node_params::ParamTable;
-use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams};
+use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams, same_goal};
 use risk_guidance::ros::{
     DiagnosticArray, MarkerArray, NavSatFix, Odometry, Path, PlanStatus, PoseStamped,
     RadarTrackArray, ReferencePath,
@@ -230,7 +230,7 @@ async fn run(
             Some(m) = goals.next() => match m {
                 Ok((msg, _)) => match goal_from_pose(&msg, &model.terrain, &frame) {
                     Ok(g) => {
-                        let same = goal.is_some_and(|o: (f64, f64)| (o.0 - g.0).hypot(o.1 - g.1) * model.terrain.cell_size_m() < 1.0);
+                        let same = goal.is_some_and(|o| same_goal(o, g, model.terrain.cell_size_m()));
                         if !same && let Some(w) = action_wait.take() {
                             let _ = w.reply.send(planner_action::failure(PlanStatus::CANCELED, "superseded by a new goal on goal_pose".into(), 0.0));
                         }

@@ -147,6 +147,20 @@ enum Cmd {
         #[arg(long, default_value = "out/export")]
         out: PathBuf,
     },
+    /// Replays a recorded rosbag2 (MCAP) bag through the nodes' cores and reproduces every
+    /// recorded GuidanceCommand and ReferencePath bit for bit, or names the first message that
+    /// differs (exit status 1). The nodes' parameters are read as the nodes read them.
+    Replay {
+        /// The bag (a rosbag2 directory or its .mcap file), recorded with use_sim_time.
+        bag: PathBuf,
+        /// The params file the nodes ran with.
+        #[arg(long, default_value = "config/params.yaml")]
+        params_file: PathBuf,
+        /// A parameter the nodes ran with (`-p dem:=export/terrain.tif`); applies to whichever
+        /// node reads it.
+        #[arg(short = 'p', long = "param", value_name = "NAME:=VALUE")]
+        param: Vec<String>,
+    },
     /// One MPC update from a given state (or a saved trajectory row), with every rollout's verdict.
     MpcStep {
         #[command(flatten)]
@@ -362,6 +376,28 @@ fn run(cli: Cli) -> Result<()> {
             let rep = app::plan(&sc, seed, &out)?;
             println!("{}", rep.line(sc.detection.eta()));
             println!("wrote {}", out.display());
+        }
+        Cmd::Replay {
+            bag,
+            params_file,
+            param,
+        } => {
+            let r = app::replay(&bag, &params_file, &param, data_dir)?;
+            println!(
+                "replayed {} messages: {} guidance commands and {} reference paths reproduced bit for bit; \
+                 {} not compared; node starts seen on /rosout: planner {}, MPC {}",
+                r.messages, r.commands, r.references, r.not_compared, r.restarts.0, r.restarts.1
+            );
+            if let Some(d) = r.first_difference {
+                println!(
+                    "FIRST DIFFERENCE: {} message {} (log time {:.3} s): {}",
+                    d.topic,
+                    d.index,
+                    d.log_time_ns as f64 * 1e-9,
+                    d.what
+                );
+                std::process::exit(1);
+            }
         }
         Cmd::Export { scenario, dem, out } => {
             let sc = scenario.load(data_dir, dem.as_deref())?;

@@ -370,6 +370,7 @@ pub struct MpcInput<'a> {
 }
 
 /// The MPC with its workspace (allocated once) and tracker state.
+#[derive(Clone)]
 pub struct Mpc {
     params: MpcParams,
     first: Vec<SegOut>,

@@ -16,6 +16,7 @@ mod msgs;
 pub mod node_params;
 pub mod params;
 pub mod planner_core;
+pub mod replay;
 mod std_types;
 
 pub use msgs::*;

@@ -168,10 +168,12 @@ pub struct StepOutput {
     pub twist: TwistStamped,
 }
 
-/// The MPC node's state.
+/// The MPC node's state. Cloning is cheap (the model is shared): replay tries alternatives
+/// on clones.
+#[derive(Clone)]
 pub struct MpcCore {
     params: MpcNodeParams,
-    model: Scenario,
+    model: std::sync::Arc<Scenario>,
     mpc: Mpc,
     state: Option<(UavState, f64)>,
     tracks: Option<Vec<IdTrack>>,
@@ -198,7 +200,7 @@ impl MpcCore {
         MpcCore {
             mpc: Mpc::new(model.mpc),
             params,
-            model,
+            model: std::sync::Arc::new(model),
             state: None,
             tracks: None,
             reference: None,
@@ -236,7 +238,7 @@ impl MpcCore {
         mp.weights = w;
         crate::sim::validate_mpc(&mp).map_err(|e| e.to_string())?;
         self.params = params;
-        self.model.mpc.weights = w;
+        std::sync::Arc::make_mut(&mut self.model).mpc.weights = w;
         self.mpc.set_weights(w);
         Ok(())
     }

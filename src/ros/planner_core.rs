@@ -113,6 +113,12 @@ impl PlannerNodeParams {
     }
 }
 
+/// Whether two goals `(r, c)` are the same (closer than 1 m): a repeated goal message is not
+/// a new goal.
+pub fn same_goal(a: (f64, f64), b: (f64, f64), cell_size_m: f64) -> bool {
+    (a.0 - b.0).hypot(a.1 - b.1) * cell_size_m < 1.0
+}
+
 /// The planner's parameters settable at run time (replan thresholds and timeouts).
 pub const PLANNER_DYNAMIC: &[&str] = &[
     "replan_deviation_m",

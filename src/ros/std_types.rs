@@ -373,6 +373,25 @@ pub struct MarkerArray {
     pub markers: Vec<Marker>,
 }
 
+/// `rcl_interfaces/msg/Log` (a `/rosout` line).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RosoutLog {
+    /// Stamp.
+    pub stamp: Time,
+    /// Level (10 debug … 50 fatal).
+    pub level: u8,
+    /// Logger name.
+    pub name: String,
+    /// Text.
+    pub msg: String,
+    /// Source file.
+    pub file: String,
+    /// Function.
+    pub function: String,
+    /// Line.
+    pub line: u32,
+}
+
 macro_rules! ros_type {
     ($t:ty, $name:literal, [$(($ft:literal, $fnm:literal)),* $(,)?]) => {
         impl RosMessage for $t {
@@ -511,6 +530,19 @@ ros_type!(
     MarkerArray,
     "visualization_msgs/MarkerArray",
     [("Marker[]", "markers")]
+);
+ros_type!(
+    RosoutLog,
+    "rcl_interfaces/Log",
+    [
+        ("builtin_interfaces/Time", "stamp"),
+        ("uint8", "level"),
+        ("string", "name"),
+        ("string", "msg"),
+        ("string", "file"),
+        ("string", "function"),
+        ("uint32", "line"),
+    ]
 );
 ros_type!(
     Clock,

@@ -22,6 +22,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path as NavPath
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -129,6 +130,12 @@ class Harness(Node):
         self.twists = []
         self.create_subscription(TwistStamped, "cmd_vel", self._cb(self.twists, "/cmd_vel", "geometry_msgs/msg/TwistStamped"), RELIABLE)
         self.wall_of = {}  # id(msg) -> wall receive time
+        # /rosout goes into the bag too, as `ros2 bag record -a` would have it: replay reads
+        # the nodes' restarts from it.
+        self.logs = []
+        self.create_subscription(Log, "/rosout", self._cb(self.logs, "/rosout", "rcl_interfaces/msg/Log"),
+                                 QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                            reliability=ReliabilityPolicy.RELIABLE))
         # The mission goal is re-sent every goal_repeat_s wall seconds (None: once), as a
         # ground station does: the planner's goal reader is volatile by default, so a goal
         # sent before discovery, or before a restart, would otherwise be lost. The planner

@@ -8,6 +8,7 @@ import argparse
 import json
 import math
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -202,6 +203,21 @@ def case_e2e(args, world, out):
           "bag values decode (first odometry x = the start)")
     check(rec.count.get("/guidance_command", 0) == rec.count.get("/mpc_status", -1),
           "one MpcStatus per GuidanceCommand received")
+    if not args.external_nodes:
+        # Deterministic replay: the bag's inputs through the node cores reproduce every
+        # recorded command and reference path bit for bit (the nodes' parameters as run).
+        cmd = [str(Path(args.bin_dir) / "risk-guidance"), "replay", str(bag), "--params-file", args.params,
+               "-p", f"dem:={procs.dem}", "-p", "publish_twist:=true"]
+        t0 = time.monotonic()
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        line = (r.stdout.strip().splitlines() or ["(no output)"])[-1]
+        print(f"  replay ({time.monotonic() - t0:.1f} s): {r.stdout.strip()}", flush=True)
+        n_cmd, n_ref = rec.count.get("/guidance_command", 0), rec.count.get("/reference_path", 0)
+        check(r.returncode == 0 and f"{n_cmd} guidance commands and {n_ref} reference paths reproduced" in r.stdout,
+              f"replay reproduces all {n_cmd} commands and {n_ref} references bit for bit ({line}{r.stderr[-300:]})")
+        replay_line = r.stdout.strip()
+    else:
+        replay_line = None
     check(all(abs(secs(c.valid_until) - secs(c.stamp) - 1.5 * period) < 1e-6 for c in h.cmds),
           f"every GuidanceCommand is valid for 1.5 control periods (valid_until - stamp = {1.5 * period} s)")
     holds = [c for c in h.cmds if c.mode == GuidanceCommand.MODE_HOLD]
@@ -221,7 +237,7 @@ def case_e2e(args, world, out):
         "mpc_solve_ms": {"median": statistics.median([m.solve_time_s * 1e3 for m in h.mstat if m.candidates > 0]),
                          "max": max(m.solve_time_s * 1e3 for m in h.mstat if m.candidates > 0)},
         "lockstep_hold_wall_s": {"median": statistics.median(f.holds), "max": max(f.holds)},
-        "bag_counts": counts, "exit_codes": codes, "total_wall_s": round(wall, 1),
+        "bag_counts": counts, "exit_codes": codes, "total_wall_s": round(wall, 1), "replay": replay_line,
     }
 
 
