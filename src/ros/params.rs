@@ -551,7 +551,10 @@ impl CommonParams {
             data_dir.as_deref(),
             dem.as_deref().map(Path::new),
         )?;
-        Ok((model, Scenario::effective_model_sections(&merged, &name)?))
+        Ok((
+            model,
+            Scenario::effective_model_sections(&merged, &name, MODEL_SECTIONS)?,
+        ))
     }
 }
 

@@ -423,11 +423,12 @@ impl Scenario {
         Self::from_yaml(&text, &path.display().to_string(), data_dir, dem_override)
     }
 
-    /// The model sections (`uav`, `radar`, `rcs`, `los_clearance_m`, `planner`, `mpc`, `sim`)
-    /// of a scenario text with every default filled in: what the nodes declare as parameters.
+    /// The top-level `sections` (e.g. `uav`, `mpc`) of a scenario text with every default
+    /// filled in: what the nodes declare as parameters.
     pub fn effective_model_sections(
         text: &str,
         source_name: &str,
+        sections: &[&str],
     ) -> Result<serde_norway::Value, ConfigError> {
         let parse = |message: String| ConfigError::Parse {
             source_name: source_name.to_string(),
@@ -438,9 +439,7 @@ impl Scenario {
         let mut out = serde_norway::Mapping::new();
         if let serde_norway::Value::Mapping(m) = full {
             for (k, v) in m {
-                if k.as_str()
-                    .is_some_and(|k| crate::ros::params::MODEL_SECTIONS.contains(&k))
-                {
+                if k.as_str().is_some_and(|k| sections.contains(&k)) {
                     out.insert(k, v);
                 }
             }
