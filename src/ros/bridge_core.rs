@@ -13,7 +13,7 @@ use mavlink::dialects::ardupilotmega::{
 
 use super::convert::header;
 use super::node_params::{ParamTable, ParamValue, reread};
-use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
+use super::params::{CommonParams, ParamError, ParamSet, read_node_and_model};
 use super::{BridgeStatus, GuidanceCommand, NavSatFix, Odometry};
 use crate::autopilot::AutopilotKind;
 use crate::autopilot::link::{LinkEvent, LinkMonitor, LinkState};
@@ -68,21 +68,8 @@ impl BridgeParams {
 
     /// As [`BridgeParams::read`], also returning the node's parameter table (every parameter
     /// declared, [`BRIDGE_DYNAMIC`] settable at run time).
-    pub fn read_declared(
-        mut p: ParamSet,
-    ) -> Result<(BridgeParams, Scenario, ParamTable), ParamError> {
-        let out = Self::read_node(&mut p)?;
-        let decls = p.declarations();
-        let (model, tree) = out
-            .common
-            .load_model_declared(p.take_tree(MODEL_SECTIONS))?;
-        for k in p.finish()? {
-            log::debug!("parameter {k} (from a /** section) is not used by this node");
-        }
-        let mut table = ParamTable::new(decls);
-        table.declare_model(&tree);
-        table.make_dynamic(BRIDGE_DYNAMIC);
-        Ok((out, model, table))
+    pub fn read_declared(p: ParamSet) -> Result<(BridgeParams, Scenario, ParamTable), ParamError> {
+        read_node_and_model(p, Self::read_node, |o| &o.common, BRIDGE_DYNAMIC)
     }
 
     /// These parameters with run-time `changes` (of [`BRIDGE_DYNAMIC`] keys, already checked

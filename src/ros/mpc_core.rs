@@ -17,7 +17,7 @@ use crate::sim::Scenario;
 
 use super::convert::{IdTrack, TrackGateParams, header, to_time, track_status};
 use super::node_params::{ParamTable, ParamValue, reread};
-use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
+use super::params::{CommonParams, ParamError, ParamSet, read_node_and_model};
 use super::{GuidanceCommand, MpcStatus, Twist, TwistStamped, Vector3};
 
 /// Parameters of `mpc_node`.
@@ -54,31 +54,20 @@ impl MpcNodeParams {
 
     /// As [`MpcNodeParams::read`], also returning the node's parameter table (every parameter
     /// declared, [`MPC_DYNAMIC`] settable at run time).
-    pub fn read_declared(
-        mut p: ParamSet,
-    ) -> Result<(MpcNodeParams, Scenario, ParamTable), ParamError> {
-        let out = Self::read_node(&mut p)?;
-        let decls = p.declarations();
-        let (mut model, tree) = out
-            .common
-            .load_model_declared(p.take_tree(MODEL_SECTIONS))?;
-        for k in p.finish()? {
-            log::debug!("parameter {k} (from a /** section) is not used by this node");
-        }
+    pub fn read_declared(p: ParamSet) -> Result<(MpcNodeParams, Scenario, ParamTable), ParamError> {
+        let (out, mut model, mut table) =
+            read_node_and_model(p, Self::read_node, |o| &o.common, MPC_DYNAMIC)?;
         model.mpc.dt_s = out.control_period_s;
         let goal_radius_m = if out.goal_radius_m < 0.0 {
             model.goal_radius_m
         } else {
             out.goal_radius_m
         };
-        let mut table = ParamTable::new(decls);
-        table.declare_model(&tree);
         table.override_value(
             "mpc.dt_s",
             ParamValue::Double(out.control_period_s),
             "this node: = control_period_s",
         );
-        table.make_dynamic(MPC_DYNAMIC);
         Ok((
             MpcNodeParams {
                 goal_radius_m,

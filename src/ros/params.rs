@@ -558,6 +558,27 @@ impl CommonParams {
     }
 }
 
+/// Reads one node: its own keys with `read_node`, then the model (`common`'s scenario with the
+/// model sections of `p` merged in); every parameter read is declared in the returned table,
+/// `dynamic` ones settable at run time. Unknown keys of the node's own sections are errors.
+pub fn read_node_and_model<T>(
+    mut p: ParamSet,
+    read_node: impl FnOnce(&mut ParamSet) -> Result<T, ParamError>,
+    common: impl Fn(&T) -> &CommonParams,
+    dynamic: &[&str],
+) -> Result<(T, Scenario, super::node_params::ParamTable), ParamError> {
+    let out = read_node(&mut p)?;
+    let decls = p.declarations();
+    let (model, tree) = common(&out).load_model_declared(p.take_tree(MODEL_SECTIONS))?;
+    for k in p.finish()? {
+        log::debug!("parameter {k} (from a /** section) is not used by this node");
+    }
+    let mut table = super::node_params::ParamTable::new(decls);
+    table.declare_model(&tree);
+    table.make_dynamic(dynamic);
+    Ok((out, model, table))
+}
+
 fn merge(base: &mut Value, over: Value) {
     match (base, over) {
         (Value::Mapping(b), Value::Mapping(o)) => {

@@ -13,7 +13,7 @@ use crate::sim::Scenario;
 
 use super::convert::{IdTrack, TrackGateParams};
 use super::node_params::{ParamTable, ParamValue, reread};
-use super::params::{CommonParams, MODEL_SECTIONS, ParamError, ParamSet};
+use super::params::{CommonParams, ParamError, ParamSet, read_node_and_model};
 
 /// Parameters of `global_planner_node`.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,16 +46,10 @@ impl PlannerNodeParams {
     /// As [`PlannerNodeParams::read`], also returning the node's parameter table (every
     /// parameter declared, [`PLANNER_DYNAMIC`] settable at run time).
     pub fn read_declared(
-        mut p: ParamSet,
+        p: ParamSet,
     ) -> Result<(PlannerNodeParams, Scenario, ParamTable), ParamError> {
-        let out = Self::read_node(&mut p)?;
-        let decls = p.declarations();
-        let (model, tree) = out
-            .common
-            .load_model_declared(p.take_tree(MODEL_SECTIONS))?;
-        for k in p.finish()? {
-            log::debug!("parameter {k} (from a /** section) is not used by this node");
-        }
+        let (out, model, table) =
+            read_node_and_model(p, Self::read_node, |o| &o.common, PLANNER_DYNAMIC)?;
         let lim = model.limits;
         if out.goal_agl_m < lim.h_min_agl_m || out.goal_agl_m > lim.h_max_agl_m {
             return Err(ParamError::Value {
@@ -64,9 +58,6 @@ impl PlannerNodeParams {
                 message: format!("must lie in [{}, {}] m", lim.h_min_agl_m, lim.h_max_agl_m),
             });
         }
-        let mut table = ParamTable::new(decls);
-        table.declare_model(&tree);
-        table.make_dynamic(PLANNER_DYNAMIC);
         Ok((out, model, table))
     }
 
