@@ -456,11 +456,21 @@ fn replay_planner(
             for (d, c) in dec[lo..cut].iter().zip(&clock_at[lo..cut]) {
                 trial.apply(d, c.unwrap_or(0.0), pp, pm);
             }
-            // The node started a plan at T: whatever triggered it, the job is the core's.
-            let Some(g) = trial.goal else {
+            // The node started a plan at T: whatever triggered it, the job is the core's. A
+            // planner restarted since the last goal message can still have that goal: a
+            // latched publisher's last sample reaches a new reader (and a reliable writer's
+            // history may reach even a volatile one).
+            let g = trial.goal.or_else(|| {
+                dec[..cut].iter().rev().find_map(|d| match d {
+                    Decoded::Goal(g) => goal_from_pose(g, &pm.terrain, frame).ok(),
+                    _ => None,
+                })
+            });
+            let Some(g) = g else {
                 first_try.get_or_insert("no goal had been received".into());
                 continue;
             };
+            trial.goal = Some(g);
             trial.core.allow_without_tracks();
             trial.core.on_goal(g);
             let Some(job) = trial.core.poll(t, pm) else {
