@@ -271,16 +271,6 @@ impl ParamTable {
         self.decls.get(name)
     }
 
-    /// Every declaration, by name.
-    pub fn iter(&self) -> impl Iterator<Item = &ParamDecl> {
-        self.decls.values()
-    }
-
-    /// Whether `name` is a model key (scenario section) rather than a node key.
-    pub fn is_model(&self, name: &str) -> bool {
-        self.model.contains(name)
-    }
-
     /// `ListParameters` with rclcpp's semantics: with no `prefixes`, names with fewer than
     /// `depth` dots (`depth` 0 = all); otherwise names equal to a prefix or under `prefix.`
     /// within `depth` further levels. Returns `(names, prefixes)`, the prefixes being the

@@ -305,11 +305,6 @@ impl PlannerCore {
         self.pending = None;
     }
 
-    /// The goal in force `(r, c)`.
-    pub fn goal(&self) -> Option<(f64, f64)> {
-        self.goal
-    }
-
     /// A plan job from an explicit `start` at `now_s` to `goal` with the current tracks,
     /// outside the replan logic (an action with `use_start`: returned, not published). Its
     /// sequence number is `seq` (callers keep it apart from [`PlannerCore::latest_seq`]).
