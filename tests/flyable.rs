@@ -96,6 +96,15 @@ fn check_plan(t: &Terrain, lim: &UavLimits, p: &RiskAstarParams, plan: &PlanOutc
     let (r0, c0, _, _) = plan.nodes[0];
     let first = plan.legs[0].start;
     assert!((first.r - r0).abs() < 1e-9 && (first.c - c0).abs() < 1e-9);
+    // The search's time labels follow the flown (filleted) path: from the first to the last
+    // searched node the legs take the time the search assumed (the radar tests of the search
+    // and the reference's ETAs then see the radars at the same instants).
+    let flown_s: f64 = plan.legs.iter().map(|l| l.duration_s).sum();
+    let searched_s = plan.nodes.last().unwrap().3 - plan.nodes[0].3;
+    assert!(
+        (flown_s - searched_s).abs() <= 0.05 + 1e-4 * flown_s,
+        "{what}: the legs fly {flown_s:.3} s between the first and last searched node, the search assumed {searched_s:.3} s"
+    );
     // Heading changes between consecutive searched moves are 0 or ±45°.
     let dirs: Vec<f64> = plan
         .nodes

@@ -94,8 +94,16 @@ pub enum AppError {
     #[error(transparent)]
     Dem(#[from] DemError),
     /// Risk-A* found no reference.
+    /// (The message carries the planner's error; it is not also a `source`, so that a report of
+    /// the error chain does not print it twice.)
     #[error("planning the reference: {0}")]
-    Plan(#[from] PlanError),
+    Plan(PlanError),
+}
+
+impl From<PlanError> for AppError {
+    fn from(e: PlanError) -> Self {
+        AppError::Plan(e)
+    }
 }
 
 /// Where a command's scenario comes from.

@@ -804,9 +804,12 @@ impl Mpc {
         // one that is not is marked infeasible and the next cheapest is tried.
         let mut uncertified = 0usize;
         if p.continuous_check_for(inp.altitude_model) {
+            // The certificate is proven for the model's LOS (no masking margin): the margin
+            // is the point checks' conservatism, the certificate covers the path between them.
+            let model_det = inp.detection.with_masking_margin(0.0);
             let cert = Certifier {
                 terrain: inp.terrain,
-                det: &det,
+                det: &model_det,
                 forecast,
                 hard: ctx.hard,
                 speed_mps: lim.speed_mps,

@@ -107,6 +107,26 @@ impl ReferencePath {
         )
     }
 
+    /// Planned time of arrival [s] at arc length `s_m` (interpolated, clamped to the path).
+    pub fn eta_at(&self, s_m: f64) -> f64 {
+        let Some(first) = self.points.first() else {
+            return 0.0;
+        };
+        let s = s_m.clamp(0.0, self.length_m());
+        let i = self.points.partition_point(|p| p.s_m <= s);
+        if i == 0 || i >= self.points.len() {
+            return if i == 0 {
+                first.eta_s
+            } else {
+                self.points[self.points.len() - 1].eta_s
+            };
+        }
+        let (a, b) = (self.points[i - 1], self.points[i]);
+        let len = b.s_m - a.s_m;
+        let f = if len > 0.0 { (s - a.s_m) / len } else { 0.0 };
+        a.eta_s + f * (b.eta_s - a.eta_s)
+    }
+
     /// Arc length [m] of the point of the path closest to `(r, c)`, searched only where
     /// `s ∈ [s_lo, s_hi]` (use `0, f64::INFINITY` for the whole path).
     pub fn closest_s(&self, r: f64, c: f64, s_lo: f64, s_hi: f64) -> f64 {

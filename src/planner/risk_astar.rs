@@ -23,7 +23,7 @@ use super::flyable::{
 };
 use super::{LayeredGrid, NodeId, ReferencePath};
 use crate::certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
-use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
+use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
 use crate::radar::{DetectionModel, Forecast, PointForecast, RadarSite};
 use crate::terrain::{GridPoint3, Terrain};
 
@@ -273,10 +273,20 @@ pub enum PlanError {
         agl_m: f64,
     },
     /// The reachable graph holds no path.
-    #[error("no valid path ({expansions} expansions)")]
+    #[error(
+        "no valid path ({expansions} expansions; closest approach {closest_m:.0} m from the goal at grid (r={closest_r:.0}, c={closest_c:.0}); {radar_pruned} moves pruned by the radar constraint)"
+    )]
     NoValidPath {
         /// Expansions spent.
         expansions: usize,
+        /// Horizontal distance from the goal of the closest node reached [m].
+        closest_m: f64,
+        /// Row of that node (DEM grid).
+        closest_r: f64,
+        /// Column of that node (DEM grid).
+        closest_c: f64,
+        /// Moves rejected by the radar constraint (node metric or edge checks).
+        radar_pruned: usize,
     },
     /// Budget exhausted.
     #[error("budget exhausted after {expansions} expansions and {elapsed_s:.2} s")]
@@ -351,30 +361,74 @@ impl SiteCache<'_> {
 pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOutcome, PlanError> {
     let t_start = Instant::now();
     let mut forbidden: Vec<(usize, usize)> = Vec::new();
+    let mut failures: Vec<(i64, i64)> = Vec::new();
     let mut repairs = 0;
+    // A reference certified for the model's LOS whose points do not all pass the search's
+    // point check (with the masking margin): kept if no repair gives a clean one.
+    let mut certified: Option<PlanOutcome> = None;
+    let mut last_failure: Option<PlanError> = None;
     loop {
-        let mut out = search(req, p, &forbidden, t_start)?;
+        let mut out = match search(req, p, &forbidden, t_start) {
+            Ok(o) => o,
+            // A repair's search may find nothing: the best earlier outcome stands.
+            Err(e) if repairs > 0 && !matches!(e, PlanError::Cancelled) => {
+                return match certified {
+                    Some(mut c) => {
+                        c.planning_time_s = t_start.elapsed().as_secs_f64();
+                        Ok(c)
+                    }
+                    None => Err(last_failure.unwrap_or(e)),
+                };
+            }
+            Err(e) => return Err(e),
+        };
         out.repairs = repairs;
         if !p.continuous_check.resolve(req.altitude_model) {
             return Ok(out);
         }
-        let Err((s_m, fail, at)) = certify_reference(req, p, &out.path) else {
+        let Err((s_m, fail, at, point_only)) = certify_reference(req, p, &out.path) else {
             out.planning_time_s = t_start.elapsed().as_secs_f64();
             return Ok(out);
         };
-        if repairs >= p.max_repairs {
-            return Err(PlanError::Uncertified {
-                s_m,
-                radar: fail.radar,
-                repairs,
-            });
+        if point_only && certified.is_none() {
+            certified = Some(out.clone());
         }
+        last_failure = Some(PlanError::Uncertified {
+            s_m,
+            radar: fail.radar,
+            repairs,
+        });
+        if repairs >= p.max_repairs {
+            return match certified {
+                Some(mut c) => {
+                    c.planning_time_s = t_start.elapsed().as_secs_f64();
+                    Ok(c)
+                }
+                None => Err(last_failure.unwrap()),
+            };
+        }
+        log::debug!(
+            "Risk-A*: reference not certified at s = {s_m:.0} m (grid r={:.1}, c={:.1}, {:.0} m ASL; radar {}): repair {}",
+            at.0,
+            at.1,
+            at.2,
+            fail.radar,
+            repairs + 1
+        );
         // The visibility window lies near the failure: the next search avoids the planning
         // cells around it at every altitude layer.
+        // A failure within two planning cells of an earlier one widens the avoided square
+        // (3 × 3, then 5 × 5, …): the window is wider than what was avoided.
         let f = out.downsample as f64;
         let (ci, cj) = ((at.0 / f).round() as i64, (at.1 / f).round() as i64);
-        for di in -1..=1 {
-            for dj in -1..=1 {
+        let near = failures
+            .iter()
+            .filter(|&&(i, j)| (i - ci).abs() <= 2 && (j - cj).abs() <= 2)
+            .count() as i64;
+        failures.push((ci, cj));
+        let w = 1 + near;
+        for di in -w..=w {
+            for dj in -w..=w {
                 let (i, j) = (ci + di, cj + dj);
                 if i >= 0 && j >= 0 && !forbidden.contains(&(i as usize, j as usize)) {
                     forbidden.push((i as usize, j as usize));
@@ -386,17 +440,32 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
 }
 
 /// Certifies every piece of the resampled reference (straight between its points, altitude
-/// linear, at the planned speed and ETAs) outside the start's escape radius; the first failure
-/// as (arc length [m], what failed, its grid position and altitude).
+/// linear, at the planned speed and ETAs) outside the start's escape radius, then checks its
+/// points as the search does; the first failure as (arc length [m], what failed, its grid
+/// position and altitude, whether only the point check failed — the certificate holds).
 #[allow(clippy::type_complexity)]
 fn certify_reference(
+    req: &PlanRequest,
+    p: &RiskAstarParams,
+    path: &ReferencePath,
+) -> Result<(), (f64, Uncertified, (f64, f64, f64), bool)> {
+    certify_pieces(req, p, path).map_err(|(s, u, at)| (s, u, at, false))?;
+    check_points(req, p, path).map_err(|(s, u, at)| (s, u, at, true))
+}
+
+/// The continuous certificate of [`certify_reference`].
+#[allow(clippy::type_complexity)]
+fn certify_pieces(
     req: &PlanRequest,
     p: &RiskAstarParams,
     path: &ReferencePath,
 ) -> Result<(), (f64, Uncertified, (f64, f64, f64))> {
     let terrain = req.terrain;
     let s = terrain.cell_size_m();
-    let det = req.detection.with_masking_margin(p.masking_margin_m);
+    // The certificate is proven for the model's LOS (no masking margin): the search's
+    // `masking_margin_m` is the conservatism of its point checks, the certificate covers the
+    // continuous path between them.
+    let det = req.detection.with_masking_margin(0.0);
     let cert = Certifier {
         terrain,
         det: &det,
@@ -457,6 +526,55 @@ fn certify_reference(
     Ok(())
 }
 
+/// The point check of [`certify_reference`].
+#[allow(clippy::type_complexity)]
+fn check_points(
+    req: &PlanRequest,
+    p: &RiskAstarParams,
+    path: &ReferencePath,
+) -> Result<(), (f64, Uncertified, (f64, f64, f64))> {
+    let terrain = req.terrain;
+    let s = terrain.cell_size_m();
+    let (sr, sc) = (req.start.r, req.start.c);
+    let escaping =
+        |r: f64, c: f64| ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
+    let mut s0 = Vec::new();
+    // Every point of the reference also passes the search's own point check (σ_max, the
+    // masking margin, at its ETA): the MPC checks its rollouts with that margin, so a point the
+    // certificate (model LOS) accepts but the margin does not would be a place the MPC cannot
+    // follow the reference through.
+    let checked = req.detection.with_masking_margin(p.masking_margin_m);
+    let prune = p.prune_fraction * checked.eta();
+    for q in &path.points {
+        if escaping(q.r, q.c) {
+            continue;
+        }
+        req.forecast.sites_at(q.eta_s, &mut s0);
+        let f = checked.fused(
+            terrain,
+            GridPoint3 {
+                r: q.r,
+                c: q.c,
+                h_asl_m: q.h_asl_m,
+            },
+            None,
+            &s0,
+        );
+        if f.metric >= prune {
+            return Err((
+                q.s_m,
+                Uncertified {
+                    radar: f.radar.unwrap_or(0),
+                    tau_s: 0.0,
+                    interval_s: 0.0,
+                },
+                (q.r, q.c, q.h_asl_m),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// One Risk-A* search that never enters a planning cell of `forbidden` (any layer) other than
 /// the start's and the goal's.
 fn search(
@@ -503,6 +621,8 @@ fn search(
     };
     let turns = TurnGeometry::new(&lim, p.turn_rate_fraction);
     let fs = s * factor as f64;
+    let turn_saving_s =
+        (2.0 * turns.tangent_45_m - turns.radius_m * std::f64::consts::FRAC_PI_4) / lim.speed_mps;
     // Flyable search: a state is (node, incoming direction); direction slot 8 = the start
     // (any direction out). A ±45° turn is a macro of `macro_len[d]` collinear edges.
     let slots = if flyable { 9 } else { 1 };
@@ -523,6 +643,16 @@ fn search(
     let start_node = grid.node(si, sj, sl).expect("clamped layer is valid");
     let start = start_node * slots as u32 + if flyable { 8 } else { 0 };
     let (gi, gj) = grid.cell_of(req.goal.0, req.goal.1);
+    // The forbidden planning cells as a mask (empty: none).
+    let mut blocked = Vec::new();
+    if !forbidden.is_empty() {
+        blocked = vec![false; grid.rows * grid.cols];
+        for &(i, j) in forbidden {
+            if i < grid.rows && j < grid.cols {
+                blocked[i * grid.cols + j] = true;
+            }
+        }
+    }
     // The risk term's floor (at M = 0; the metric is never negative) times the fewest moves
     // (a move covers at most `m_max` cells).
     let risk_floor = (p.risk_weight * (-(eta - 0.0) / kappa).min(50.0).exp()).max(0.0);
@@ -574,50 +704,104 @@ fn search(
 
     // The radar tests of the move `n → m` (states) arriving at `tm` (relative seconds): the
     // risk term, or None when the move is pruned.
-    let mut radar_test = |n: NodeId, m: NodeId, tn: f64, tm: f64| -> Option<f64> {
-        let (r, c, h) = grid.position(node_of(m));
-        let slot = sites.slot(req.start_time_s + tm) as u32;
-        let metric = match node_metric[node_of(m) as usize] {
-            (k, v) if k == slot => v,
-            _ => {
-                let here = sites.at(req.start_time_s + tm);
-                let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
-                node_metric[node_of(m) as usize] = (slot, v);
-                v
+    let mut radar_pruned = 0usize;
+    let mut arc_legs: Vec<super::flyable::FlightLeg> = Vec::new();
+    // `from`: the position of `n`'s parent (flyable search: a turn at `n` is flown as the
+    // fillet arc the reference will carry, and the arc is checked instead of the corner).
+    let mut radar_test =
+        |n: NodeId, m: NodeId, tn: f64, tm: f64, from: Option<(f64, f64, f64)>| -> Option<f64> {
+            let (r, c, h) = grid.position(node_of(m));
+            let slot = sites.slot(req.start_time_s + tm) as u32;
+            let metric = match node_metric[node_of(m) as usize] {
+                (k, v) if k == slot => v,
+                _ => {
+                    let here = sites.at(req.start_time_s + tm);
+                    let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
+                    node_metric[node_of(m) as usize] = (slot, v);
+                    v
+                }
+            };
+            let escaping = ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
+            if metric >= prune && !escaping {
+                radar_pruned += 1;
+                return None;
             }
-        };
-        let escaping = ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
-        if metric >= prune && !escaping {
-            return None;
-        }
-        if p.edge_radar_spacing_m > 0.0 && !escaping {
-            let (nr, nc, nh) = grid.position(node_of(n));
-            let d_xy = move_len(n, m);
-            let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
-            for q in 1..k {
-                let a = q as f64 / k as f64;
-                let pt = GridPoint3 {
-                    r: nr + a * (r - nr),
-                    c: nc + a * (c - nc),
-                    h_asl_m: nh + a * (h - nh),
-                };
-                let sites_q = sites.at(req.start_time_s + tn + a * (tm - tn));
-                let hit = if p.prune_fraction >= 1.0 {
-                    det.exceeds(terrain, pt, None, sites_q)
-                } else {
-                    det.metric_at_least(terrain, pt, None, sites_q, prune)
-                };
-                if hit {
-                    return None;
+            if p.edge_radar_spacing_m > 0.0 && !escaping {
+                let (nr, nc, nh) = grid.position(node_of(n));
+                let d_xy = move_len(n, m);
+                let k = (d_xy / p.edge_radar_spacing_m).ceil() as usize;
+                for q in 1..k {
+                    let a = q as f64 / k as f64;
+                    let pt = GridPoint3 {
+                        r: nr + a * (r - nr),
+                        c: nc + a * (c - nc),
+                        h_asl_m: nh + a * (h - nh),
+                    };
+                    let sites_q = sites.at(req.start_time_s + tn + a * (tm - tn));
+                    let hit = if p.prune_fraction >= 1.0 {
+                        det.exceeds(terrain, pt, None, sites_q)
+                    } else {
+                        det.metric_at_least(terrain, pt, None, sites_q, prune)
+                    };
+                    if hit {
+                        radar_pruned += 1;
+                        return None;
+                    }
+                }
+                let turning = flyable && n % 9 != 8 && n % 9 != m % 9;
+                if let (true, Some(fr)) = (turning, from) {
+                    let here = (nr, nc, nh);
+                    arc_legs.clear();
+                    arc_legs.extend(fillet_legs(
+                        &[fr, here, (r, c, h)],
+                        s,
+                        lim.speed_mps,
+                        turns.radius_m,
+                    ));
+                    let l_in = ((nr - fr.0).powi(2) + (nc - fr.1).powi(2)).sqrt() * s;
+                    let mut t_leg = tn - l_in / lim.speed_mps;
+                    for leg in &arc_legs {
+                        if leg.heading_rate_rad_s != 0.0 {
+                            let len = leg.duration_s * lim.speed_mps;
+                            let k = ((len / p.edge_radar_spacing_m).ceil() as usize).max(1);
+                            for q in 1..=k {
+                                let tau = leg.duration_s * q as f64 / k as f64;
+                                let (pr, pc, _) = advance_horizontal(
+                                    &leg.start,
+                                    leg.heading_rate_rad_s,
+                                    lim.speed_mps / s,
+                                    tau,
+                                    Integration::Arc,
+                                );
+                                let pt = GridPoint3 {
+                                    r: pr,
+                                    c: pc,
+                                    h_asl_m: leg.start.h_asl_m + leg.climb_rate_m_s * tau,
+                                };
+                                let sites_q = sites.at(req.start_time_s + t_leg + tau);
+                                let hit = if p.prune_fraction >= 1.0 {
+                                    det.exceeds(terrain, pt, None, sites_q)
+                                } else {
+                                    det.metric_at_least(terrain, pt, None, sites_q, prune)
+                                };
+                                if hit {
+                                    radar_pruned += 1;
+                                    return None;
+                                }
+                            }
+                        }
+                        t_leg += leg.duration_s;
+                    }
                 }
             }
-        }
-        Some(p.risk_weight * (-(eta - metric) / kappa).min(50.0).exp())
-    };
+            Some(p.risk_weight * (-(eta - metric) / kappa).min(50.0).exp())
+        };
 
     let mut bounds_buf = Vec::new();
     let mut expansions = 0usize;
     let mut goal_node = None;
+    // Closest planning cell to the goal's reached so far: (distance [cells], i, j).
+    let mut closest = (f64::INFINITY, si, sj);
     while let Some(Reverse((_, n, e))) = heap.pop() {
         if closed[n as usize] {
             continue;
@@ -626,7 +810,9 @@ fn search(
         if !entry.tested {
             // Lazy: the entry's cost assumed the risk floor; test the move now.
             let tn = time[entry.parent as usize] as f64;
-            let Some(risk) = radar_test(entry.parent, n, tn, entry.time_s) else {
+            let grand = parent[entry.parent as usize];
+            let from = (grand != u32::MAX).then(|| grid.position(node_of(grand)));
+            let Some(risk) = radar_test(entry.parent, n, tn, entry.time_s, from) else {
                 continue;
             };
             let cost = entry.cost + risk;
@@ -657,6 +843,10 @@ fn search(
             goal_node = Some(n);
             break;
         }
+        let to_goal = ((i as f64 - gi as f64).powi(2) + (j as f64 - gj as f64).powi(2)).sqrt();
+        if to_goal < closest.0 {
+            closest = (to_goal, i, j);
+        }
         // The expansion budget is exact; the clock and the cancel flag are read at the first
         // expansion and every 4096 after it.
         let check_clock = (expansions - 1).is_multiple_of(4096);
@@ -674,17 +864,26 @@ fn search(
         }
         let gn = g[n as usize];
         let tn = time[n as usize] as f64;
+        let from_n =
+            (parent[n as usize] != u32::MAX).then(|| grid.position(node_of(parent[n as usize])));
         let mut relax = |m: NodeId, d_xy: f64, d3: f64| {
             if closed[m as usize] {
                 return;
             }
-            if !forbidden.is_empty() {
+            if !blocked.is_empty() {
                 let (i, j, _) = grid.decode(node_of(m));
-                if forbidden.contains(&(i, j)) && (i, j) != (gi, gj) && (i, j) != (si, sj) {
+                if blocked[i * grid.cols + j] && (i, j) != (gi, gj) && (i, j) != (si, sj) {
                     return;
                 }
             }
-            let tm = tn + d_xy / lim.speed_mps;
+            // A turn at `n` is flown as its fillet arc: the time label follows the flown
+            // length (the arc is `2t − R·π/4` shorter than the corner), as the reference's ETAs do.
+            let tm = tn + d_xy / lim.speed_mps
+                - if flyable && n % 9 != 8 && m % 9 != n % 9 {
+                    turn_saving_s
+                } else {
+                    0.0
+                };
             let base = gn + p.distance_weight * d3;
             let (cost, tested) = if p.lazy {
                 (base, false)
@@ -693,7 +892,7 @@ fn search(
                 if base >= best_queued[m as usize] {
                     return;
                 }
-                let Some(risk) = radar_test(n, m, tn, tm) else {
+                let Some(risk) = radar_test(n, m, tn, tm, from_n) else {
                     return;
                 };
                 let cost = base + risk;
@@ -736,7 +935,13 @@ fn search(
         }
     }
     let Some(goal) = goal_node else {
-        return Err(PlanError::NoValidPath { expansions });
+        return Err(PlanError::NoValidPath {
+            expansions,
+            closest_m: closest.0 * fs,
+            closest_r: (closest.1 * factor) as f64,
+            closest_c: (closest.2 * factor) as f64,
+            radar_pruned,
+        });
     };
 
     // Reconstruct: actual start, grid nodes, actual goal.

@@ -481,18 +481,18 @@ mod tests {
         let dm = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0);
         let near = RadarSite::on_terrain(&t, 0.0, 1.0, 15.0);
         // UAV 30 km south of the radar (1000 cells) heading east (psi = 0): the radar is
-        // broadside (α = π/2, σ = 1): Metric/η = (40/30)^4 ≈ 3.16 -> detected.
+        // broadside (α = π/2, σ = 1, σ_ref = 2): Metric/η = ½ (40/30)^4 ≈ 1.58 -> detected.
         let uav = GridPoint3 {
             r: 1000.0,
             c: 1.0,
             h_asl_m: 100.0,
         };
         let f = dm.fused(&t, uav, Some(0.0), &[near]);
-        assert!((f.metric / dm.eta() - (40.0f64 / 30.0).powi(4)).abs() < 1e-9);
+        assert!((f.metric / dm.eta() - 0.5 * (40.0f64 / 30.0).powi(4)).abs() < 1e-9);
         assert!(dm.exceeds(&t, uav, Some(0.0), &[near]));
-        // Heading at the radar (α = 0, σ = 0.1): Metric/η = 0.316 -> not detected, but LOS.
+        // Heading at the radar (α = 0, σ = 0.1): Metric/η = 0.158 -> not detected, but LOS.
         let f = dm.fused(&t, uav, Some(-std::f64::consts::FRAC_PI_2), &[near]);
-        assert!((f.metric / dm.eta() - 0.1 * (40.0f64 / 30.0).powi(4)).abs() < 1e-9 && f.los_any);
+        assert!((f.metric / dm.eta() - 0.05 * (40.0f64 / 30.0).powi(4)).abs() < 1e-9 && f.los_any);
         assert!(!dm.exceeds(&t, uav, Some(-std::f64::consts::FRAC_PI_2), &[near]));
         // Beyond R_max (45 km): gated out.
         let far = GridPoint3 {
@@ -513,14 +513,14 @@ mod tests {
     fn per_radar_overrides_keep_eta_at_their_own_gate() {
         let t = flat();
         let dm = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0);
-        // A 20 km radar: exactly η at 20 km broadside, gated out beyond.
+        // A 20 km radar: exactly η at 20 km for σ_ref (2 m²), gated out beyond.
         let site = RadarSite::on_terrain(&t, 0.0, 1.0, 15.0).with_overrides(Some(20_000.0), None);
         let at = |r: f64| GridPoint3 {
             r,
             c: 1.0,
             h_asl_m: 100.0,
         };
-        let (m, los) = dm.radar_metric(&t, at(20_000.0 / 30.0), &site, 1.0);
+        let (m, los) = dm.radar_metric(&t, at(20_000.0 / 30.0), &site, 2.0);
         assert!(
             los && (m / dm.eta() - 1.0).abs() < 1e-9,
             "M/eta = {}",
@@ -529,8 +529,11 @@ mod tests {
         let (m, _) = dm.radar_metric(&t, at(25_000.0 / 30.0), &site, 1.0);
         assert_eq!(m, 0.0);
         assert!(!dm.exceeds(&t, at(700.0), Some(0.0), &[site]));
-        assert!(dm.exceeds(&t, at(600.0), Some(0.0), &[site]));
-        // A calibration RCS of 0.5 m² doubles the metric of a 1 m² target.
+        // Broadside (σ = 1 m²) it detects from 20 km · (1/2)^¼ = 16.8 km.
+        assert!(!dm.exceeds(&t, at(580.0), Some(0.0), &[site]));
+        assert!(dm.exceeds(&t, at(550.0), Some(0.0), &[site]));
+        // A calibration RCS of 0.5 m² (against the default 2 m²) quadruples the metric of a
+        // 1 m² target.
         let s2 = RadarSite::on_terrain(&t, 0.0, 1.0, 15.0).with_overrides(None, Some(0.5));
         let (m2, _) = dm.radar_metric(&t, at(1000.0), &s2, 1.0);
         let (m1, _) = dm.radar_metric(
@@ -539,7 +542,7 @@ mod tests {
             &RadarSite::on_terrain(&t, 0.0, 1.0, 15.0),
             1.0,
         );
-        assert!((m2 / m1 - 2.0).abs() < 1e-9);
+        assert!((m2 / m1 - 4.0).abs() < 1e-9);
     }
 
     #[test]

@@ -42,7 +42,7 @@ pub struct RadarEquation {
 impl Default for RadarEquation {
     fn default() -> Self {
         RadarEquation {
-            peak_power_w: 114_300.0,
+            peak_power_w: 57_150.0,
             gain_tx_db: 34.0,
             gain_rx_db: 34.0,
             frequency_hz: 3.0e9,
@@ -53,7 +53,7 @@ impl Default for RadarEquation {
             noise_figure_db: 3.0,
             losses_db: 6.0,
             r_max_m: 40_000.0,
-            sigma_ref_m2: 1.0,
+            sigma_ref_m2: 2.0,
         }
     }
 }
@@ -161,11 +161,16 @@ mod tests {
             let expect = (s / 2.0) * (40_000.0f64 / r).powi(4);
             assert!((eq.metric(r, s) / eta - expect).abs() < 1e-9 * expect.max(1.0));
         }
-        // Side-on 1 m² is detected exactly at R_max; head-on 0.1 m² at R_max * 0.1^¼ ≈ 22.5 km.
+        // With σ_ref = 2 m² (MODEL §4): side-on 1 m² is detected from R_max·(1/2)^¼ ≈ 33.6 km,
+        // head-on 0.1 m² from R_max·(0.1/2)^¼ ≈ 18.9 km; σ_ref itself exactly at R_max.
         let eq = RadarEquation::default();
-        let r_head = 40_000.0 * 0.1f64.powf(0.25);
+        assert!((eq.metric(40_000.0, 2.0) / eq.eta() - 1.0).abs() < 1e-9);
+        let r_side = 40_000.0 * 0.5f64.powf(0.25);
+        assert!((eq.metric(r_side, 1.0) / eq.eta() - 1.0).abs() < 1e-9);
+        assert!((r_side - 33_636.0).abs() < 1.0);
+        let r_head = 40_000.0 * 0.05f64.powf(0.25);
         assert!((eq.metric(r_head, 0.1) / eq.eta() - 1.0).abs() < 1e-9);
-        assert!((r_head - 22_494.0).abs() < 1.0);
+        assert!((r_head - 18_915.0).abs() < 1.0);
     }
 
     #[test]

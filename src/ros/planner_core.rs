@@ -7,7 +7,7 @@
 //! start closer than `replan_min_interval_s` (node clock) apart, so id churn cannot starve it.
 
 use crate::kinematics::{AltitudeModel, Integration, UavState, step};
-use crate::planner::{PlanError, PlanOutcome, plan_risk_astar};
+use crate::planner::{PlanError, PlanOutcome, ReferencePath, plan_risk_astar};
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
@@ -24,6 +24,10 @@ pub struct PlannerNodeParams {
     pub replan_deviation_m: f64,
     /// Minimum node-clock time between two plan starts [s].
     pub replan_min_interval_s: f64,
+    /// Replan when the aircraft is this far behind the current reference's schedule (state
+    /// stamp minus the planned ETA of its closest reference point) [s], at most once per this
+    /// interval; 0 = never.
+    pub replan_lag_s: f64,
     /// Goal height above ground [m] (the goal pose's z is ignored).
     pub goal_agl_m: f64,
     /// A UAV state older than this is not planned from [s].
@@ -72,6 +76,7 @@ impl PlannerNodeParams {
         Ok(PlannerNodeParams {
             replan_deviation_m: n.replan_deviation_m,
             replan_min_interval_s: n.replan_min_interval_s,
+            replan_lag_s: n.replan_lag_s,
             state_timeout_s: n.state_timeout_s,
             tracks: dynamic_gate(self.tracks, n.tracks),
             ..self.clone()
@@ -84,6 +89,7 @@ impl PlannerNodeParams {
         Ok(PlannerNodeParams {
             replan_deviation_m: p.in_range("replan_deviation_m", 1000.0, 0.0, 1e6)?,
             replan_min_interval_s: p.in_range("replan_min_interval_s", 1.0, 0.0, 3600.0)?,
+            replan_lag_s: p.in_range("replan_lag_s", 30.0, 0.0, 1e6)?,
             goal_agl_m: p.positive_at_most("goal_agl_m", 80.0, 10_000.0)?,
             state_timeout_s: p.positive_at_most("state_timeout_s", 5.0, 3600.0)?,
             tracks: read_gate(p)?,
@@ -114,6 +120,7 @@ pub fn same_goal(a: (f64, f64), b: (f64, f64), cell_size_m: f64) -> bool {
 pub const PLANNER_DYNAMIC: &[&str] = &[
     "replan_deviation_m",
     "replan_min_interval_s",
+    "replan_lag_s",
     "state_timeout_s",
     "id_churn_dwell_s",
     "track_future_tolerance_s",
@@ -174,6 +181,12 @@ pub enum ReplanReason {
         /// Distance from the prediction [m].
         deviation_m: f64,
     },
+    /// The aircraft fell behind the reference's schedule (the reference was checked against
+    /// the radars at its ETAs, not at the times it is now flown).
+    BehindSchedule {
+        /// State stamp minus the planned ETA of the closest reference point [s].
+        lag_s: f64,
+    },
 }
 
 impl std::fmt::Display for ReplanReason {
@@ -189,6 +202,9 @@ impl std::fmt::Display for ReplanReason {
             }
             ReplanReason::TrackDeviated { id, deviation_m } => {
                 write!(f, "radar {id} is {deviation_m:.0} m from its prediction")
+            }
+            ReplanReason::BehindSchedule { lag_s } => {
+                write!(f, "{lag_s:.0} s behind the reference's schedule")
             }
         }
     }
@@ -246,6 +262,9 @@ pub struct PlannerCore {
     seq: u64,
     tracks_known: bool,
     blind_ok: bool,
+    /// The reference in force (its ETAs are the schedule) and when the last lag replan was asked.
+    schedule: Option<std::sync::Arc<ReferencePath>>,
+    last_lag_s: Option<f64>,
 }
 
 impl PlannerCore {
@@ -262,6 +281,8 @@ impl PlannerCore {
             seq: 0,
             tracks_known: false,
             blind_ok: false,
+            schedule: None,
+            last_lag_s: None,
         }
     }
 
@@ -281,11 +302,30 @@ impl PlannerCore {
     }
 
     /// A new UAV state with its stamp [s]. The first state with a goal requests the first plan.
+    /// Behind the reference's schedule by more than `replan_lag_s`, a replan is requested (at
+    /// most once per `replan_lag_s`).
     pub fn on_state(&mut self, s: UavState, stamp_s: f64) {
         if self.state.is_none() && self.goal.is_some() && self.pending.is_none() {
             self.pending = Some(ReplanReason::Initial);
         }
         self.state = Some((s, stamp_s));
+        let lag_limit = self.params.replan_lag_s;
+        if let (true, None, Some(path)) = (lag_limit > 0.0, &self.pending, &self.schedule)
+            && self
+                .last_lag_s
+                .is_none_or(|t| stamp_s - t >= lag_limit || stamp_s < t)
+        {
+            let lag_s = stamp_s - path.eta_at(path.closest_s(s.r, s.c, 0.0, f64::INFINITY));
+            if lag_s > lag_limit {
+                self.last_lag_s = Some(stamp_s);
+                self.pending = Some(ReplanReason::BehindSchedule { lag_s });
+            }
+        }
+    }
+
+    /// The reference now in force (published): its ETAs are the schedule the lag is read against.
+    pub fn on_plan(&mut self, path: std::sync::Arc<ReferencePath>) {
+        self.schedule = Some(path);
     }
 
     /// A new goal `(r, c)`.
@@ -461,6 +501,43 @@ mod tests {
         c.on_goal(model.goal);
         let job = c.poll(0.0, &model).expect("the new goal is planned");
         assert_eq!(job.goal, model.goal);
+    }
+
+    #[test]
+    fn replans_once_per_interval_when_behind_the_schedule() {
+        let (mut c, m) = core();
+        c.on_tracks(Vec::new());
+        c.on_goal(m.goal);
+        c.on_state(m.start, 0.0);
+        assert!(c.poll(0.0, &m).is_some());
+        // A straight reference east from the start, flown at the UAV's speed from t = 0.
+        let s = m.terrain.cell_size_m();
+        let v = m.limits.speed_mps;
+        let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
+        let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
+        let path = ReferencePath::from_polyline(&pts, s, 100.0, 0.0, v, |_, _, _, _| 0.0);
+        c.on_plan(std::sync::Arc::new(path));
+        let at = |d_m: f64| UavState {
+            c: c0 + d_m / s,
+            ..m.start
+        };
+        // 1000 m along at 10 s: 4 s behind (1000 m / v = 6 s): no replan.
+        c.on_state(at(1000.0), 10.0);
+        assert!(c.poll(10.0, &m).is_none());
+        // Still at 1000 m at 40 s: 34 s behind.
+        c.on_state(at(1000.0), 40.0);
+        let j = c.poll(40.0, &m).expect("a replan behind the schedule");
+        match j.reason {
+            ReplanReason::BehindSchedule { lag_s } => {
+                assert!((lag_s - (40.0 - 1000.0 / v)).abs() < 0.5, "{lag_s}")
+            }
+            other => panic!("{other:?}"),
+        }
+        // Not again within replan_lag_s (30 s) of that request, then again.
+        c.on_state(at(1000.0), 60.0);
+        assert!(c.poll(60.0, &m).is_none());
+        c.on_state(at(1000.0), 70.5);
+        assert!(c.poll(70.5, &m).is_some());
     }
 
     fn core() -> (PlannerCore, Scenario) {

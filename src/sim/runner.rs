@@ -192,6 +192,7 @@ pub fn run_method_trial(
     let mut prev = Control::default();
     let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
     let mut uncovered = 0;
+    let mut last_lag_replan_s = f64::NEG_INFINITY;
     let mut reached = false;
     let mut stopped = false;
     let mut crashed = false;
@@ -234,6 +235,29 @@ pub fn run_method_trial(
             }
             progress((plant.t_s / t_max).min(1.0));
             continue;
+        }
+        // Replan when the aircraft has fallen behind the reference's schedule.
+        if sc.sim.replan_lag_s > 0.0
+            && method.radar_aware_reference()
+            && t - last_lag_replan_s >= sc.sim.replan_lag_s
+        {
+            let s_near = reference.closest_s(plant.state.r, plant.state.c, 0.0, f64::INFINITY);
+            let lag = t - reference.eta_at(s_near);
+            if lag > sc.sim.replan_lag_s {
+                last_lag_replan_s = t;
+                match plan_from(sc, &tracks, plant.state, t) {
+                    Ok(o) => {
+                        reference = o.path;
+                        pp_s = 0.0;
+                        mpc.reset_tracking();
+                        replans += 1;
+                        plan_tracks = tracks.clone();
+                    }
+                    Err(e) => log::debug!(
+                        "replan at t={t:.1}s ({lag:.0} s behind the reference) failed ({e}); keeping the previous reference"
+                    ),
+                }
+            }
         }
         let fc = TrackForecast::new(&sc.terrain, &tracks);
         let out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));

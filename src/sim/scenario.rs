@@ -217,6 +217,12 @@ pub struct SimParams {
     pub on_infeasible: OnInfeasible,
     /// Replan the reference when a radar is this far from its plan-time prediction [m]; 0 = never.
     pub replan_deviation_m: f64,
+    /// Replan from the current state when the aircraft is this far behind the reference's
+    /// schedule (time now minus the planned ETA of its closest reference point) [s]; the
+    /// reference's certificate holds at its ETAs, and an MPC that waits (holding hidden while a
+    /// radar covers the way ahead) flies on a schedule the plan never checked. At most one such
+    /// replan per this many seconds; 0 = never.
+    pub replan_lag_s: f64,
     /// Altitude AGL of the risk heat map figure [m].
     pub heatmap_agl_m: f64,
     /// Radar reports every few seconds, late and noisy ([`IntelDelivery`]); absent: every radar
@@ -232,6 +238,7 @@ impl Default for SimParams {
             max_time_s: 0.0,
             on_infeasible: OnInfeasible::Fallback,
             replan_deviation_m: 1000.0,
+            replan_lag_s: 30.0,
             heatmap_agl_m: 80.0,
             intel: None,
         }
@@ -676,6 +683,7 @@ impl Scenario {
         in_range("sim.sample_hz", s.sample_hz, 10.0, 1000.0)?;
         in_range("sim.max_time_s", s.max_time_s, 0.0, 1e6)?;
         in_range("sim.replan_deviation_m", s.replan_deviation_m, 0.0, 1e7)?;
+        in_range("sim.replan_lag_s", s.replan_lag_s, 0.0, 1e6)?;
         in_range("sim.heatmap_agl_m", s.heatmap_agl_m, 0.0, 20_000.0)?;
         if let Some(i) = &s.intel {
             validate_intel(i)?;
