@@ -386,7 +386,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         if !p.continuous_check.resolve(req.altitude_model) {
             return Ok(out);
         }
-        let Err((s_m, fail, at, point_only)) = certify_reference(req, p, &out.path) else {
+        let Err(((s_m, fail, at), point_only)) = certify_reference(req, p, &out.path) else {
             out.planning_time_s = t_start.elapsed().as_secs_f64();
             return Ok(out);
         };
@@ -443,23 +443,66 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
 /// linear, at the planned speed and ETAs) outside the start's escape radius, then checks its
 /// points as the search does; the first failure as (arc length [m], what failed, its grid
 /// position and altitude, whether only the point check failed — the certificate holds).
-#[allow(clippy::type_complexity)]
 fn certify_reference(
     req: &PlanRequest,
     p: &RiskAstarParams,
     path: &ReferencePath,
-) -> Result<(), (f64, Uncertified, (f64, f64, f64), bool)> {
-    certify_pieces(req, p, path).map_err(|(s, u, at)| (s, u, at, false))?;
-    check_points(req, p, path).map_err(|(s, u, at)| (s, u, at, true))
+) -> Result<(), (RefFailure, bool)> {
+    let s = req.terrain.cell_size_m();
+    let (sr, sc) = (req.start.r, req.start.c);
+    let escaping =
+        |r: f64, c: f64| ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
+    certify_pieces(req, p, path, &escaping).map_err(|f| (f, false))?;
+    let mut s0 = Vec::new();
+    // Every point of the reference also passes the search's own point check (σ_max, the
+    // masking margin, at its ETA): the MPC checks its rollouts with that margin, so a point the
+    // certificate (model LOS) accepts but the margin does not would be a place the MPC cannot
+    // follow the reference through.
+    let checked = req.detection.with_masking_margin(p.masking_margin_m);
+    let prune = p.prune_fraction * checked.eta();
+    for q in &path.points {
+        if escaping(q.r, q.c) {
+            continue;
+        }
+        req.forecast.sites_at(q.eta_s, &mut s0);
+        let f = checked.fused(
+            req.terrain,
+            GridPoint3 {
+                r: q.r,
+                c: q.c,
+                h_asl_m: q.h_asl_m,
+            },
+            None,
+            &s0,
+        );
+        if f.metric >= prune {
+            return Err((
+                (
+                    q.s_m,
+                    Uncertified {
+                        radar: f.radar.unwrap_or(0),
+                        tau_s: 0.0,
+                        interval_s: 0.0,
+                    },
+                    (q.r, q.c, q.h_asl_m),
+                ),
+                true,
+            ));
+        }
+    }
+    Ok(())
 }
 
-/// The continuous certificate of [`certify_reference`].
-#[allow(clippy::type_complexity)]
+/// Where a reference fails: (arc length [m], what failed, grid position and altitude).
+type RefFailure = (f64, Uncertified, (f64, f64, f64));
+
+/// The continuous certificate of [`certify_reference`] (pieces outside `escaping`).
 fn certify_pieces(
     req: &PlanRequest,
     p: &RiskAstarParams,
     path: &ReferencePath,
-) -> Result<(), (f64, Uncertified, (f64, f64, f64))> {
+    escaping: &dyn Fn(f64, f64) -> bool,
+) -> Result<(), RefFailure> {
     let terrain = req.terrain;
     let s = terrain.cell_size_m();
     // The certificate is proven for the model's LOS (no masking margin): the search's
@@ -482,9 +525,6 @@ fn certify_pieces(
         ..cert
     };
     let speed_px = req.limits.speed_mps / s;
-    let (sr, sc) = (req.start.r, req.start.c);
-    let escaping =
-        |r: f64, c: f64| ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
     let (mut s0, mut s1) = (Vec::new(), Vec::new());
     for w in path.points.windows(2) {
         let (a, b) = (&w[0], &w[1]);
@@ -521,55 +561,6 @@ fn certify_pieces(
                 a.h_asl_m + f * (b.h_asl_m - a.h_asl_m),
             );
             return Err((a.s_m, u, at));
-        }
-    }
-    Ok(())
-}
-
-/// The point check of [`certify_reference`].
-#[allow(clippy::type_complexity)]
-fn check_points(
-    req: &PlanRequest,
-    p: &RiskAstarParams,
-    path: &ReferencePath,
-) -> Result<(), (f64, Uncertified, (f64, f64, f64))> {
-    let terrain = req.terrain;
-    let s = terrain.cell_size_m();
-    let (sr, sc) = (req.start.r, req.start.c);
-    let escaping =
-        |r: f64, c: f64| ((r - sr).powi(2) + (c - sc).powi(2)).sqrt() * s <= p.start_escape_m;
-    let mut s0 = Vec::new();
-    // Every point of the reference also passes the search's own point check (σ_max, the
-    // masking margin, at its ETA): the MPC checks its rollouts with that margin, so a point the
-    // certificate (model LOS) accepts but the margin does not would be a place the MPC cannot
-    // follow the reference through.
-    let checked = req.detection.with_masking_margin(p.masking_margin_m);
-    let prune = p.prune_fraction * checked.eta();
-    for q in &path.points {
-        if escaping(q.r, q.c) {
-            continue;
-        }
-        req.forecast.sites_at(q.eta_s, &mut s0);
-        let f = checked.fused(
-            terrain,
-            GridPoint3 {
-                r: q.r,
-                c: q.c,
-                h_asl_m: q.h_asl_m,
-            },
-            None,
-            &s0,
-        );
-        if f.metric >= prune {
-            return Err((
-                q.s_m,
-                Uncertified {
-                    radar: f.radar.unwrap_or(0),
-                    tau_s: 0.0,
-                    interval_s: 0.0,
-                },
-                (q.r, q.c, q.h_asl_m),
-            ));
         }
     }
     Ok(())
@@ -726,6 +717,15 @@ fn search(
                 radar_pruned += 1;
                 return None;
             }
+            // Whether the point at `t_rel` (seconds after the plan's start) is pruned.
+            let mut hit_at = |pt: GridPoint3, t_rel: f64| {
+                let sites_q = sites.at(req.start_time_s + t_rel);
+                if p.prune_fraction >= 1.0 {
+                    det.exceeds(terrain, pt, None, sites_q)
+                } else {
+                    det.metric_at_least(terrain, pt, None, sites_q, prune)
+                }
+            };
             if p.edge_radar_spacing_m > 0.0 && !escaping {
                 let (nr, nc, nh) = grid.position(node_of(n));
                 let d_xy = move_len(n, m);
@@ -737,13 +737,7 @@ fn search(
                         c: nc + a * (c - nc),
                         h_asl_m: nh + a * (h - nh),
                     };
-                    let sites_q = sites.at(req.start_time_s + tn + a * (tm - tn));
-                    let hit = if p.prune_fraction >= 1.0 {
-                        det.exceeds(terrain, pt, None, sites_q)
-                    } else {
-                        det.metric_at_least(terrain, pt, None, sites_q, prune)
-                    };
-                    if hit {
+                    if hit_at(pt, tn + a * (tm - tn)) {
                         radar_pruned += 1;
                         return None;
                     }
@@ -778,13 +772,7 @@ fn search(
                                     c: pc,
                                     h_asl_m: leg.start.h_asl_m + leg.climb_rate_m_s * tau,
                                 };
-                                let sites_q = sites.at(req.start_time_s + t_leg + tau);
-                                let hit = if p.prune_fraction >= 1.0 {
-                                    det.exceeds(terrain, pt, None, sites_q)
-                                } else {
-                                    det.metric_at_least(terrain, pt, None, sites_q, prune)
-                                };
-                                if hit {
+                                if hit_at(pt, t_leg + tau) {
                                     radar_pruned += 1;
                                     return None;
                                 }

@@ -138,6 +138,24 @@ pub fn lattice_tracks(sc: &Scenario, n: usize, t_s: f64) -> Vec<RadarTrack> {
         .collect()
 }
 
+/// A replan from `state` at `t` (`why`: the trigger, for the log); `None` (logged) when it
+/// fails and the previous reference stays in force.
+fn replan_or_keep(
+    sc: &Scenario,
+    tracks: &[RadarTrack],
+    state: crate::kinematics::UavState,
+    t: f64,
+    why: &str,
+) -> Option<ReferencePath> {
+    match plan_from(sc, tracks, state, t) {
+        Ok(o) => Some(o.path),
+        Err(e) => {
+            log::warn!("replan at t={t:.1}s ({why}) failed ({e}); keeping the previous reference");
+            None
+        }
+    }
+}
+
 /// Risk-A* for scenario `sc` from `state` at time `t` [s], with radar knowledge `tracks`.
 pub fn plan_from(
     sc: &Scenario,
@@ -209,16 +227,10 @@ pub fn run_method_trial(
                 ((p.x_m - now.position.x_m).powi(2) + (p.y_m - now.position.y_m).powi(2)).sqrt()
             });
             if dev.fold(0.0f64, f64::max) > sc.sim.replan_deviation_m {
-                match plan_from(sc, &tracks, plant.state, t) {
-                    Ok(o) => {
-                        reference = o.path;
-                        pp_s = 0.0;
-                        mpc.reset_tracking();
-                        replans += 1;
-                    }
-                    Err(e) => log::warn!(
-                        "replan at t={t:.1}s failed ({e}); keeping the previous reference"
-                    ),
+                if let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, "a radar deviated")
+                {
+                    (reference, pp_s, replans) = (path, 0.0, replans + 1);
+                    mpc.reset_tracking();
                 }
                 plan_tracks = tracks.clone();
             }
@@ -245,17 +257,11 @@ pub fn run_method_trial(
             let lag = t - reference.eta_at(s_near);
             if lag > sc.sim.replan_lag_s {
                 last_lag_replan_s = t;
-                match plan_from(sc, &tracks, plant.state, t) {
-                    Ok(o) => {
-                        reference = o.path;
-                        pp_s = 0.0;
-                        mpc.reset_tracking();
-                        replans += 1;
-                        plan_tracks = tracks.clone();
-                    }
-                    Err(e) => log::debug!(
-                        "replan at t={t:.1}s ({lag:.0} s behind the reference) failed ({e}); keeping the previous reference"
-                    ),
+                let why = format!("{lag:.0} s behind the reference's schedule");
+                if let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, &why) {
+                    (reference, pp_s, replans) = (path, 0.0, replans + 1);
+                    mpc.reset_tracking();
+                    plan_tracks = tracks.clone();
                 }
             }
         }
