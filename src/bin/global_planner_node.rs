@@ -307,7 +307,7 @@ async fn run(
                         );
                         let msg = reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame);
                         last_ref = Some(msg.clone());
-                        core.on_plan(std::sync::Arc::new(o.path.clone()));
+                        core.on_plan(job.seq, Some(std::sync::Arc::new(o.path.clone())));
                         send(&ref_pub, "reference_path", msg).await;
                         let pts: Vec<(f64, f64, f64)> = o.path.points.iter().map(|q| (q.r, q.c, q.h_asl_m)).collect();
                         send(&path_pub, "plan", nav_path(&pts, &model.terrain, job.start_time_s, &frame)).await;
@@ -316,9 +316,11 @@ async fn run(
                         send(&status_pub, "plan_status", st).await;
                     }
                     Ok(_) | Err(PlanError::Cancelled) => {
+                        core.on_plan(job.seq, None);
                         send(&status_pub, "plan_status", status(now, &frame, PlanStatus::CANCELED, format!("plan #{} superseded by #{}", job.seq, core.latest_seq()), wall_s, 0)).await;
                     }
                     Err(e) => {
+                        core.on_plan(job.seq, None);
                         log::warn!("plan #{} ({}) failed: {e}; the previous reference stays in force", job.seq, job.reason);
                         let exp = match &e { PlanError::NoValidPath { expansions, .. } | PlanError::BudgetExhausted { expansions, .. } => *expansions as u64, _ => 0 };
                         let st = PlanStatus { tracks: track_status(&job.tracks, now), ..status(now, &frame, PlanStatus::code_of(&e), format!("plan #{} ({}): {e}", job.seq, job.reason), wall_s, exp) };

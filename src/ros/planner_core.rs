@@ -265,6 +265,9 @@ pub struct PlannerCore {
     /// The reference in force (its ETAs are the schedule) and when the last lag replan was asked.
     schedule: Option<std::sync::Arc<ReferencePath>>,
     last_lag_s: Option<f64>,
+    /// The latest job whose outcome is known ([`PlannerCore::on_plan`]): no lag replan while a
+    /// later one runs (its reference will replace the schedule).
+    done_seq: u64,
 }
 
 impl PlannerCore {
@@ -283,6 +286,7 @@ impl PlannerCore {
             blind_ok: false,
             schedule: None,
             last_lag_s: None,
+            done_seq: 0,
         }
     }
 
@@ -311,6 +315,7 @@ impl PlannerCore {
         self.state = Some((s, stamp_s));
         let lag_limit = self.params.replan_lag_s;
         if let (true, None, Some(path)) = (lag_limit > 0.0, &self.pending, &self.schedule)
+            && self.done_seq == self.seq
             && self
                 .last_lag_s
                 .is_none_or(|t| stamp_s - t >= lag_limit || stamp_s < t)
@@ -323,9 +328,16 @@ impl PlannerCore {
         }
     }
 
-    /// The reference now in force (published): its ETAs are the schedule the lag is read against.
-    pub fn on_plan(&mut self, path: std::sync::Arc<ReferencePath>) {
-        self.schedule = Some(path);
+    /// The outcome of job `seq`: `Some` = its reference is now in force (published; its ETAs
+    /// are the schedule the lag is read against), `None` = it failed or was superseded (the
+    /// schedule stays). Lag replans wait until the latest job's outcome is known.
+    pub fn on_plan(&mut self, seq: u64, path: Option<std::sync::Arc<ReferencePath>>) {
+        if let Some(p) = path {
+            self.schedule = Some(p);
+        }
+        if seq <= self.seq {
+            self.done_seq = self.done_seq.max(seq);
+        }
     }
 
     /// A new goal `(r, c)`.
@@ -516,7 +528,7 @@ mod tests {
         let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
         let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
         let path = ReferencePath::from_polyline(&pts, s, 100.0, 0.0, v, |_, _, _, _| 0.0);
-        c.on_plan(std::sync::Arc::new(path));
+        c.on_plan(1, Some(std::sync::Arc::new(path)));
         let at = |d_m: f64| UavState {
             c: c0 + d_m / s,
             ..m.start
@@ -533,11 +545,18 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        c.on_plan(j.seq, None);
         // Not again within replan_lag_s (30 s) of that request, then again.
         c.on_state(at(1000.0), 60.0);
         assert!(c.poll(60.0, &m).is_none());
         c.on_state(at(1000.0), 70.5);
-        assert!(c.poll(70.5, &m).is_some());
+        let j = c.poll(70.5, &m).expect("again after the interval");
+        // While that job runs, no further lag request; after its outcome, again.
+        c.on_state(at(1000.0), 101.0);
+        assert!(c.poll(101.0, &m).is_none());
+        c.on_plan(j.seq, None);
+        c.on_state(at(1000.0), 102.0);
+        assert!(c.poll(102.0, &m).is_some());
     }
 
     fn core() -> (PlannerCore, Scenario) {
