@@ -109,22 +109,24 @@ impl ReferencePath {
 
     /// Planned time of arrival [s] at arc length `s_m` (interpolated, clamped to the path).
     pub fn eta_at(&self, s_m: f64) -> f64 {
-        let Some(first) = self.points.first() else {
-            return 0.0;
-        };
-        let s = s_m.clamp(0.0, self.length_m());
-        let i = self.points.partition_point(|p| p.s_m <= s);
-        if i == 0 || i >= self.points.len() {
-            return if i == 0 {
-                first.eta_s
-            } else {
-                self.points[self.points.len() - 1].eta_s
-            };
+        match self.points.as_slice() {
+            [] => 0.0,
+            [p] => p.eta_s,
+            pts => {
+                let s = s_m.clamp(0.0, self.length_m());
+                let i = pts.partition_point(|p| p.s_m <= s).clamp(1, pts.len() - 1);
+                let (a, b) = (pts[i - 1], pts[i]);
+                let len = b.s_m - a.s_m;
+                let f = if len > 0.0 { (s - a.s_m) / len } else { 0.0 };
+                a.eta_s + f * (b.eta_s - a.eta_s)
+            }
         }
-        let (a, b) = (self.points[i - 1], self.points[i]);
-        let len = b.s_m - a.s_m;
-        let f = if len > 0.0 { (s - a.s_m) / len } else { 0.0 };
-        a.eta_s + f * (b.eta_s - a.eta_s)
+    }
+
+    /// How far behind this path's schedule an aircraft at `(r, c)` is at `t_s` [s]: `t_s`
+    /// minus the planned ETA of the closest point (negative: ahead).
+    pub fn schedule_lag_s(&self, r: f64, c: f64, t_s: f64) -> f64 {
+        t_s - self.eta_at(self.closest_s(r, c, 0.0, f64::INFINITY))
     }
 
     /// Arc length [m] of the point of the path closest to `(r, c)`, searched only where

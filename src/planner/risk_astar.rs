@@ -696,7 +696,6 @@ fn search(
     // The radar tests of the move `n → m` (states) arriving at `tm` (relative seconds): the
     // risk term, or None when the move is pruned.
     let mut radar_pruned = 0usize;
-    let mut arc_legs: Vec<super::flyable::FlightLeg> = Vec::new();
     // `from`: the position of `n`'s parent (flyable search: a turn at `n` is flown as the
     // fillet arc the reference will carry, and the arc is checked instead of the corner).
     let mut radar_test =
@@ -745,13 +744,8 @@ fn search(
                 let turning = flyable && n % 9 != 8 && n % 9 != m % 9;
                 if let (true, Some(fr)) = (turning, from) {
                     let here = (nr, nc, nh);
-                    arc_legs.clear();
-                    arc_legs.extend(fillet_legs(
-                        &[fr, here, (r, c, h)],
-                        s,
-                        lim.speed_mps,
-                        turns.radius_m,
-                    ));
+                    let arc_legs =
+                        fillet_legs(&[fr, here, (r, c, h)], s, lim.speed_mps, turns.radius_m);
                     let l_in = ((nr - fr.0).powi(2) + (nc - fr.1).powi(2)).sqrt() * s;
                     let mut t_leg = tn - l_in / lim.speed_mps;
                     for leg in &arc_legs {

@@ -320,7 +320,7 @@ impl PlannerCore {
                 .last_lag_s
                 .is_none_or(|t| stamp_s - t >= lag_limit || stamp_s < t)
         {
-            let lag_s = stamp_s - path.eta_at(path.closest_s(s.r, s.c, 0.0, f64::INFINITY));
+            let lag_s = path.schedule_lag_s(s.r, s.c, stamp_s);
             if lag_s > lag_limit {
                 self.last_lag_s = Some(stamp_s);
                 self.pending = Some(ReplanReason::BehindSchedule { lag_s });

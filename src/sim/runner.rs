@@ -253,8 +253,7 @@ pub fn run_method_trial(
             && method.radar_aware_reference()
             && t - last_lag_replan_s >= sc.sim.replan_lag_s
         {
-            let s_near = reference.closest_s(plant.state.r, plant.state.c, 0.0, f64::INFINITY);
-            let lag = t - reference.eta_at(s_near);
+            let lag = reference.schedule_lag_s(plant.state.r, plant.state.c, t);
             if lag > sc.sim.replan_lag_s {
                 last_lag_replan_s = t;
                 let why = format!("{lag:.0} s behind the reference's schedule");
