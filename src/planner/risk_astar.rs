@@ -106,6 +106,16 @@ pub struct RiskAstarParams {
     /// against the forecast positions. Default 0: the reference is a guide certified on the
     /// forecast, and the MPC's certificate covers the uncertainty on the path flown.
     pub uncertain_horizon_s: f64,
+    /// Time labels per search state (node × heading): `1` (default) keeps the first arrival
+    /// only, as the paper's A* does. With `L > 1` a state is also expanded for arrivals in
+    /// other `time_label_s`-wide time buckets (bucket index mod `L`): a later arrival, by a
+    /// detour, may pass where the radar has moved on, which a single label cannot find.
+    pub time_labels: usize,
+    /// When the search with `time_labels` finds no path, it is repeated once with this many
+    /// labels (`≤ time_labels` = no second search). Same budgets (expansions, wall time).
+    pub fallback_time_labels: usize,
+    /// Width of a time bucket of the time labels [s].
+    pub time_label_s: f64,
 }
 
 impl Default for RiskAstarParams {
@@ -132,6 +142,9 @@ impl Default for RiskAstarParams {
             continuous_check: ContinuousCheck::Auto,
             max_repairs: 4,
             uncertain_horizon_s: 0.0,
+            time_labels: 1,
+            fallback_time_labels: 4,
+            time_label_s: 15.0,
         }
     }
 }
@@ -368,7 +381,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let mut certified: Option<PlanOutcome> = None;
     let mut last_failure: Option<PlanError> = None;
     loop {
-        let mut out = match search(req, p, &forbidden, t_start) {
+        let mut out = match search_with_fallback(req, p, &forbidden, t_start) {
             Ok(o) => o,
             // A repair's search may find nothing: the best earlier outcome stands.
             Err(e) if repairs > 0 && !matches!(e, PlanError::Cancelled) => {
@@ -568,11 +581,34 @@ fn certify_pieces(
 
 /// One Risk-A* search that never enters a planning cell of `forbidden` (any layer) other than
 /// the start's and the goal's.
+/// [`search`] with `time_labels`, repeated with `fallback_time_labels` when it finds no path.
+fn search_with_fallback(
+    req: &PlanRequest,
+    p: &RiskAstarParams,
+    forbidden: &[(usize, usize)],
+    t_start: Instant,
+) -> Result<PlanOutcome, PlanError> {
+    let labels = p.time_labels.max(1);
+    match search(req, p, forbidden, t_start, labels) {
+        Err(PlanError::NoValidPath { expansions, .. }) if p.fallback_time_labels > labels => {
+            log::info!(
+                "Risk-A*: no path with {labels} time label(s) per state ({expansions} expansions); searching again with {} labels of {:.0} s",
+                p.fallback_time_labels,
+                p.time_label_s
+            );
+            search(req, p, forbidden, t_start, p.fallback_time_labels)
+        }
+        other => other,
+    }
+}
+
+/// One Risk-A* search with `labels` time labels per state.
 fn search(
     req: &PlanRequest,
     p: &RiskAstarParams,
     forbidden: &[(usize, usize)],
     t_start: Instant,
+    labels: usize,
 ) -> Result<PlanOutcome, PlanError> {
     let terrain = req.terrain;
     let lim = req.limits;
@@ -626,13 +662,30 @@ fn search(
     } else {
         1
     };
-    let node_of = |st: NodeId| st / slots as u32;
+    // A search state is `(node · slots + direction) · labels + time label`; `base_of` drops the
+    // label.
+    // State ids are u32: fewer labels on a grid too large for the requested count.
+    let base_states = grid.node_count() * slots;
+    let lab = labels.clamp(1, (u32::MAX as usize / base_states.max(1)).max(1)) as u32;
+    if lab as usize != labels.max(1) {
+        log::warn!("Risk-A*: {labels} time labels do not fit this grid's state ids; using {lab}");
+    }
+    let label_s = p.time_label_s.max(1e-3);
+    let base_of = |st: NodeId| st / lab;
+    let node_of = |st: NodeId| st / lab / slots as u32;
+    let dir_of = |st: NodeId| base_of(st) % 9;
+    let label_of = |t_rel: f64| ((t_rel / label_s).floor().max(0.0) as u64 % lab as u64) as u32;
 
     let (si, sj) = grid.cell_of(sr, sc);
     let (lo, hi) = grid.layer_range(si, sj);
     let sl = (((req.start.h_asl_m - grid.h0_m) / dz).round() as i32).clamp(lo, hi);
     let start_node = grid.node(si, sj, sl).expect("clamped layer is valid");
-    let start = start_node * slots as u32 + if flyable { 8 } else { 0 };
+    let snap_d = ((si as f64 * factor as f64 - sr).powi(2)
+        + (sj as f64 * factor as f64 - sc).powi(2))
+    .sqrt()
+        * s;
+    let t_first = snap_d / lim.speed_mps;
+    let start = (start_node * slots as u32 + if flyable { 8 } else { 0 }) * lab + label_of(t_first);
     let (gi, gj) = grid.cell_of(req.goal.0, req.goal.1);
     // The forbidden planning cells as a mask (empty: none).
     let mut blocked = Vec::new();
@@ -660,14 +713,15 @@ fn search(
         if flyable {
             grid.horizontal_m(node_of(a), node_of(b))
         } else {
-            grid.move_length_between_m(a, b)
+            grid.move_length_between_m(base_of(a), base_of(b))
         }
     };
 
-    let nn = grid.node_count() * slots;
+    let nn = base_states * lab as usize;
     // The node metric depends only on (node, time quantum): the last one is remembered per node
     // (nodes are relaxed from several parents at nearby times).
-    let mut node_metric: Vec<(u32, f64)> = vec![(u32::MAX, 0.0); grid.node_count()];
+    // With time labels, per (node, label): arrivals in different buckets do not evict each other.
+    let mut node_metric: Vec<(u32, f64)> = vec![(u32::MAX, 0.0); grid.node_count() * lab as usize];
     // Eager search: best queued cost per state (an entry is queued only when it improves it).
     let mut best_queued = if p.lazy {
         Vec::new()
@@ -681,13 +735,9 @@ fn search(
     // Queued entries: key (f bits, state, entry index); ties resolve to the entry queued first.
     let mut entries: Vec<Entry> = Vec::new();
     let mut heap: BinaryHeap<Reverse<(u64, NodeId, u32)>> = BinaryHeap::new();
-    let snap_d = ((si as f64 * factor as f64 - sr).powi(2)
-        + (sj as f64 * factor as f64 - sc).powi(2))
-    .sqrt()
-        * s;
     entries.push(Entry {
         cost: 0.0,
-        time_s: snap_d / lim.speed_mps,
+        time_s: t_first,
         parent: u32::MAX,
         tested: true,
     });
@@ -702,12 +752,13 @@ fn search(
         |n: NodeId, m: NodeId, tn: f64, tm: f64, from: Option<(f64, f64, f64)>| -> Option<f64> {
             let (r, c, h) = grid.position(node_of(m));
             let slot = sites.slot(req.start_time_s + tm) as u32;
-            let metric = match node_metric[node_of(m) as usize] {
+            let cache = (node_of(m) * lab + m % lab) as usize;
+            let metric = match node_metric[cache] {
                 (k, v) if k == slot => v,
                 _ => {
                     let here = sites.at(req.start_time_s + tm);
                     let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
-                    node_metric[node_of(m) as usize] = (slot, v);
+                    node_metric[cache] = (slot, v);
                     v
                 }
             };
@@ -741,7 +792,7 @@ fn search(
                         return None;
                     }
                 }
-                let turning = flyable && n % 9 != 8 && n % 9 != m % 9;
+                let turning = flyable && dir_of(n) != 8 && dir_of(n) != dir_of(m);
                 if let (true, Some(fr)) = (turning, from) {
                     let here = (nr, nc, nh);
                     let arc_legs =
@@ -848,7 +899,17 @@ fn search(
         let tn = time[n as usize] as f64;
         let from_n =
             (parent[n as usize] != u32::MAX).then(|| grid.position(node_of(parent[n as usize])));
-        let mut relax = |m: NodeId, d_xy: f64, d3: f64| {
+        // `mb`: the successor's state without its time label.
+        let mut relax = |mb: NodeId, d_xy: f64, d3: f64| {
+            // A turn at `n` is flown as its fillet arc: the time label follows the flown
+            // length (the arc is `2t − R·π/4` shorter than the corner), as the reference's ETAs do.
+            let tm = tn + d_xy / lim.speed_mps
+                - if flyable && dir_of(n) != 8 && mb % 9 != dir_of(n) {
+                    turn_saving_s
+                } else {
+                    0.0
+                };
+            let m = mb * lab + label_of(tm);
             if closed[m as usize] {
                 return;
             }
@@ -858,14 +919,6 @@ fn search(
                     return;
                 }
             }
-            // A turn at `n` is flown as its fillet arc: the time label follows the flown
-            // length (the arc is `2t − R·π/4` shorter than the corner), as the reference's ETAs do.
-            let tm = tn + d_xy / lim.speed_mps
-                - if flyable && n % 9 != 8 && m % 9 != n % 9 {
-                    turn_saving_s
-                } else {
-                    0.0
-                };
             let base = gn + p.distance_weight * d3;
             let (cost, tested) = if p.lazy {
                 (base, false)
@@ -907,13 +960,13 @@ fn search(
                 p,
                 &turns,
                 &macro_len,
-                n,
+                base_of(n),
                 from,
                 &mut bounds_buf,
                 &mut relax,
             );
         } else {
-            grid.for_each_successor(n, relax);
+            grid.for_each_successor(base_of(n), relax);
         }
     }
     let Some(goal) = goal_node else {

@@ -148,7 +148,13 @@ fn replan_or_keep(
     why: &str,
 ) -> Option<ReferencePath> {
     match plan_from(sc, tracks, state, t) {
-        Ok(o) => Some(o.path),
+        Ok(o) => {
+            log::debug!(
+                "replan at t={t:.1}s ({why}): {:.0} m reference",
+                o.path.length_m()
+            );
+            Some(o.path)
+        }
         Err(e) => {
             log::warn!("replan at t={t:.1}s ({why}) failed ({e}); keeping the previous reference");
             None
@@ -269,7 +275,13 @@ pub fn run_method_trial(
         solve_ms.push(out.status.solve_time_s * 1e3);
         uncovered += out.status.uncertainty_uncovered as usize;
         match out.status.mode {
-            MpcMode::Fallback => infeasible += 1,
+            MpcMode::Fallback => {
+                infeasible += 1;
+                log::debug!(
+                    "t={t:.1}s: MPC fallback: {}",
+                    out.status.reason.as_deref().unwrap_or("")
+                );
+            }
             MpcMode::Stall => stalls += 1,
             MpcMode::Normal => {}
         }

@@ -722,6 +722,14 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     in_range("planner.layer_spacing_m", p.layer_spacing_m, 0.5, 1000.0)?;
     count_in_range("planner.downsample", p.downsample, 0, 256)?;
     count_in_range("planner.max_repairs", p.max_repairs, 0, 100)?;
+    count_in_range("planner.time_labels", p.time_labels, 1, 16)?;
+    count_in_range(
+        "planner.fallback_time_labels",
+        p.fallback_time_labels,
+        0,
+        16,
+    )?;
+    in_range("planner.time_label_s", p.time_label_s, 0.1, 3600.0)?;
     in_range(
         "planner.uncertain_horizon_s",
         p.uncertain_horizon_s,
