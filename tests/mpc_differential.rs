@@ -215,3 +215,82 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
         "nothing was pruned: the cutoff is not exercised"
     );
 }
+
+/// Branch and bound against the exhaustive search (every rollout evaluated), both on the fast
+/// path, over the states of a closed-loop flight: the same command, cost, status and
+/// prediction in every update; every evaluated rollout has the exhaustive verdict, and no
+/// rollout left out is feasible and cheaper than the one chosen.
+fn branch_and_bound_agrees(sc: &Scenario, seed: u64, stride: usize) -> (usize, usize) {
+    let r = run_trial(sc, seed, &|_| {}).unwrap();
+    let truth = radar_truth(sc, seed);
+    assert!(sc.mpc.branch_and_bound);
+    let all = risk_guidance::mpc::MpcParams {
+        branch_and_bound: false,
+        ..sc.mpc
+    };
+    let (mut bnb, mut full) = (Mpc::new(sc.mpc), Mpc::new(all));
+    let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
+    let (mut compared, mut skipped) = (0, 0);
+    let mut prev = Control::default();
+    for (k, s) in r.samples.iter().enumerate().step_by(per_update * stride) {
+        let tracks = tracks_at(sc, &truth, s.t_s);
+        let fc = TrackForecast::new(&sc.terrain, &tracks);
+        let inp = sc.mpc_input(s.state, s.t_s, prev, &r.reference, &fc);
+        let (a, b) = (bnb.update(&inp), full.update(&inp));
+        assert_eq!(a.control, b.control, "t={}", s.t_s);
+        assert_eq!(a.feasible, b.feasible);
+        assert_eq!(a.status.best_cost, b.status.best_cost, "t={}", s.t_s);
+        assert_eq!(a.status.min_margin, b.status.min_margin);
+        assert_eq!(a.status.mode, b.status.mode);
+        assert_eq!(a.status.reason, b.status.reason);
+        assert_eq!(a.status.min_agl_bound_m, b.status.min_agl_bound_m);
+        assert_eq!(a.predicted, b.predicted);
+        for (x, y) in bnb.last_rollouts().iter().zip(full.last_rollouts()) {
+            assert!(!y.skipped);
+            if x.skipped {
+                skipped += 1;
+                assert!(
+                    !(y.feasible && y.cost.total() < a.status.best_cost),
+                    "t={}: rollout {}/{} left out is feasible at {} < {}",
+                    s.t_s,
+                    y.first,
+                    y.second,
+                    y.cost.total(),
+                    a.status.best_cost
+                );
+            } else {
+                assert_eq!((x.feasible, x.reject), (y.feasible, y.reject));
+                if x.feasible {
+                    assert_eq!(x.cost.total(), y.cost.total());
+                }
+            }
+        }
+        prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
+        compared += 1;
+    }
+    eprintln!("{compared} updates, {skipped} rollouts left out by the bound");
+    assert!(skipped > 0, "the bound left nothing out: no teeth");
+    (compared, skipped)
+}
+
+#[test]
+fn branch_and_bound_chooses_what_the_exhaustive_search_chooses() {
+    let sc = Scenario::embedded_default().unwrap();
+    let (n, _) = branch_and_bound_agrees(&sc, 3, 2);
+    assert!(n >= 20, "{n} updates compared");
+    let mut clip = sc.clone();
+    clip.sim.altitude_model = risk_guidance::kinematics::AltitudeModel::Clip;
+    branch_and_bound_agrees(&clip, 3, 4);
+    if let Some(dir) = common::dem_dir() {
+        let bt = Scenario::load(
+            std::path::Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/config/scenarios/bigtujunga.yaml"
+            )),
+            Some(&dir),
+            None,
+        )
+        .unwrap();
+        branch_and_bound_agrees(&bt, 5, 3);
+    }
+}

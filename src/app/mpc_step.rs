@@ -9,7 +9,9 @@ use serde::Serialize;
 use super::AppError;
 use crate::geo::{GridPoint, wrap_angle};
 use crate::kinematics::{AltitudeModel, UavState};
-use crate::mpc::{Control, CostBreakdown, Horizontal, Mpc, MpcMode, RejectReason, Vertical};
+use crate::mpc::{
+    Control, CostBreakdown, Horizontal, Mpc, MpcMode, MpcParams, RejectReason, Vertical,
+};
 use crate::planner::ReferencePath;
 use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
 use crate::report::TrajectoryRow;
@@ -332,8 +334,12 @@ pub fn mpc_step(sc: &Scenario, req: &MpcStepRequest) -> Result<MpcStepReport, Ap
             (&planned, "planned")
         }
     };
-    let mut mpc = Mpc::new(sc.mpc);
-    // The report lists every rollout's values: evaluate them all exactly in a fallback.
+    // The report lists every rollout's values: evaluate them all (no branch and bound), and
+    // exactly in a fallback.
+    let mut mpc = Mpc::new(MpcParams {
+        branch_and_bound: false,
+        ..sc.mpc
+    });
     mpc.set_exhaustive_fallback(true);
     let mut run = |t: f64, st: UavState, prev: Control, tracks: &[RadarTrack]| {
         let fc = TrackForecast::new(&sc.terrain, tracks);

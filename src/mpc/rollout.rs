@@ -110,6 +110,9 @@ pub struct RolloutEval {
     /// The fallback stopped evaluating it: it had more detection violations than a terrain-safe
     /// rollout already evaluated, so it cannot be chosen (its counts are partial).
     pub pruned: bool,
+    /// Not evaluated (branch and bound, [`crate::mpc::MpcParams::branch_and_bound`]): a lower
+    /// bound of its cost exceeds the chosen rollout's cost, so it cannot be chosen.
+    pub skipped: bool,
     /// Lower bound of the AGL over the evaluated path [m] (strict; `+∞` under clip).
     pub min_agl_bound_m: f64,
     /// Climb rate of the first step [m/s] (the command when this rollout is chosen).
@@ -135,6 +138,7 @@ impl RolloutEval {
             first_climb_m_s: 0.0,
             first_heading_rate_rad_s: 0.0,
             pruned: false,
+            skipped: false,
         }
     }
 
@@ -257,6 +261,11 @@ pub(crate) enum Depth {
     Count(usize),
     /// Every check, every value exact (the fallback ranking of the rollouts that remain).
     Full,
+    /// No radar at all (every metric taken as 0), stopping at the first terrain or map
+    /// violation: the cost terms other than the risk are exact and the risk term is its
+    /// value at `M = 0`, its minimum — a lower bound of the rollout's cost (the MPC's branch
+    /// and bound). A violation here is one the full evaluation finds too.
+    Geometry,
 }
 
 /// Optional outputs and shared workspaces of [`UpdateCtx::propagate`]; none changes an answer.
@@ -478,7 +487,8 @@ impl UpdateCtx<'_> {
         depth: Depth,
         io: PropagateIo,
     ) -> SegOut {
-        let full = depth != Depth::FirstViolation;
+        let full = !matches!(depth, Depth::FirstViolation | Depth::Geometry);
+        let radar = depth != Depth::Geometry;
         let PropagateIo {
             mut states,
             mut memo,
@@ -626,8 +636,11 @@ impl UpdateCtx<'_> {
                 let instant = sub == self.n_sub;
                 let mut mm = memo
                     .as_deref_mut()
+                    .filter(|_| radar)
                     .map(|m| &mut m[check * self.memo_stride..(check + 1) * self.memo_stride]);
-                if full || instant {
+                if !radar {
+                    // Geometry: no radar check (the metric's minimum, 0).
+                } else if full || instant {
                     // Between instants only a metric that is a violation (≥ hard) or a new
                     // peak matters: below both, its exact value is not needed.
                     let floor = match depth {

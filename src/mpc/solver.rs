@@ -111,6 +111,12 @@ pub struct MpcParams {
     /// Terrain must rise this far above a radar ray before the MPC counts the ray as masked [m]
     /// (0 = the model's LOS; > 0 is conservative). See `DetectionModel::with_masking_margin`.
     pub masking_margin_m: f64,
+    /// Branch and bound (exact): every rollout's cost is first bounded from below without
+    /// radar (the risk term at `M = 0`, every other term exact); groups of rollouts are then
+    /// evaluated in order of their lowest bound, and a group whose bound exceeds the cheapest
+    /// feasible cost found is not evaluated. The command, cost and status equal the exhaustive
+    /// search's; `feasible_count` counts the evaluated rollouts only. `false` = evaluate all.
+    pub branch_and_bound: bool,
     /// Pieces starting within this many seconds of the update are certified for every
     /// position an uncertain radar track may hold (its radius grown with age, MODEL §7b);
     /// later ones against the forecast positions. Default `Δt` (3 s): the path flown before
@@ -259,6 +265,7 @@ impl Default for MpcParams {
             kappa_fraction: 0.2,
             hard_fraction: 1.0,
             masking_margin_m: 15.0,
+            branch_and_bound: true,
             uncertain_horizon_s: 3.0,
             lookahead_m: 0.0,
             tracking: TrackingMode::PerStep,
@@ -376,6 +383,10 @@ pub struct Mpc {
     first: Vec<SegOut>,
     /// First segments fully evaluated (fallback only).
     first_full: Vec<SegOut>,
+    /// First segments without radar (branch and bound's cost bounds).
+    first_geo: Vec<SegOut>,
+    /// Lower bounds of every rollout's cost, in group order (branch and bound).
+    lower: Vec<f64>,
     evals: Vec<RolloutEval>,
     /// The same evaluations in group order (groups of rollouts flying one horizontal track).
     grouped: Vec<RolloutEval>,
@@ -409,6 +420,8 @@ impl Mpc {
             params,
             first: Vec::with_capacity(max_pairs),
             first_full: Vec::with_capacity(max_pairs),
+            first_geo: Vec::with_capacity(max_pairs),
+            lower: vec![0.0; max_pairs * max_pairs],
             evals: vec![RolloutEval::empty(); max_pairs * max_pairs],
             grouped: vec![RolloutEval::empty(); max_pairs * max_pairs],
             sites: vec![Vec::new(); steps * 64],
@@ -709,36 +722,135 @@ impl Mpc {
                 },
             )
         };
-        each_rollout(
-            &mut self.grouped[..n_evals],
-            first,
-            &|a, b, fa, ev, memo, track| {
-                *ev = RolloutEval {
-                    first: a,
-                    second: b,
-                    first_climb_m_s: fa.first_vz,
-                    first_heading_rate_rad_s: fa.first_omega,
-                    min_agl_bound_m: fa.min_agl_bound_m,
-                    ..RolloutEval::empty()
-                };
-                if fa.reject.is_some() {
-                    ev.reject = fa.reject;
-                    ev.cost = fa.cost;
-                    return;
+        // The normal evaluation of rollout `(a, b)`: to its first violation.
+        let normal = |a: usize,
+                      b: usize,
+                      fa: &SegOut,
+                      ev: &mut RolloutEval,
+                      memo: &mut [LosMemo],
+                      track: &mut TerrainTrack| {
+            *ev = RolloutEval {
+                first: a,
+                second: b,
+                first_climb_m_s: fa.first_vz,
+                first_heading_rate_rad_s: fa.first_omega,
+                min_agl_bound_m: fa.min_agl_bound_m,
+                ..RolloutEval::empty()
+            };
+            if fa.reject.is_some() {
+                ev.reject = fa.reject;
+                ev.cost = fa.cost;
+                return;
+            }
+            let sb = ctx.propagate_after(
+                fa,
+                (p.n1, p.n2),
+                controls[b],
+                Depth::FirstViolation,
+                shared(memo, track),
+            );
+            ev.join(fa, &sb);
+            ev.reject = sb.reject;
+            ev.feasible = sb.reject.is_none();
+        };
+        // Groups evaluated (`mask`) from their first segments, results in group order.
+        let evaluate_groups = |grouped: &mut [RolloutEval], mask: Option<&[bool]>| {
+            for_each_member(
+                grouped,
+                group,
+                memo_len,
+                p.share_los,
+                |gidx, m, ev, memo, track| {
+                    if mask.is_some_and(|k| !k[gidx]) {
+                        return;
+                    }
+                    let (a, b) = member(gidx, m);
+                    normal(a, b, &first[a], ev, memo, track)
+                },
+            )
+        };
+        let n_groups = n_evals / group;
+        // Branch and bound: groups not evaluated (in bound order).
+        let mut pending: Vec<usize> = Vec::new();
+        if p.branch_and_bound {
+            segments(&mut self.first_geo, Depth::Geometry, 0);
+            let fg = &self.first_geo;
+            for_each_member(
+                &mut self.lower[..n_evals],
+                group,
+                0,
+                true,
+                |gidx, m, lb, _memo, track| {
+                    let (a, b) = member(gidx, m);
+                    let fa = &fg[a];
+                    *lb = if fa.reject.is_some() {
+                        f64::INFINITY
+                    } else {
+                        let sb = ctx.propagate_after(
+                            fa,
+                            (p.n1, p.n2),
+                            controls[b],
+                            Depth::Geometry,
+                            PropagateIo {
+                                track: Some(track),
+                                ..PropagateIo::default()
+                            },
+                        );
+                        if sb.reject.is_some() {
+                            f64::INFINITY
+                        } else {
+                            fa.cost.add(&sb.cost).total()
+                        }
+                    };
+                },
+            );
+            let group_lb: Vec<f64> = (0..n_groups)
+                .map(|g| {
+                    self.lower[g * group..(g + 1) * group]
+                        .iter()
+                        .fold(f64::INFINITY, |x, &y| x.min(y))
+                })
+                .collect();
+            let mut order: Vec<usize> = (0..n_groups).collect();
+            order.sort_by(|&x, &y| group_lb[x].total_cmp(&group_lb[y]).then(x.cmp(&y)));
+            for gidx in 0..n_groups {
+                for m in 0..group {
+                    let (a, b) = member(gidx, m);
+                    self.grouped[gidx * group + m] = RolloutEval {
+                        first: a,
+                        second: b,
+                        skipped: true,
+                        ..RolloutEval::empty()
+                    };
                 }
-                let sb = ctx.propagate_after(
-                    fa,
-                    (p.n1, p.n2),
-                    controls[b],
-                    Depth::FirstViolation,
-                    shared(memo, track),
-                );
-                ev.join(fa, &sb);
-                ev.reject = sb.reject;
-                ev.feasible = sb.reject.is_none();
-            },
-        );
-        for gidx in 0..n_evals / group {
+            }
+            // Batches of a fixed number of groups (the same batches at any thread count).
+            const BATCH: usize = 8;
+            let mut best_cost = f64::INFINITY;
+            let mut mask = vec![false; n_groups];
+            let mut next = 0;
+            while next < order.len() && group_lb[order[next]] <= best_cost {
+                mask.fill(false);
+                let end = (next + BATCH).min(order.len());
+                let start = next;
+                while next < end && group_lb[order[next]] <= best_cost {
+                    mask[order[next]] = true;
+                    next += 1;
+                }
+                evaluate_groups(&mut self.grouped[..n_evals], Some(&mask));
+                for &g in &order[start..next] {
+                    for e in &self.grouped[g * group..(g + 1) * group] {
+                        if e.feasible {
+                            best_cost = best_cost.min(e.cost.total());
+                        }
+                    }
+                }
+            }
+            pending.extend_from_slice(&order[next..]);
+        } else {
+            evaluate_groups(&mut self.grouped[..n_evals], None);
+        }
+        for gidx in 0..n_groups {
             for m in 0..group {
                 let (a, b) = member(gidx, m);
                 self.evals[a * np + b] = self.grouped[gidx * group + m];
@@ -883,6 +995,22 @@ impl Mpc {
                     }
                     if let Some(r) = replay_ev.as_mut() {
                         r.feasible = false;
+                    }
+                } else if !pending.is_empty() {
+                    // Branch and bound: the next cheapest may be in a group not evaluated.
+                    let mut mask = vec![false; n_groups];
+                    for &g in &pending {
+                        mask[g] = true;
+                    }
+                    pending.clear();
+                    evaluate_groups(&mut self.grouped[..n_evals], Some(&mask));
+                    for gidx in 0..n_groups {
+                        if mask[gidx] {
+                            for m in 0..group {
+                                let (a, b) = member(gidx, m);
+                                self.evals[a * np + b] = self.grouped[gidx * group + m];
+                            }
+                        }
                     }
                 }
                 best = argmin(&self.evals[..n_evals]);

@@ -132,7 +132,7 @@ impl Default for RiskAstarParams {
             start_escape_m: 1000.0,
             edge_radar_spacing_m: 100.0,
             max_expansions: 20_000_000,
-            max_time_s: 120.0,
+            max_time_s: 300.0,
             resample_step_m: 100.0,
             forecast_step_s: 1.0,
             lazy: true,

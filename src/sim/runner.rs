@@ -273,6 +273,13 @@ pub fn run_method_trial(
         let fc = TrackForecast::new(&sc.terrain, &tracks);
         let out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
         solve_ms.push(out.status.solve_time_s * 1e3);
+        log::trace!(
+            "t={t:.1}s: MPC update {:?}, {:.2} ms, {} of {} rollouts feasible",
+            out.status.mode,
+            out.status.solve_time_s * 1e3,
+            out.status.feasible_count,
+            out.status.candidates
+        );
         uncovered += out.status.uncertainty_uncovered as usize;
         match out.status.mode {
             MpcMode::Fallback => {
