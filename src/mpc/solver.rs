@@ -1002,14 +1002,11 @@ impl Mpc {
                     for &g in &pending {
                         mask[g] = true;
                     }
-                    pending.clear();
                     evaluate_groups(&mut self.grouped[..n_evals], Some(&mask));
-                    for gidx in 0..n_groups {
-                        if mask[gidx] {
-                            for m in 0..group {
-                                let (a, b) = member(gidx, m);
-                                self.evals[a * np + b] = self.grouped[gidx * group + m];
-                            }
+                    for gidx in pending.drain(..) {
+                        for m in 0..group {
+                            let (a, b) = member(gidx, m);
+                            self.evals[a * np + b] = self.grouped[gidx * group + m];
                         }
                     }
                 }
