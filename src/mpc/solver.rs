@@ -310,9 +310,10 @@ pub enum MpcMode {
 /// Outcome of one update (beside the command).
 #[derive(Debug, Clone, Serialize)]
 pub struct MpcStatus {
-    /// Rollouts evaluated.
+    /// Rollouts in the candidate set.
     pub candidates: usize,
-    /// Feasible rollouts.
+    /// Feasible rollouts among those evaluated (branch and bound leaves out the rollouts
+    /// whose cost bound exceeds the chosen one's; `MpcParams::branch_and_bound`).
     pub feasible_count: usize,
     /// Cost of the chosen rollout.
     pub best_cost: f64,
