@@ -124,16 +124,9 @@ fn mpc_decisions_are_identical_with_the_reference_los_on_the_default_scenario() 
 
 #[test]
 fn mpc_decisions_are_identical_with_the_reference_los_on_big_tujunga() {
-    let Some(dir) = common::dem_dir() else { return };
-    let sc = Scenario::load(
-        std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/config/scenarios/bigtujunga.yaml"
-        )),
-        Some(&dir),
-        None,
-    )
-    .unwrap();
+    let Some(sc) = common::real_scenario("bigtujunga.yaml") else {
+        return;
+    };
     let n = compare(&sc, 2, 4);
     assert!(n >= 10, "{n} updates compared");
 }
@@ -281,16 +274,7 @@ fn branch_and_bound_chooses_what_the_exhaustive_search_chooses() {
     let mut clip = sc.clone();
     clip.sim.altitude_model = risk_guidance::kinematics::AltitudeModel::Clip;
     branch_and_bound_agrees(&clip, 3, 4);
-    if let Some(dir) = common::dem_dir() {
-        let bt = Scenario::load(
-            std::path::Path::new(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/config/scenarios/bigtujunga.yaml"
-            )),
-            Some(&dir),
-            None,
-        )
-        .unwrap();
+    if let Some(bt) = common::real_scenario("bigtujunga.yaml") {
         branch_and_bound_agrees(&bt, 5, 3);
     }
 }

@@ -248,16 +248,7 @@ fn hard_fraction_and_margin_cover_every_check() {
     let (c, b) = check(&sc, 1);
     checked += c;
     between += b;
-    if let Some(dir) = common::dem_dir() {
-        let bt = Scenario::load(
-            std::path::Path::new(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/config/scenarios/bigtujunga.yaml"
-            )),
-            Some(&dir),
-            None,
-        )
-        .unwrap();
+    if let Some(bt) = common::real_scenario("bigtujunga.yaml") {
         let (c, b) = check(&bt, 1);
         checked += c;
         between += b;

@@ -710,14 +710,20 @@ impl Mpc {
         // Every rollout `(a, b)` from its evaluated first segment `first[a]`, in groups that fly
         // one horizontal track. Members from the last (highest climb) to the first: a blocked
         // ray at a higher altitude answers every lower one (the order changes no result, only
-        // the work).
-        let each_rollout = |grouped: &mut [RolloutEval], first: &[SegOut], eval: &RolloutFn<'_>| {
+        // the work). `mask`: only the groups it marks.
+        let each_rollout = |grouped: &mut [RolloutEval],
+                            first: &[SegOut],
+                            mask: Option<&[bool]>,
+                            eval: &RolloutFn<'_>| {
             for_each_member(
                 grouped,
                 group,
                 memo_len,
                 p.share_los,
                 |gidx, m, ev, memo, track| {
+                    if mask.is_some_and(|k| !k[gidx]) {
+                        return;
+                    }
                     let (a, b) = member(gidx, m);
                     eval(a, b, &first[a], ev, memo, track)
                 },
@@ -756,19 +762,7 @@ impl Mpc {
         };
         // Groups evaluated (`mask`) from their first segments, results in group order.
         let evaluate_groups = |grouped: &mut [RolloutEval], mask: Option<&[bool]>| {
-            for_each_member(
-                grouped,
-                group,
-                memo_len,
-                p.share_los,
-                |gidx, m, ev, memo, track| {
-                    if mask.is_some_and(|k| !k[gidx]) {
-                        return;
-                    }
-                    let (a, b) = member(gidx, m);
-                    normal(a, b, &first[a], ev, memo, track)
-                },
-            )
+            each_rollout(grouped, first, mask, &normal)
         };
         let n_groups = n_evals / group;
         // Branch and bound: groups not evaluated (in bound order).
@@ -1047,7 +1041,7 @@ impl Mpc {
                               first_full: &[SegOut],
                               cutoff: Option<usize>,
                               keep: Option<&[bool]>| {
-                    each_rollout(grouped, first_full, &|a, b, fa, ev, memo, track| {
+                    each_rollout(grouped, first_full, None, &|a, b, fa, ev, memo, track| {
                         if keep.is_some_and(|k| !k[a * np + b]) {
                             return;
                         }

@@ -85,3 +85,13 @@ pub fn write_f32_geotiff(
     }
     img.write_data(z).unwrap();
 }
+
+/// Scenario `file` of `config/scenarios/` on the shared DEMs, or None when they are absent
+/// (see [`dem_dir`]).
+pub fn real_scenario(file: &str) -> Option<risk_guidance::sim::Scenario> {
+    let dir = dem_dir()?;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("config/scenarios")
+        .join(file);
+    Some(risk_guidance::sim::Scenario::load(&path, Some(&dir), None).unwrap())
+}
