@@ -257,6 +257,14 @@ fn certify_rows(base: &Scenario) {
             sc.mpc.continuous_check = check;
             row(candidates, check, mpc_figures(&sc, &o.path, radars_at, 0));
         }
+        // The same updates evaluating every rollout (the exact reference of branch and bound).
+        sc.mpc.branch_and_bound = false;
+        row(
+            &format!("{candidates}, branch and bound off"),
+            ContinuousCheck::On,
+            mpc_figures(&sc, &o.path, radars_at, 0),
+        );
+        sc.mpc.branch_and_bound = true;
         if model == AltitudeModel::Strict {
             sc.mpc.continuous_check = ContinuousCheck::On;
             let label = format!(
