@@ -767,7 +767,8 @@ impl Mpc {
         let n_groups = n_evals / group;
         // Branch and bound: groups not evaluated (in bound order).
         let mut pending: Vec<usize> = Vec::new();
-        if p.branch_and_bound {
+        // Without a feasible first segment no rollout is feasible: nothing to bound.
+        if p.branch_and_bound && first.iter().any(|f| f.reject.is_none()) {
             segments(&mut self.first_geo, Depth::Geometry, 0);
             let fg = &self.first_geo;
             for_each_member(
@@ -819,14 +820,16 @@ impl Mpc {
                     };
                 }
             }
-            // Batches of a fixed number of groups (the same batches at any thread count).
-            const BATCH: usize = 8;
+            // Batches of 8 groups, doubling while nothing feasible is found (nothing can be
+            // left out then; a fallback update evaluates every group in 4 batches): the same
+            // batches at any thread count.
+            let mut batch = 8;
             let mut best_cost = f64::INFINITY;
             let mut mask = vec![false; n_groups];
             let mut next = 0;
             while next < order.len() && group_lb[order[next]] <= best_cost {
                 mask.fill(false);
-                let end = (next + BATCH).min(order.len());
+                let end = (next + batch).min(order.len());
                 let start = next;
                 while next < end && group_lb[order[next]] <= best_cost {
                     mask[order[next]] = true;
@@ -839,6 +842,9 @@ impl Mpc {
                             best_cost = best_cost.min(e.cost.total());
                         }
                     }
+                }
+                if best_cost.is_infinite() {
+                    batch *= 2;
                 }
             }
             pending.extend_from_slice(&order[next..]);
