@@ -779,7 +779,8 @@ impl Mpc {
                 |gidx, m, lb, _memo, track| {
                     let (a, b) = member(gidx, m);
                     let fa = &fg[a];
-                    *lb = if fa.reject.is_some() {
+                    // A rejected first segment (radar or terrain) makes the rollout infeasible.
+                    *lb = if fa.reject.is_some() || first[a].reject.is_some() {
                         f64::INFINITY
                     } else {
                         let sb = ctx.propagate_after(

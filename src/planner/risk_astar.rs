@@ -579,8 +579,6 @@ fn certify_pieces(
     Ok(())
 }
 
-/// One Risk-A* search that never enters a planning cell of `forbidden` (any layer) other than
-/// the start's and the goal's.
 /// [`search`] with `time_labels`, repeated with `fallback_time_labels` when it finds no path.
 fn search_with_fallback(
     req: &PlanRequest,
@@ -602,7 +600,8 @@ fn search_with_fallback(
     }
 }
 
-/// One Risk-A* search with `labels` time labels per state.
+/// One Risk-A* search with `labels` time labels per state that never enters a planning cell
+/// of `forbidden` (any layer) other than the start's and the goal's.
 fn search(
     req: &PlanRequest,
     p: &RiskAstarParams,
