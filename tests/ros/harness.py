@@ -100,6 +100,21 @@ class NodeProcs:
     def stop_all(self):
         return {n: self.stop(n) for n in list(self.procs)}
 
+    def report(self, lines=6):
+        """Each started node: running or its exit code, and the last lines of its current log
+        (for a timeout's message: tells a node that died or never planned from a harness that
+        never discovered it)."""
+        out = []
+        for name, p in self.procs.items():
+            state = "running" if p.poll() is None else f"exited {p.returncode}"
+            log = self.log_dir / f"{name}.{self.starts.get(name, 1)}.log"
+            try:
+                tail = log.read_text(errors="replace").splitlines()[-lines:]
+            except OSError as e:
+                tail = [f"(log unreadable: {e})"]
+            out.append(f"--- {name} ({state}), {log}:\n" + "\n".join("    " + ln for ln in tail))
+        return "\n".join(out)
+
 
 class Recorder:
     """Everything the harness publishes and receives, in order, for the bag and the checks."""

@@ -334,7 +334,11 @@ def case_flight(args, world, geo, out):
                 raise AssertionError(
                     f"timed out after {timeout} s waiting for {what} at t={t:.1f} ({len(h.cmds)} commands, last "
                     f"stamped {secs(h.cmds[-1].stamp) if h.cmds else None}, {ac.counts['heading']} heading commands, "
-                    f"bridge: {bs[-1].reason if bs else None!r})")
+                    f"bridge: {bs[-1].reason if bs else None!r}); DDS matches seen by the harness: "
+                    f"{h.count_publishers('bridge_status')} bridge_status, "
+                    f"{h.count_publishers('reference_path')} reference_path, "
+                    f"{h.count_publishers('/diagnostics')} /diagnostics publishers, "
+                    f"{h.pub_goal.get_subscription_count()} goal subscribers\n{procs.report()}")
             h.spin_for(0.01)
             ac.poll()
             if time.monotonic() - last > 0.1:
