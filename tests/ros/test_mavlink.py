@@ -347,12 +347,29 @@ def case_flight(args, world, geo, out):
         return time.monotonic() - t0
 
     reached = False
+    startup_retries = []
     t_start = time.monotonic()
     try:
         publish(tracks=True)
         h.goal(g["x_m"], g["y_m"])
-        hold(lambda: len(h.refs) > 0 and any(s.link == BridgeStatus.LINK_UP for s in bs), 120,
-             "the first reference path and the bridge's link")
+        for attempt in (1, 2):
+            try:
+                hold(lambda: len(h.refs) > 0 and any(s.link == BridgeStatus.LINK_UP for s in bs), 120,
+                     "the first reference path and the bridge's link")
+                break
+            except AssertionError as e:
+                # Once, and only when the harness has discovered none of the three nodes (each
+                # publishes /diagnostics at 1 Hz): DDS discovery on this loopback failed, which
+                # the ROS tests check elsewhere; anything else is this case's failure. The first
+                # attempt's node logs stay (*.1.log) and the retry is printed and reported.
+                if attempt == 2 or h.count_publishers("/diagnostics") > 0:
+                    raise
+                print(f"  RETRY: no node discovered; restarting the three nodes once. {e}", flush=True)
+                startup_retries.append(str(e))
+                procs.stop_all()
+                for n in ("global_planner_node", "mpc_node", "mavlink_bridge"):
+                    procs.start(n)
+                t_start, ac.counts["HEARTBEAT"] = time.monotonic(), 0
         wall0 = time.monotonic()
         consumed = [0]  # heading COMMAND_INTs matched to GuidanceCommands so far
 
@@ -440,7 +457,7 @@ def case_flight(args, world, geo, out):
     check(any(st.level == DiagnosticStatus.OK and st.message == "path planned" for st in pl),
           "the planner's diagnostics say OK after its plan")
     check(all(alive.values()), f"all three nodes kept running ({alive})")
-    return {"reached": reached, "sim_time_s": t, "wall_s": round(wall, 2), "real_time_factor": round(rtf, 1),
+    return {"startup_retries": startup_retries, "reached": reached, "sim_time_s": t, "wall_s": round(wall, 2), "real_time_factor": round(rtf, 1),
             "score": s, "command_int": ac.counts["COMMAND_INT"], "lockstep_hold_wall_s":
             {"median": statistics.median(holds) if holds else None, "max": max(holds) if holds else None},
             "geodesy_max": {k: max(v) for k, v in errs.items()}, "exit_codes": codes}
