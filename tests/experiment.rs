@@ -60,6 +60,54 @@ fn every_method_of_a_trial_sees_the_same_realization() {
     assert!(md.contains("Welch"));
 }
 
+/// The tables' paper semantics: SR (paper) counts a trial with an update without a feasible
+/// rollout as a failure; T and L average only the trials that reached the goal.
+#[test]
+fn tables_report_paper_sr_and_goal_reaching_means() {
+    use risk_guidance::sim::experiment::ExperimentRow;
+    let row =
+        |trial: usize, success: bool, reached: bool, t: f64, infeasible: usize| ExperimentRow {
+            variant: "v".into(),
+            method: "Risk-A*-MPC".into(),
+            trial,
+            seed: trial as u64,
+            success,
+            reached_goal: reached,
+            total_time_s: t,
+            path_length_m: 10.0 * t,
+            exposure_time_s: 0.0,
+            los_visible_s: 0.0,
+            min_margin: 1.0,
+            infeasible_updates: infeasible,
+            uncovered_updates: 0,
+            below_min_time_s: 0.0,
+            above_max_time_s: 0.0,
+            min_agl_m: 50.0,
+            crashed: false,
+            dense_exposure_time_s: 0.0,
+            dense_peak_metric_ratio: 0.0,
+            solve_ms: vec![1.0],
+            truth_fingerprint: 0,
+            error: None,
+        };
+    // Two successes (one after 2 fallback updates), one time-out at the 900 s limit.
+    let rows = vec![
+        row(0, true, true, 100.0, 0),
+        row(1, true, true, 200.0, 2),
+        row(2, false, false, 900.0, 0),
+    ];
+    let md = tables_markdown(&rows, "t");
+    let line = md
+        .lines()
+        .find(|l| l.starts_with("| Risk-A*-MPC | 2/3 |"))
+        .unwrap_or_else(|| panic!("no SR 2/3 row in:\n{md}"));
+    let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+    assert_eq!(cells[3], "1/3", "SR (paper): {line}");
+    // T over the two goal-reaching trials: mean 150, not 400.
+    assert!(cells[4].starts_with("150.0 ± 70.7"), "T: {line}");
+    assert!(cells[7].starts_with("1500 ± 707"), "L: {line}");
+}
+
 mod shards {
     use super::short_default;
     use risk_guidance::app::{self, AppError, ExperimentOptions};

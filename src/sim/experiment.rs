@@ -375,10 +375,22 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 .map(|r| f(r))
                 .collect()
         };
-        md.push_str(&format!("## {v}\n\n| Method | SR | T [s] mean ± SD [95% CI] | T_exp [s] (exposed trials) | n_exp | L [m] | LOS-visible [s] |\n|---|---|---|---|---|---|---|\n"));
+        // T and L over the trials that reached the goal (a time-out's T is the time limit);
+        // LOS-visible over every flown trial.
+        let reached = |m: &str, f: &dyn Fn(&ExperimentRow) -> f64| -> Vec<f64> {
+            vr.iter()
+                .filter(|r| r.method == m && r.error.is_none() && r.reached_goal)
+                .map(|r| f(r))
+                .collect()
+        };
+        md.push_str(&format!("## {v}\n\nSR: success with the fallback (an update without a feasible rollout flies the least-detectable terrain-safe one); SR (paper): an update without a feasible rollout is a failure, as in the paper (the same as `on_infeasible: stop`). T and L over the trials that reached the goal.\n\n| Method | SR | SR (paper) | T [s] mean ± SD [95% CI] | T_exp [s] (exposed trials) | n_exp | L [m] | LOS-visible [s] |\n|---|---|---|---|---|---|---|---|\n"));
         for &m in &methods {
             let n = vr.iter().filter(|r| r.method == m).count();
             let k = vr.iter().filter(|r| r.method == m && r.success).count();
+            let k_paper = vr
+                .iter()
+                .filter(|r| r.method == m && r.success && r.infeasible_updates == 0)
+                .count();
             let exposed: Vec<f64> = vr
                 .iter()
                 .filter(|r| r.method == m && r.exposure_time_s > 0.0)
@@ -395,23 +407,26 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 }
             };
             md.push_str(&format!(
-                "| {m} | {k}/{n} | {} | {texp} | {} | {} | {} |\n",
-                fmt_stat(&col(m, &|r| r.total_time_s), 1),
+                "| {m} | {k}/{n} | {k_paper}/{n} | {} | {texp} | {} | {} | {} |\n",
+                fmt_stat(&reached(m, &|r| r.total_time_s), 1),
                 exposed.len(),
-                fmt_stat(&col(m, &|r| r.path_length_m), 0),
+                fmt_stat(&reached(m, &|r| r.path_length_m), 0),
                 fmt_stat(&col(m, &|r| r.los_visible_s), 1)
             ));
         }
         if methods.len() > 1 {
-            md.push_str(&format!("\nWelch's t-test (two-sided) vs {}:\n\n| Method | p(T) | p(L) | p(LOS-visible) |\n|---|---|---|---|\n", methods[0]));
+            md.push_str(&format!("\nWelch's t-test (two-sided) vs {} (T and L over the trials that reached the goal):\n\n| Method | p(T) | p(L) | p(LOS-visible) |\n|---|---|---|---|\n", methods[0]));
             for &m in &methods[1..] {
                 let p = |f: &dyn Fn(&ExperimentRow) -> f64| {
                     fmt_p(welch_p(&col(methods[0], f), &col(m, f)))
                 };
+                let p_reached = |f: &dyn Fn(&ExperimentRow) -> f64| {
+                    fmt_p(welch_p(&reached(methods[0], f), &reached(m, f)))
+                };
                 md.push_str(&format!(
                     "| {m} | {} | {} | {} |\n",
-                    p(&|r| r.total_time_s),
-                    p(&|r| r.path_length_m),
+                    p_reached(&|r| r.total_time_s),
+                    p_reached(&|r| r.path_length_m),
                     p(&|r| r.los_visible_s)
                 ));
             }
