@@ -105,6 +105,10 @@ struct Figures {
     updates: usize,
     /// Rollouts rejected by the continuous check (summed over the timed updates).
     uncertified: usize,
+    /// Rollouts of the fallback updates, and of those the ones left out as not terrain-safe
+    /// (pruned with no violation counted; summed over the timed updates).
+    fallback_rollouts: usize,
+    left_out_unsafe: usize,
 }
 
 type Layout = fn(&Scenario, usize, f64) -> Vec<RadarTrack>;
@@ -115,6 +119,7 @@ fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: 
     let mut times = Vec::new();
     let mut fallbacks = 0;
     let mut uncertified = 0;
+    let (mut fallback_rollouts, mut left_out_unsafe) = (0, 0);
     for pass in 0..=PASSES {
         for &(state, t) in &states {
             let tracks = layout(sc, extra, t);
@@ -137,6 +142,14 @@ fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: 
                 times.push(ms);
                 fallbacks += (!out.feasible) as usize;
                 uncertified += out.status.uncertified;
+                if !out.feasible {
+                    fallback_rollouts += mpc.last_rollouts().len();
+                    left_out_unsafe += mpc
+                        .last_rollouts()
+                        .iter()
+                        .filter(|e| e.pruned && e.violations == 0)
+                        .count();
+                }
             }
         }
     }
@@ -148,6 +161,8 @@ fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: 
         fallbacks,
         updates: times.len(),
         uncertified,
+        fallback_rollouts,
+        left_out_unsafe,
     }
 }
 
@@ -232,20 +247,27 @@ fn certify_rows(base: &Scenario) {
         STATES * PASSES
     );
     println!(
-        "| altitude model | candidates | continuous check | p50 [ms] | p99 [ms] | max [ms] | fallback updates | rollouts not certified |\n|---|---|---|---|---|---|---|---|"
+        "| altitude model | candidates | continuous check | p50 [ms] | p99 [ms] | max [ms] | fallback updates | rollouts not certified | fallback rollouts left out as not terrain-safe |\n|---|---|---|---|---|---|---|---|---|"
     );
     for model in [AltitudeModel::Clip, AltitudeModel::Strict] {
         let mut sc = base.clone();
         sc.sim.altitude_model = model;
         let truth = radar_truth(&sc, 1);
         let Ok(o) = plan_from(&sc, &tracks_at(&sc, &truth, 0.0), sc.start, 0.0) else {
-            println!("| {model:?} | — | — | no plan | | | |");
+            println!("| {model:?} | — | — | no plan | | | | | |");
             continue;
         };
         let row = |label: &str, check: ContinuousCheck, fg: Figures| {
             println!(
-                "| {model:?} | {label} | {check:?} | {:.2} | {:.2} | {:.2} | {}/{} | {} |",
-                fg.p50, fg.p99, fg.max, fg.fallbacks, fg.updates, fg.uncertified
+                "| {model:?} | {label} | {check:?} | {:.2} | {:.2} | {:.2} | {}/{} | {} | {} of {} |",
+                fg.p50,
+                fg.p99,
+                fg.max,
+                fg.fallbacks,
+                fg.updates,
+                fg.uncertified,
+                fg.left_out_unsafe,
+                fg.fallback_rollouts
             )
         };
         let candidates = if model == AltitudeModel::Clip {

@@ -161,7 +161,7 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
     let r = run_trial(&sc, 4, &|_| {}).unwrap();
     let truth = radar_truth(&sc, 4);
     let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
-    let (mut fallbacks, mut pruned) = (0, 0);
+    let (mut fallbacks, mut pruned, mut unsafe_left_out) = (0, 0, 0);
     for extra in [7, 27] {
         let (mut fast, mut full) = (Mpc::new(sc.mpc), Mpc::new(sc.mpc));
         full.set_exhaustive_fallback(true);
@@ -198,10 +198,23 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
             }
             fallbacks += (!a.feasible) as usize;
             pruned += fast.last_rollouts().iter().filter(|x| x.pruned).count();
+            // Left out as not terrain-safe (no violation counted, AGL bound below h_min).
+            unsafe_left_out += fast
+                .last_rollouts()
+                .iter()
+                .filter(|x| x.pruned && x.violations == 0)
+                .inspect(|x| assert!(x.min_agl_bound_m < sc.limits.h_min_agl_m))
+                .count();
             prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
         }
     }
-    eprintln!("{fallbacks} fallback updates, {pruned} rollouts pruned");
+    eprintln!(
+        "{fallbacks} fallback updates, {pruned} rollouts pruned, {unsafe_left_out} left out as not terrain-safe"
+    );
+    assert!(
+        unsafe_left_out > 0,
+        "no rollout left out as not terrain-safe: that pruning is not exercised"
+    );
     assert!(fallbacks >= 3, "only {fallbacks} fallback updates");
     assert!(
         pruned > 0,

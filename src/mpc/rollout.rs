@@ -108,7 +108,9 @@ pub struct RolloutEval {
     /// Of those, terrain (map or AGL) violations.
     pub terrain_violations: usize,
     /// The fallback stopped evaluating it: it had more detection violations than a terrain-safe
-    /// rollout already evaluated, so it cannot be chosen (its counts are partial).
+    /// rollout already evaluated, or (no violation counted) its AGL bound falls below `h_min`
+    /// while another rollout is proven terrain-safe; either way it cannot be chosen (its counts
+    /// are partial).
     pub pruned: bool,
     /// Not evaluated (branch and bound, [`crate::mpc::MpcParams::branch_and_bound`]): a lower
     /// bound of its cost exceeds the chosen rollout's cost, so it cannot be chosen.

@@ -1095,6 +1095,63 @@ impl Mpc {
                 };
                 let safe = |e: &RolloutEval| e.min_agl_bound_m >= h_min;
                 let det = |e: &RolloutEval| e.violations - e.terrain_violations;
+                // Terrain safety first, from radar-free propagation (`Depth::Geometry`: the
+                // same path, no LOS). The AGL bound only falls as the path goes on, so a
+                // rollout whose bound falls below h_min anywhere is not terrain-safe; one
+                // propagated to its end without a terrain or map violation, with its bound at
+                // or above h_min, is. When one is, no rollout that is not can be chosen: those
+                // are left out of both passes (`pruned`, no violation counted).
+                let allowed: Option<Vec<bool>> = if self.exhaustive_fallback {
+                    None
+                } else {
+                    segments(&mut self.first_geo, Depth::Geometry, 0);
+                    let fg = &self.first_geo;
+                    // (proven not terrain-safe, proven terrain-safe, AGL bound), group order.
+                    let mut verdict = vec![(false, false, f64::INFINITY); n_evals];
+                    for_each_member(&mut verdict, group, 0, true, |gidx, m, v, _memo, track| {
+                        let (a, b) = member(gidx, m);
+                        let fa = &fg[a];
+                        *v = if fa.min_agl_bound_m < h_min {
+                            (true, false, fa.min_agl_bound_m)
+                        } else if fa.reject.is_some() {
+                            (false, false, fa.min_agl_bound_m)
+                        } else {
+                            let sb = ctx.propagate_after(
+                                fa,
+                                (p.n1, p.n2),
+                                controls[b],
+                                Depth::Geometry,
+                                PropagateIo {
+                                    track: Some(track),
+                                    ..PropagateIo::default()
+                                },
+                            );
+                            let bound = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
+                            (bound < h_min, bound >= h_min && sb.reject.is_none(), bound)
+                        };
+                    });
+                    verdict.iter().any(|v| v.1).then(|| {
+                        let mut allowed = vec![true; n_evals];
+                        for gidx in 0..n_evals / group {
+                            for m in 0..group {
+                                let (a, b) = member(gidx, m);
+                                let (not_safe, _, bound) = verdict[gidx * group + m];
+                                if not_safe {
+                                    allowed[a * np + b] = false;
+                                    self.grouped[gidx * group + m] = RolloutEval {
+                                        first: a,
+                                        second: b,
+                                        pruned: true,
+                                        min_agl_bound_m: bound,
+                                        ..RolloutEval::empty()
+                                    };
+                                }
+                            }
+                        }
+                        allowed
+                    })
+                };
+                let allowed = allowed.as_deref();
                 // Pass 1. The cutoff: the detection violations of a pilot, the rollout that
                 // repeats the terrain-safe first segment with the fewest (lowest index on a
                 // tie), when it is terrain-safe; no rollout with more can be chosen.
@@ -1138,6 +1195,9 @@ impl Mpc {
                     for &a in &firsts {
                         mask[a * np..(a + 1) * np].fill(true);
                     }
+                    if let Some(ok) = allowed {
+                        mask.iter_mut().zip(ok).for_each(|(x, &y)| *x &= y);
+                    }
                     second(&mut self.grouped[..n_evals], ff, Some(cutoff), Some(&mask));
                     let mut tight = cutoff;
                     for gidx in 0..n_evals / group {
@@ -1151,7 +1211,7 @@ impl Mpc {
                     }
                     tight
                 };
-                second(&mut self.grouped[..n_evals], ff, Some(cutoff), None);
+                second(&mut self.grouped[..n_evals], ff, Some(cutoff), allowed);
                 copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
                 let evals = &self.evals[..n_evals];
                 let keep: Vec<bool> = if self.exhaustive_fallback {
