@@ -98,6 +98,20 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
                     x.second,
                     s.t_s
                 );
+            } else if x.violations == 0 {
+                // Left out as not terrain-safe (nothing counted): its exact AGL bound is below
+                // h_min, and so is the fast path's (partial: at or above the exact one).
+                let h_min = sc.limits.h_min_agl_m;
+                assert!(
+                    y.min_agl_bound_m < h_min
+                        && x.min_agl_bound_m < h_min
+                        && x.min_agl_bound_m >= y.min_agl_bound_m,
+                    "rollout {}/{} left out as not terrain-safe: bounds {} / {}",
+                    x.first,
+                    x.second,
+                    x.min_agl_bound_m,
+                    y.min_agl_bound_m
+                );
             } else {
                 // A pruned rollout had more detection violations than the one flown.
                 assert!(

@@ -268,6 +268,9 @@ pub(crate) enum Depth {
     /// value at `M = 0`, its minimum — a lower bound of the rollout's cost (the MPC's branch
     /// and bound). A violation here is one the full evaluation finds too.
     Geometry,
+    /// No radar, every check (not stopping at violations): the AGL bound of the whole path is
+    /// exact, as in a full evaluation (the fallback's terrain-safety pass).
+    Terrain,
 }
 
 /// Optional outputs and shared workspaces of [`UpdateCtx::propagate`]; none changes an answer.
@@ -490,7 +493,7 @@ impl UpdateCtx<'_> {
         io: PropagateIo,
     ) -> SegOut {
         let full = !matches!(depth, Depth::FirstViolation | Depth::Geometry);
-        let radar = depth != Depth::Geometry;
+        let radar = !matches!(depth, Depth::Geometry | Depth::Terrain);
         let PropagateIo {
             mut states,
             mut memo,

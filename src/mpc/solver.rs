@@ -1095,40 +1095,38 @@ impl Mpc {
                 };
                 let safe = |e: &RolloutEval| e.min_agl_bound_m >= h_min;
                 let det = |e: &RolloutEval| e.violations - e.terrain_violations;
-                // Terrain safety first, from radar-free propagation (`Depth::Geometry`: the
-                // same path, no LOS). The AGL bound only falls as the path goes on, so a
-                // rollout whose bound falls below h_min anywhere is not terrain-safe; one
-                // propagated to its end without a terrain or map violation, with its bound at
-                // or above h_min, is. When one is, no rollout that is not can be chosen: those
-                // are left out of both passes (`pruned`, no violation counted).
+                // Terrain safety first, from radar-free propagation of every check
+                // (`Depth::Terrain`: the same path and AGL bound as the full evaluation, no
+                // LOS). When one rollout is terrain-safe, no rollout that is not can be
+                // chosen: those are left out of both passes (`pruned`, no violation counted).
                 let allowed: Option<Vec<bool>> = if self.exhaustive_fallback {
                     None
                 } else {
-                    segments(&mut self.first_geo, Depth::Geometry, 0);
+                    segments(&mut self.first_geo, Depth::Terrain, 0);
                     let fg = &self.first_geo;
-                    // (proven not terrain-safe, proven terrain-safe, AGL bound), group order.
+                    // (not terrain-safe, terrain-safe, AGL bound), in group order.
                     let mut verdict = vec![(false, false, f64::INFINITY); n_evals];
                     for_each_member(&mut verdict, group, 0, true, |gidx, m, v, _memo, track| {
                         let (a, b) = member(gidx, m);
                         let fa = &fg[a];
-                        *v = if fa.min_agl_bound_m < h_min {
-                            (true, false, fa.min_agl_bound_m)
-                        } else if fa.reject.is_some() {
-                            (false, false, fa.min_agl_bound_m)
+                        // The bound only falls along the path: a first segment below h_min
+                        // decides its rollouts.
+                        let bound = if fa.min_agl_bound_m < h_min {
+                            fa.min_agl_bound_m
                         } else {
                             let sb = ctx.propagate_after(
                                 fa,
                                 (p.n1, p.n2),
                                 controls[b],
-                                Depth::Geometry,
+                                Depth::Terrain,
                                 PropagateIo {
                                     track: Some(track),
                                     ..PropagateIo::default()
                                 },
                             );
-                            let bound = fa.min_agl_bound_m.min(sb.min_agl_bound_m);
-                            (bound < h_min, bound >= h_min && sb.reject.is_none(), bound)
+                            fa.min_agl_bound_m.min(sb.min_agl_bound_m)
                         };
+                        *v = (bound < h_min, bound >= h_min, bound);
                     });
                     verdict.iter().any(|v| v.1).then(|| {
                         let mut allowed = vec![true; n_evals];
