@@ -267,16 +267,23 @@ class Flight:
                     last_tracks = now
         return time.monotonic() - t0
 
+    def set_rate(self, rate):
+        """Changes the real-time factor from the current sim time on (no catching up)."""
+        now = time.monotonic()
+        self._wall0 = now - self.t / rate
+        self.rate = rate
+
     def run(self, t_max, goal_radius):
         h, w = self.h, self.w
         g = w.sc["goal"]
         period = w.sc["control_period_s"]
         self.publish_world(tracks=True)
         h.goal(g["x_m"], g["y_m"])
-        self.wait_for(lambda: len(h.refs) > 0, 120, "the first reference path", tracks_every=0.3)
+        self.first_plan_wait_s = self.wait_for(lambda: len(h.refs) > 0, 120, "the first reference path",
+                                               tracks_every=0.3)
         self.first_ref_wall = time.monotonic()
         next_track_t = 0.0
-        wall0 = start_wall = time.monotonic()
+        self._wall0 = start_wall = time.monotonic()
         reached = False
         while self.t < t_max:
             if self.on_step:
@@ -295,7 +302,7 @@ class Flight:
                 self.holds.append(held)
                 # The clock was held: keep the real-time factor from here on instead of
                 # catching up (which would run the nodes far faster than `rate`).
-                wall0 += held
+                self._wall0 += held
             if h.cmds and (self.cmd is None or h.cmds[-1] is not self.cmd):
                 self.cmd = h.cmds[-1]
                 self.cmd_stamps.append(secs(self.cmd.stamp))
@@ -309,7 +316,7 @@ class Flight:
                 next_track_t = self.t + 1.0
             self.publish_world(tracks=pub_tracks)
             # Real-time factor: sim dt per wall dt / rate (never faster than the nodes allow).
-            target = wall0 + self.t / self.rate
+            target = self._wall0 + self.t / self.rate
             h.spin_for(max(0.0, target - time.monotonic()))
             if math.hypot(self.uav.x - g["x_m"], self.uav.y - g["y_m"]) <= goal_radius:
                 reached = True

@@ -310,6 +310,10 @@ def pick_intruder(world, ref, t_now, pos, radars_now):
     return best
 
 
+# Sim seconds a replan as slow as the first plan may take in the replan case.
+REPLAN_SIM_BUDGET_S = 40.0
+
+
 def case_replan(args, world, out):
     print("== radar-intelligence update: a new radar across the route", flush=True)
     rec = Recorder()
@@ -335,7 +339,23 @@ def case_replan(args, world, out):
         # Tracks as the planner knows them at the update: constant-velocity predictions.
         info["tracks"] = [(p.id, *p.state(fl.t)[0], *p.state(fl.t)[1], p.antenna) for p in fl.radars]
         info["old_ref"] = ref
+        # Until the replan arrives, fly at a real-time factor at which a replan as slow as the
+        # first plan (wall) takes at most REPLAN_SIM_BUDGET_S of sim time: the route is exposed
+        # 40-160 s ahead, and a real aircraft flies at 1x (the harness's 25x would turn a 10 s
+        # wall replan into 250 s of flight).
+        slow = min(fl.rate, max(1.0, REPLAN_SIM_BUDGET_S / max(fl.first_plan_wait_s, 0.1)))
+        info["rate_until_replan"] = slow
+        print(f"  first plan took {fl.first_plan_wait_s:.1f} s wall: {slow:.1f}x until the replan arrives", flush=True)
+        fl.set_rate(slow)
 
+    def restore_rate(fl):
+        if "rate_until_replan" in info and not info.get("rate_restored"):
+            if any(secs(r.header.stamp) >= info["t"] - 1e-6 for r in h.refs[info["refs_before"]:]):
+                info["rate_restored"] = fl.t
+                fl.set_rate(fast)
+
+    fast = f.rate
+    f.on_step = restore_rate
     f.events = [(30.0, intrude)]
     try:
         reached = f.run(t_max=900.0, goal_radius=world.sc["goal_radius_m"])
@@ -344,7 +364,9 @@ def case_replan(args, world, out):
         procs.stop_all()
     s = score(world, f)
     new_refs = [r for r in h.refs[info["refs_before"]:] if secs(r.header.stamp) >= info["t"] - 1e-6]
-    check(len(new_refs) >= 1, f"a replan was published after the update ({len(new_refs)} new paths)")
+    check(len(new_refs) >= 1, f"a replan was published after the update ({len(new_refs)} new paths"
+          + ("" if new_refs else f"; plan status since: {[p.error_msg for p in h.pstat[info['status_before']:]][-3:]}")
+          + ")")
     latency = None
     if new_refs:
         r = new_refs[0]
