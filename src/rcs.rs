@@ -34,6 +34,14 @@ impl RcsModel {
     pub fn sigma_max(&self) -> f64 {
         self.sigma_front_m2.max(self.sigma_side_m2)
     }
+    /// The model with `σ_max` at every aspect (no heading-dependent RCS: `σ(α) = σ_max`
+    /// exactly, since `σ_side − σ_front = 0`).
+    pub fn fixed_at_max(&self) -> RcsModel {
+        RcsModel {
+            sigma_front_m2: self.sigma_max(),
+            sigma_side_m2: self.sigma_max(),
+        }
+    }
 }
 
 /// Aspect angle `α = |wrap(β − ψ)|` in `[0, π]` [rad], with `β = atan2(g_r, g_c)` the azimuth of

@@ -178,14 +178,17 @@ pub fn experiment_boxplots(rows: &[ExperimentRow], out: &Path) -> Result<(), App
 }
 
 /// `paths.png`: every method's executed path of trial 0 (seed `seed`), flown again; nothing
-/// for the sensitivity suite (its variants change the scenario).
+/// for the suites whose variants change the scenario (sensitivity, rcs, rcs-sensitivity).
 pub fn experiment_paths(
     sc: &Scenario,
     suite: Suite,
     seed: u64,
     out: &Path,
 ) -> Result<(), AppError> {
-    if suite == Suite::Sensitivity {
+    if matches!(
+        suite,
+        Suite::Sensitivity | Suite::Rcs | Suite::RcsSensitivity
+    ) {
         return Ok(());
     }
     let flown: Vec<(&str, TrialResult)> = suite

@@ -113,7 +113,9 @@ enum Cmd {
         #[command(subcommand)]
         action: Option<ExperimentCmd>,
         /// compare | ablation | sensitivity | intel (reports every 10/60 s, late and noisy:
-        /// uncertainty-aware vs point tracks) | soak (Risk-A*-MPC alone).
+        /// uncertainty-aware vs point tracks) | soak (Risk-A*-MPC alone) | rcs (§4.4: the MPC
+        /// with sigma(alpha) vs sigma_max) | rcs-sensitivity (sigma_ref 1/2/4 m² with eta kept,
+        /// sigma_front 0.05/0.2 m²).
         #[arg(long, value_parser = parse_suite, required = true)]
         suite: Option<Suite>,
         #[command(flatten)]
@@ -231,8 +233,10 @@ fn parse_suite(s: &str) -> Result<Suite, String> {
         "sensitivity" => Ok(Suite::Sensitivity),
         "intel" => Ok(Suite::Intel),
         "soak" => Ok(Suite::Soak),
+        "rcs" => Ok(Suite::Rcs),
+        "rcs-sensitivity" => Ok(Suite::RcsSensitivity),
         other => Err(format!(
-            "--suite: {other:?} is not compare, ablation, sensitivity, intel or soak"
+            "--suite: {other:?} is not compare, ablation, sensitivity, intel, soak, rcs or rcs-sensitivity"
         )),
     }
 }

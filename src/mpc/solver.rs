@@ -56,6 +56,17 @@ pub enum PathFollowing {
     Off,
 }
 
+/// The RCS the MPC's constraint and risk use for its predicted states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MpcRcs {
+    /// `σ(α)` from each predicted state's heading (the paper's dynamic RCS).
+    Aspect,
+    /// `σ_max` at every aspect: the paper's §4.4 ablation (the MPC ignores that a heading
+    /// towards or away from a radar shows less RCS; the world and the evaluator do not).
+    Max,
+}
+
 /// How the MPC treats the AGL ceiling under the strict model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -162,6 +173,8 @@ pub struct MpcParams {
     /// [`MAX_CERTIFY_ATTEMPTS`] of the cheapest feasible rollouts are certified per update
     /// (in cost order), then the update falls back.
     pub continuous_check: ContinuousCheck,
+    /// The RCS of the predicted states (`aspect`: `σ(α)`; `max`: `σ_max`, the §4.4 ablation).
+    pub rcs: MpcRcs,
 }
 
 impl MpcParams {
@@ -282,6 +295,7 @@ impl Default for MpcParams {
             replay_previous: true,
             ceiling: Ceiling::Soft,
             continuous_check: ContinuousCheck::Auto,
+            rcs: MpcRcs::Aspect,
         }
     }
 }
@@ -627,7 +641,11 @@ impl Mpc {
         let controls = &self.controls;
         let np = controls.len();
         let eta = inp.detection.eta();
-        let det = inp.detection.with_masking_margin(p.masking_margin_m);
+        let model = match p.rcs {
+            MpcRcs::Aspect => *inp.detection,
+            MpcRcs::Max => inp.detection.with_rcs(inp.detection.rcs.fixed_at_max()),
+        };
+        let det = model.with_masking_margin(p.masking_margin_m);
         let ctx = UpdateCtx {
             terrain: inp.terrain,
             det: &det,
@@ -920,7 +938,7 @@ impl Mpc {
         if p.continuous_check_for(inp.altitude_model) {
             // The certificate is proven for the model's LOS (no masking margin): the margin
             // is the point checks' conservatism, the certificate covers the path between them.
-            let model_det = inp.detection.with_masking_margin(0.0);
+            let model_det = model.with_masking_margin(0.0);
             let cert = Certifier {
                 terrain: inp.terrain,
                 det: &model_det,

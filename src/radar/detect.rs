@@ -161,6 +161,11 @@ impl DetectionModel {
         }
     }
 
+    /// A copy with the RCS model `rcs` (the same radar equation, threshold and clearance).
+    pub fn with_rcs(&self, rcs: RcsModel) -> Self {
+        DetectionModel { rcs, ..*self }
+    }
+
     /// The threshold `η`.
     pub fn eta(&self) -> f64 {
         self.eta

@@ -7,6 +7,9 @@ use serde::{Deserialize, Serialize};
 use super::intel::{IntelConstraint, IntelDelivery};
 use super::stats::{describe, welch_p};
 use super::{Method, Scenario, run_method_trial};
+use crate::mpc::MpcRcs;
+use crate::radar::DetectionModel;
+use crate::rcs::RcsModel;
 
 /// Which experiment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -23,6 +26,14 @@ pub enum Suite {
     Intel,
     /// Risk-A*-MPC alone on the scenario as it is (long soak campaigns).
     Soak,
+    /// The paper's §4.4 dynamic-RCS ablation: Risk-A*-MPC whose MPC uses `σ(α)` vs the same
+    /// MPC with `σ_max` at every aspect (`mpc.rcs: max`); the world and the evaluator keep
+    /// `σ(α)`.
+    Rcs,
+    /// Risk-A*-MPC over the RCS parameters (world, planner, MPC and evaluator alike):
+    /// `σ_ref` 1 / 2 / 4 m² with `η` kept (the peak power scaled by `σ_ref,0 / σ_ref`) and
+    /// `σ_front` 0.05 / 0.1 / 0.2 m².
+    RcsSensitivity,
 }
 
 impl Suite {
@@ -40,7 +51,11 @@ impl Suite {
                 Method::MpcAlone,
                 Method::RiskAstarAlone,
             ],
-            Suite::Sensitivity | Suite::Intel | Suite::Soak => vec![Method::RiskAstarMpc],
+            Suite::Sensitivity
+            | Suite::Intel
+            | Suite::Soak
+            | Suite::Rcs
+            | Suite::RcsSensitivity => vec![Method::RiskAstarMpc],
         }
     }
     /// Scenario variants `(label, scenario)`.
@@ -63,6 +78,36 @@ impl Suite {
                         let kind = constraint.label();
                         v.push((format!("reports every {interval_s:.0} s, {kind}"), s));
                     }
+                }
+                v
+            }
+            Suite::Rcs => {
+                let mut fixed = sc.clone();
+                fixed.mpc.rcs = MpcRcs::Max;
+                vec![
+                    ("MPC sigma(alpha)".into(), sc.clone()),
+                    ("MPC sigma_max".into(), fixed),
+                ]
+            }
+            Suite::RcsSensitivity => {
+                let base = sc.detection;
+                let mut v = Vec::new();
+                for sigma_ref in [1.0, 2.0, 4.0] {
+                    let mut eq = base.equation;
+                    eq.peak_power_w *= base.equation.sigma_ref_m2 / sigma_ref;
+                    eq.sigma_ref_m2 = sigma_ref;
+                    let mut s = sc.clone();
+                    s.detection = DetectionModel::new(eq, base.rcs, base.los_clearance_m);
+                    v.push((format!("sigma_ref {sigma_ref} m2"), s));
+                }
+                for front in [0.05, 0.2] {
+                    let rcs = RcsModel {
+                        sigma_front_m2: front,
+                        ..base.rcs
+                    };
+                    let mut s = sc.clone();
+                    s.detection = base.with_rcs(rcs);
+                    v.push((format!("sigma_front {front} m2"), s));
                 }
                 v
             }
