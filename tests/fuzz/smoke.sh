@@ -18,10 +18,17 @@ else
   export RUSTC_BOOTSTRAP=1
   FUZZ=(cargo fuzz)
 fi
-# Seeds: the committed tiny inputs plus the project's own configuration files.
-declare -A EXTRA=([geotiff]="" [cdr_messages]="" [params_file]="config" [scenario]="config/scenarios")
+# Seeds: the committed tiny inputs plus the project's own configuration files. The scenario
+# seeds leave out paper_scale.yaml: it is valid and generates a 3601 x 3601 terrain (13 M cells),
+# which takes about the whole 20 s per-input limit in the instrumented build (a CI run timed
+# out on it); it is still fuzzed when a longer run passes config/scenarios itself.
+SCEN_SEEDS="$(mktemp -d)"
+for f in config/scenarios/*.yaml; do
+  [ "$(basename "$f")" = paper_scale.yaml ] || cp "$f" "$SCEN_SEEDS/"
+done
+declare -A EXTRA=([geotiff]="" [cdr_messages]="" [params_file]="config" [scenario]="$SCEN_SEEDS")
 LOG="$(mktemp)"
-trap 'rm -f "$LOG"' EXIT
+trap 'rm -f "$LOG"; rm -rf "$SCEN_SEEDS"' EXIT
 for t in geotiff cdr_messages params_file scenario; do
   mkdir -p "tests/fuzz/corpus/$t" "tests/fuzz/seeds/$t"
   echo "== fuzz $t (${SECS} s)"
