@@ -129,6 +129,66 @@ fn planner_typed_errors() {
     );
 }
 
+/// The radar-test budget is deterministic and exact: a plan that spent `n` radar tests
+/// succeeds with the same path under a budget of `n + 1` and is refused under `n / 2`
+/// (the wall clock plays no part: `deterministic()`).
+#[test]
+fn planner_radar_test_budget_is_deterministic() {
+    // A radar behind a 1,900 m wall (rows 10-12) that masks the corridor along row 60.
+    let z: Vec<f32> = (0..120 * 120)
+        .map(|k| {
+            if (10..=12).contains(&(k / 120)) {
+                2000.0
+            } else {
+                100.0
+            }
+        })
+        .collect();
+    let t = Terrain::new(120, 120, 30.0, z, Georef::synthetic()).unwrap();
+    let d = det();
+    let fc = StaticForecast(vec![RadarSite::on_terrain(&t, 3.0, 60.0, 15.0)]);
+    let req = PlanRequest {
+        terrain: &t,
+        detection: &d,
+        limits: UavLimits::default(),
+        start: UavState {
+            r: 60.0,
+            c: 2.0,
+            psi_rad: 0.0,
+            h_asl_m: 180.0,
+        },
+        start_time_s: 0.0,
+        goal: (60.0, 117.0),
+        goal_agl_m: 80.0,
+        forecast: &fc,
+        cancel: &|| false,
+        altitude_model: AltitudeModel::Strict,
+    };
+    let p = RiskAstarParams::default().deterministic();
+    assert!(p.max_time_s.is_infinite());
+    let a = plan_risk_astar(&req, &p).unwrap();
+    let b = plan_risk_astar(&req, &p).unwrap();
+    assert!(a.radar_tests > 100, "{}", a.radar_tests);
+    assert_eq!((a.radar_tests, a.expansions), (b.radar_tests, b.expansions));
+    let enough = RiskAstarParams {
+        max_radar_tests: a.radar_tests + 1,
+        ..p
+    };
+    let c = plan_risk_astar(&req, &enough).unwrap();
+    assert_eq!(c.path.points.len(), a.path.points.len());
+    assert_eq!(c.radar_tests, a.radar_tests);
+    let half = RiskAstarParams {
+        max_radar_tests: a.radar_tests / 2,
+        ..p
+    };
+    match plan_risk_astar(&req, &half) {
+        Err(PlanError::BudgetExhausted { radar_tests, .. }) => {
+            assert!(radar_tests >= a.radar_tests / 2 && radar_tests < a.radar_tests)
+        }
+        other => panic!("expected BudgetExhausted, got {other:?}"),
+    }
+}
+
 fn default_case() -> (Scenario, ReferencePath) {
     let sc = Scenario::embedded_default().unwrap();
     let poly = [

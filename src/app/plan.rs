@@ -27,7 +27,7 @@ impl PlanReport {
     pub fn line(&self, eta: f64) -> String {
         let o = &self.outcome;
         format!(
-            "Risk-A* ({:?} altitude model, {} search{}): {} expansions, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
+            "Risk-A* ({:?} altitude model, {} search{}): {} expansions, {} radar tests, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
             self.altitude_model,
             if o.flyable { "flyable" } else { "paper's" },
             match (self.certified, o.repairs) {
@@ -36,6 +36,7 @@ impl PlanReport {
                 (true, n) => format!(", certified between points after {n} repairs"),
             },
             o.expansions,
+            o.radar_tests,
             o.planning_time_s,
             o.downsample,
             o.path.length_m(),

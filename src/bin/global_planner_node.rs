@@ -302,8 +302,8 @@ async fn run(
                 match res {
                     Ok(o) if !superseded => {
                         log::info!(
-                            "plan #{} ({}): {} waypoints, {:.0} m, {} expansions, {:.2} s wall, min margin {:.0}",
-                            job.seq, job.reason, o.path.points.len(), o.path.length_m(), o.expansions, wall_s, o.path.min_margin()
+                            "plan #{} ({}): {} waypoints, {:.0} m, {} expansions, {} radar tests, {:.2} s wall, min margin {:.0}",
+                            job.seq, job.reason, o.path.points.len(), o.path.length_m(), o.expansions, o.radar_tests, wall_s, o.path.min_margin()
                         );
                         let msg = reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame);
                         last_ref = Some(msg.clone());

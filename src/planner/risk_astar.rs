@@ -11,6 +11,7 @@
 //! and that floor, and each move changes either distance by at most its own share, so the
 //! heuristic stays admissible and consistent and the search returns an optimal path.
 
+use std::cell::Cell;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::time::Instant;
@@ -70,9 +71,15 @@ pub struct RiskAstarParams {
     /// Also prune edges with `M ≥ prune` at points this far apart along them [m] (σ_max);
     /// 0 = nodes only (the paper).
     pub edge_radar_spacing_m: f64,
-    /// Expansion budget.
+    /// Expansion budget (per search).
     pub max_expansions: usize,
-    /// Wall-time budget [s].
+    /// Deterministic work budget of the whole plan (its searches, the time-label fallback and
+    /// the repairs): radar tests, one per node metric computed and per edge or arc point tested
+    /// against the radar sites. Unlike the wall clock it does not depend on the machine or its
+    /// load, so a batch run (`plan`, `simulate`, `experiment`) gives the same outcome anywhere.
+    pub max_radar_tests: u64,
+    /// Wall-time budget [s] (a node's real-time bound). The batch tools (`plan`, `simulate`,
+    /// `experiment`) do not apply it (see [`RiskAstarParams::deterministic`]).
     pub max_time_s: f64,
     /// Reference path resampling step [m].
     pub resample_step_m: f64,
@@ -132,6 +139,7 @@ impl Default for RiskAstarParams {
             start_escape_m: 1000.0,
             edge_radar_spacing_m: 100.0,
             max_expansions: 20_000_000,
+            max_radar_tests: 50_000_000,
             max_time_s: 300.0,
             resample_step_m: 100.0,
             forecast_step_s: 1.0,
@@ -150,6 +158,15 @@ impl Default for RiskAstarParams {
 }
 
 impl RiskAstarParams {
+    /// These parameters without the wall-clock budget: bounded by `max_expansions` and
+    /// `max_radar_tests` only, the outcome is the same on any machine under any load.
+    pub fn deterministic(&self) -> RiskAstarParams {
+        RiskAstarParams {
+            max_time_s: f64::INFINITY,
+            ..*self
+        }
+    }
+
     /// Whether the flyable search runs under `model`.
     pub fn flyable_for(&self, model: AltitudeModel) -> bool {
         match self.flyable {
@@ -237,6 +254,8 @@ pub struct PlanOutcome {
     pub path: ReferencePath,
     /// Node expansions.
     pub expansions: usize,
+    /// Radar tests of the whole plan (see [`RiskAstarParams::max_radar_tests`]).
+    pub radar_tests: u64,
     /// Wall time [s].
     pub planning_time_s: f64,
     /// Path cost `g` at the goal.
@@ -302,10 +321,14 @@ pub enum PlanError {
         radar_pruned: usize,
     },
     /// Budget exhausted.
-    #[error("budget exhausted after {expansions} expansions and {elapsed_s:.2} s")]
+    #[error(
+        "budget exhausted after {expansions} expansions, {radar_tests} radar tests and {elapsed_s:.2} s"
+    )]
     BudgetExhausted {
-        /// Expansions spent.
+        /// Expansions spent (this search).
         expansions: usize,
+        /// Radar tests spent (the whole plan).
+        radar_tests: u64,
         /// Time spent [s].
         elapsed_s: f64,
     },
@@ -368,11 +391,21 @@ impl SiteCache<'_> {
     }
 }
 
+/// What a plan has spent so far, shared by its searches.
+struct Spent {
+    t_start: Instant,
+    radar_tests: Cell<u64>,
+}
+
 /// Plans a reference path with Risk-A*; with the continuous check, a reference that cannot be
 /// certified between its points is repaired (the search repeated avoiding the planning cells
 /// around the failure) or rejected ([`RiskAstarParams::continuous_check`]).
 pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOutcome, PlanError> {
     let t_start = Instant::now();
+    let spent = Spent {
+        t_start,
+        radar_tests: Cell::new(0),
+    };
     let mut forbidden: Vec<(usize, usize)> = Vec::new();
     let mut failures: Vec<(i64, i64)> = Vec::new();
     let mut repairs = 0;
@@ -381,13 +414,14 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
     let mut certified: Option<PlanOutcome> = None;
     let mut last_failure: Option<PlanError> = None;
     loop {
-        let mut out = match search_with_fallback(req, p, &forbidden, t_start) {
+        let mut out = match search_with_fallback(req, p, &forbidden, &spent) {
             Ok(o) => o,
             // A repair's search may find nothing: the best earlier outcome stands.
             Err(e) if repairs > 0 && !matches!(e, PlanError::Cancelled) => {
                 return match certified {
                     Some(mut c) => {
                         c.planning_time_s = t_start.elapsed().as_secs_f64();
+                        c.radar_tests = spent.radar_tests.get();
                         Ok(c)
                     }
                     None => Err(last_failure.unwrap_or(e)),
@@ -401,6 +435,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
         }
         let Err(((s_m, fail, at), point_only)) = certify_reference(req, p, &out.path) else {
             out.planning_time_s = t_start.elapsed().as_secs_f64();
+            out.radar_tests = spent.radar_tests.get();
             return Ok(out);
         };
         if point_only && certified.is_none() {
@@ -415,6 +450,7 @@ pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOut
             return match certified {
                 Some(mut c) => {
                     c.planning_time_s = t_start.elapsed().as_secs_f64();
+                    c.radar_tests = spent.radar_tests.get();
                     Ok(c)
                 }
                 None => Err(last_failure.unwrap()),
@@ -584,17 +620,17 @@ fn search_with_fallback(
     req: &PlanRequest,
     p: &RiskAstarParams,
     forbidden: &[(usize, usize)],
-    t_start: Instant,
+    spent: &Spent,
 ) -> Result<PlanOutcome, PlanError> {
     let labels = p.time_labels.max(1);
-    match search(req, p, forbidden, t_start, labels) {
+    match search(req, p, forbidden, spent, labels) {
         Err(PlanError::NoValidPath { expansions, .. }) if p.fallback_time_labels > labels => {
             log::info!(
                 "Risk-A*: no path with {labels} time label(s) per state ({expansions} expansions); searching again with {} labels of {:.0} s",
                 p.fallback_time_labels,
                 p.time_label_s
             );
-            search(req, p, forbidden, t_start, p.fallback_time_labels)
+            search(req, p, forbidden, spent, p.fallback_time_labels)
         }
         other => other,
     }
@@ -606,9 +642,11 @@ fn search(
     req: &PlanRequest,
     p: &RiskAstarParams,
     forbidden: &[(usize, usize)],
-    t_start: Instant,
+    spent: &Spent,
     labels: usize,
 ) -> Result<PlanOutcome, PlanError> {
+    let t_start = spent.t_start;
+    let count_test = || spent.radar_tests.set(spent.radar_tests.get() + 1);
     let terrain = req.terrain;
     let lim = req.limits;
     let (sr, sc) = (req.start.r, req.start.c);
@@ -755,6 +793,7 @@ fn search(
             let metric = match node_metric[cache] {
                 (k, v) if k == slot => v,
                 _ => {
+                    count_test();
                     let here = sites.at(req.start_time_s + tm);
                     let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
                     node_metric[cache] = (slot, v);
@@ -768,6 +807,7 @@ fn search(
             }
             // Whether the point at `t_rel` (seconds after the plan's start) is pruned.
             let mut hit_at = |pt: GridPoint3, t_rel: f64| {
+                count_test();
                 let sites_q = sites.at(req.start_time_s + t_rel);
                 if p.prune_fraction >= 1.0 {
                     det.exceeds(terrain, pt, None, sites_q)
@@ -879,17 +919,23 @@ fn search(
         if to_goal < closest.0 {
             closest = (to_goal, i, j);
         }
-        // The expansion budget is exact; the clock and the cancel flag are read at the first
+        // The expansion and radar-test budgets are exact (checked at every expansion); the
+        // clock and the cancel flag are read at the first
         // expansion and every 4096 after it.
         let check_clock = (expansions - 1).is_multiple_of(4096);
-        if expansions >= p.max_expansions || check_clock {
+        if expansions >= p.max_expansions
+            || spent.radar_tests.get() >= p.max_radar_tests
+            || check_clock
+        {
             if check_clock && (req.cancel)() {
                 return Err(PlanError::Cancelled);
             }
             let el = t_start.elapsed().as_secs_f64();
-            if expansions >= p.max_expansions || el > p.max_time_s {
+            let tests = spent.radar_tests.get();
+            if expansions >= p.max_expansions || tests >= p.max_radar_tests || el > p.max_time_s {
                 return Err(PlanError::BudgetExhausted {
                     expansions,
+                    radar_tests: tests,
                     elapsed_s: el,
                 });
             }
@@ -1039,6 +1085,7 @@ fn search(
     Ok(PlanOutcome {
         path,
         expansions,
+        radar_tests: spent.radar_tests.get(),
         planning_time_s: t_start.elapsed().as_secs_f64(),
         cost: g[goal as usize],
         downsample: factor,

@@ -171,7 +171,9 @@ pub fn plan_from(
 ) -> Result<PlanOutcome, PlanError> {
     let fc = TrackForecast::new(&sc.terrain, tracks);
     let req = sc.plan_request(state, t, (sc.goal, sc.goal_agl_m), &fc, &|| false);
-    plan_risk_astar(&req, &sc.planner)
+    // Batch runs are deterministic: no wall-clock budget (the expansion and radar-test
+    // budgets bound the search).
+    plan_risk_astar(&req, &sc.planner.deterministic())
 }
 
 /// Runs one trial of the paper's method (Risk-A* + MPC) with seed `seed`.

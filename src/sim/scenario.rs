@@ -755,6 +755,12 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
     in_range("planner.masking_margin_m", p.masking_margin_m, 0.0, 1000.0)?;
     in_range("planner.start_escape_m", p.start_escape_m, 0.0, 1e6)?;
     count_in_range("planner.max_expansions", p.max_expansions, 1, 2_000_000_000)?;
+    count_in_range(
+        "planner.max_radar_tests",
+        usize::try_from(p.max_radar_tests).unwrap_or(usize::MAX),
+        1,
+        1_000_000_000_000,
+    )?;
     positive_at_most("planner.climb_fraction", p.climb_fraction, 1.0)?;
     positive_at_most("planner.turn_rate_fraction", p.turn_rate_fraction, 1.0)?;
     Ok(())

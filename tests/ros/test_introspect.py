@@ -195,6 +195,23 @@ def wait(h, fut, timeout, feed=None):
     return fut.result()
 
 
+def diagnose(h, procs):
+    """On a failure: what the rclpy graph knows of each node's endpoints, and the nodes' logs
+    (printed after the report: a CI log keeps only the tail of the output)."""
+    lines = ["-- diagnosis: the rclpy graph"]
+    try:
+        lines.append(f"   nodes: {sorted(h.get_node_names())}")
+        for t in ("/mpc_markers", "/mpc_status", "/rosout", "/plan_markers", "/reference_path"):
+            pubs = [(i.node_name, str(i.qos_profile.reliability).split(".")[-1],
+                     str(i.qos_profile.durability).split(".")[-1]) for i in h.get_publishers_info_by_topic(t)]
+            subs = [i.node_name for i in h.get_subscriptions_info_by_topic(t)]
+            lines.append(f"   {t}: publishers {pubs}; subscriptions {subs}")
+    except Exception as e:  # diagnosis only
+        lines.append(f"   (graph query failed: {e!r})")
+    lines.append(procs.report(lines=25))
+    return "\n".join(lines)
+
+
 def pose(x, y, z=0.0, yaw=0.0):
     import math
     p = PoseStamped()
@@ -281,6 +298,7 @@ def main():
     h.goal_repeat_s = None  # one goal message, from a plain volatile publisher below
     procs = NodeProcs(args.bin_dir, args.params, args.export, out, sim_time=False)
     report = {}
+    diagnosis = ""
     rosout, events, statuses = [], [], []
     incompatible = {"publisher": 0, "subscription": 0}
 
@@ -350,6 +368,11 @@ def main():
         r = mpc.put_atomic({"mpc.weights.risk": 3.0, "track_timeout_s": 60.0})
         check(r.successful and mpc.value("mpc.weights.risk") == 3.0 and mpc.value("track_timeout_s") == 60.0,
               "an atomic set of good values applies all")
+        # The test's aircraft stays parked at the start: without this the planner (rightly)
+        # replans whenever the parked aircraft falls replan_lag_s behind the reference's
+        # schedule, and on a slow machine such a replan lands inside the action checks below.
+        r = planner.put(replan_lag_s=0.0)
+        check(r[0].successful and planner.value("replan_lag_s") == 0.0, "set replan_lag_s 0 (the aircraft is parked)")
         h.spin_for(1.0)
         changed = [(e.node, p.name) for e in events for p in e.changed_parameters]
         check(("/global_planner_node", "replan_deviation_m") in changed and ("/mpc_node", "mpc.weights.risk") in changed,
@@ -410,6 +433,8 @@ def main():
               "a parameter change is logged on /rosout")
         report["rosout_lines"] = len(rosout)
     finally:
+        if FAILURES:
+            diagnosis = diagnose(h, procs)
         codes = procs.stop_all()
         h.destroy_node()
         rclpy.shutdown()
@@ -424,6 +449,8 @@ def main():
     report["failures"] = FAILURES
     (out / "introspect.json").write_text(json.dumps(report, indent=2))
     print(json.dumps(report, indent=2))
+    if diagnosis:
+        print(diagnosis, flush=True)
     sys.exit(1 if FAILURES else 0)
 
 
