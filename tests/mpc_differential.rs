@@ -5,7 +5,7 @@
 
 mod common;
 
-use risk_guidance::mpc::{Control, Mpc, MpcInput};
+use risk_guidance::mpc::{Control, Mpc};
 use risk_guidance::radar::TrackForecast;
 use risk_guidance::sim::{Scenario, lattice_tracks, radar_truth, run_trial, tracks_at};
 use risk_guidance::terrain::LosMode;
@@ -41,17 +41,7 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
         let mut outs = Vec::new();
         for (mpc, terrain) in [(&mut fast, &sc.terrain), (&mut slow, &reference_terrain)] {
             let fc = TrackForecast::new(terrain, &tracks);
-            let out = mpc.update(&MpcInput {
-                terrain,
-                detection: &sc.detection,
-                limits: sc.limits,
-                altitude_model: sc.sim.altitude_model,
-                state: s.state,
-                time_s: s.t_s,
-                prev_control: prev,
-                reference: &r.reference,
-                forecast: &fc,
-            });
+            let out = mpc.update(&common::mpc_input(sc, terrain, s, prev, &r.reference, &fc));
             outs.push(out);
         }
         assert_eq!(outs[0].control, outs[1].control, "update at t={}", s.t_s);
@@ -184,17 +174,7 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
             let mut tracks = tracks_at(&sc, &truth, s.t_s);
             tracks.extend(lattice_tracks(&sc, extra, s.t_s));
             let fc = TrackForecast::new(&sc.terrain, &tracks);
-            let inp = MpcInput {
-                terrain: &sc.terrain,
-                detection: &sc.detection,
-                limits: sc.limits,
-                altitude_model: sc.sim.altitude_model,
-                state: s.state,
-                time_s: s.t_s,
-                prev_control: prev,
-                reference: &r.reference,
-                forecast: &fc,
-            };
+            let inp = common::mpc_input(&sc, &sc.terrain, s, prev, &r.reference, &fc);
             let (a, b) = (fast.update(&inp), full.update(&inp));
             assert_eq!(a.control, b.control, "t={} extra={extra}", s.t_s);
             assert_eq!(a.status.reason, b.status.reason, "t={}", s.t_s);

@@ -111,17 +111,14 @@ fn check(sc: &Scenario, seed: u64) -> (usize, usize) {
         let mut tracks = tracks_at(&sc, &truth, s.t_s);
         tracks.extend(lattice_tracks(&sc, 3, s.t_s));
         let fc = TrackForecast::new(&sc.terrain, &tracks);
-        let out = mpc.update(&MpcInput {
-            terrain: &sc.terrain,
-            detection: &sc.detection,
-            limits: sc.limits,
-            altitude_model: sc.sim.altitude_model,
-            state: s.state,
-            time_s: s.t_s,
-            prev_control: prev,
-            reference: &r.reference,
-            forecast: &fc,
-        });
+        let out = mpc.update(&common::mpc_input(
+            &sc,
+            &sc.terrain,
+            s,
+            prev,
+            &r.reference,
+            &fc,
+        ));
         prev = out.control;
         if !out.feasible {
             continue;

@@ -4,7 +4,9 @@
 //! only with `σ(α)` — the heading-dependent RCS is what admits them. The suites that run the
 //! ablation and the RCS sensitivity build the variants they name.
 
-use risk_guidance::mpc::{ContinuousCheck, Control, Mpc, MpcInput, MpcParams, MpcRcs};
+mod common;
+
+use risk_guidance::mpc::{ContinuousCheck, Control, Mpc, MpcParams, MpcRcs};
 use risk_guidance::radar::TrackForecast;
 use risk_guidance::rcs::RcsModel;
 use risk_guidance::sim::experiment::Suite;
@@ -34,17 +36,7 @@ fn sigma_max_everywhere_admits_a_subset_of_the_aspect_rollouts() {
     for (k, s) in r.samples.iter().enumerate().step_by(per_update * 2) {
         let tracks = tracks_at(&sc, &truth, s.t_s);
         let fc = TrackForecast::new(&sc.terrain, &tracks);
-        let input = MpcInput {
-            terrain: &sc.terrain,
-            detection: &sc.detection,
-            limits: sc.limits,
-            altitude_model: sc.sim.altitude_model,
-            state: s.state,
-            time_s: s.t_s,
-            prev_control: prev,
-            reference: &r.reference,
-            forecast: &fc,
-        };
+        let input = common::mpc_input(&sc, &sc.terrain, s, prev, &r.reference, &fc);
         let (mut a, mut m) = (Mpc::new(aspect), Mpc::new(max));
         a.update(&input);
         m.update(&input);

@@ -95,3 +95,26 @@ pub fn real_scenario(file: &str) -> Option<risk_guidance::sim::Scenario> {
         .join(file);
     Some(risk_guidance::sim::Scenario::load(&path, Some(&dir), None).unwrap())
 }
+
+/// The MPC's input at a recorded plant sample `s` of a trial of scenario `sc`, over `terrain`
+/// (the scenario's, or a reference copy).
+pub fn mpc_input<'a>(
+    sc: &'a risk_guidance::sim::Scenario,
+    terrain: &'a risk_guidance::terrain::Terrain,
+    s: &risk_guidance::sim::Sample,
+    prev_control: risk_guidance::mpc::Control,
+    reference: &'a risk_guidance::planner::ReferencePath,
+    forecast: &'a dyn risk_guidance::radar::Forecast,
+) -> risk_guidance::mpc::MpcInput<'a> {
+    risk_guidance::mpc::MpcInput {
+        terrain,
+        detection: &sc.detection,
+        limits: sc.limits,
+        altitude_model: sc.sim.altitude_model,
+        state: s.state,
+        time_s: s.t_s,
+        prev_control,
+        reference,
+        forecast,
+    }
+}
