@@ -1,6 +1,7 @@
 //! Baseline reference generators: Theta* never costs more than 8-connected A* and its segments
-//! are collision-free; D* Lite repairs to A*'s cost after map changes; RRT* is feasible and its
-//! cost does not grow with more samples (fixed seed).
+//! are collision-free; D* Lite repairs to A*'s cost after map changes; RRT* is feasible, its
+//! cost does not grow with more samples (fixed seed), and it finds a flyable path wherever the
+//! radar-free grid search does (≥ 90 % of random pairs on every DEM and the synthetic terrain).
 
 mod common;
 
@@ -185,59 +186,133 @@ fn rrt_star_is_feasible_and_improves_with_samples() {
     }
 }
 
-/// On the Baja scenario (real 30 m DEM, a 4.8 % climb limit, 35–250 m AGL) RRT* with the
-/// default parameters finds flyable paths for some seeds (2 of 6 when this was written; on Big
-/// Tujunga its tree gets within 2–4 km of the goal but not to it: docs/RESULTS.md).
-#[test]
-fn rrt_star_finds_flyable_paths_on_real_terrain() {
-    let Some(dir) = common::dem_dir() else { return };
-    let f = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/baja.yaml");
-    let sc = risk_guidance::sim::Scenario::load(&f, Some(&dir), None).unwrap();
-    let t = &sc.terrain;
-    let lim = sc.limits;
-    let start = (sc.start.r, sc.start.c, sc.start.h_asl_m);
-    let goal = (
-        sc.goal.0,
-        sc.goal.1,
-        t.elevation(sc.goal.0, sc.goal.1) + sc.goal_agl_m,
+/// Every edge of `g` keeps the climb limit and the AGL band along its whole length (sampled
+/// at every cell), and `g` runs from `start` to within `goal_radius_m` of `goal`.
+fn assert_flyable(
+    t: &Terrain,
+    lim: &UavLimits,
+    g: &risk_guidance::planner::baselines::GeoPath,
+    start: (f64, f64, f64),
+    goal: (f64, f64, f64),
+    goal_radius_m: f64,
+) {
+    assert_eq!(g.points[0], start);
+    let last = *g.points.last().unwrap();
+    let to_goal = ((last.0 - goal.0).powi(2) + (last.1 - goal.1).powi(2)).sqrt() * t.cell_size_m();
+    assert!(
+        to_goal <= goal_radius_m + 1e-6,
+        "ends {to_goal} m from the goal"
     );
-    let mut found = 0;
-    for seed in 1..=6 {
-        let p = RrtStarParams {
-            seed,
-            goal_radius_m: sc.goal_radius_m,
-            ..Default::default()
-        };
-        let Some(g) = rrt_star(t, &lim, start, goal, &p) else {
-            continue;
-        };
-        found += 1;
-        assert_eq!(g.points[0], start);
-        let last = *g.points.last().unwrap();
-        let to_goal =
-            ((last.0 - goal.0).powi(2) + (last.1 - goal.1).powi(2)).sqrt() * t.cell_size_m();
+    for w in g.points.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let d_cells = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
         assert!(
-            to_goal <= sc.goal_radius_m + 1e-6,
-            "ends {to_goal} m from the goal"
+            (b.2 - a.2).abs() <= lim.vz_max_mps * d_cells * t.cell_size_m() / lim.speed_mps + 1e-6
         );
-        for w in g.points.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let d_cells = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        let n = d_cells.ceil() as usize;
+        for k in 0..=n {
+            let f = k as f64 / n.max(1) as f64;
+            let agl =
+                a.2 + f * (b.2 - a.2) - t.elevation(a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1));
             assert!(
-                (b.2 - a.2).abs()
-                    <= lim.vz_max_mps * d_cells * t.cell_size_m() / lim.speed_mps + 1e-6
+                agl >= lim.h_min_agl_m - 1e-6 && agl <= lim.h_max_agl_m + 1e-6,
+                "agl {agl}"
             );
-            let n = d_cells.ceil() as usize;
-            for k in 0..=n {
-                let f = k as f64 / n.max(1) as f64;
-                let agl = a.2 + f * (b.2 - a.2)
-                    - t.elevation(a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1));
-                assert!(
-                    agl >= lim.h_min_agl_m - 1e-6 && agl <= lim.h_max_agl_m + 1e-6,
-                    "agl {agl}"
-                );
+        }
+    }
+}
+
+/// RRT* (bidirectional, climb-limited, the default parameters) finds a flyable path wherever
+/// the radar-free grid search of the baselines (Theta* on the same layered grid the
+/// experiments give it) finds one, in at least 90 % of the cases: random start-goal pairs at
+/// least half the map's smaller side apart (80 m AGL) on every DEM of `../shared/data/dem`
+/// and the embedded synthetic terrain, the paper's aircraft limits.
+#[test]
+fn rrt_star_finds_a_path_wherever_the_grid_search_does() {
+    use rand::{Rng, SeedableRng};
+    let mut terrains = vec![(
+        "default (synthetic)".to_string(),
+        risk_guidance::sim::Scenario::embedded_default()
+            .unwrap()
+            .terrain,
+    )];
+    if let Some(dir) = common::dem_dir() {
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "tif"))
+            .collect();
+        files.sort();
+        for f in files {
+            let t = risk_guidance::terrain::read_geotiff(&f, &Default::default()).unwrap();
+            terrains.push((f.file_name().unwrap().to_string_lossy().into_owned(), t));
+        }
+    }
+    let lim = UavLimits::default();
+    let grid_params = risk_guidance::planner::RiskAstarParams::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2026);
+    let (mut both, mut grid_only, mut rrt_only) = (0, 0, 0);
+    for (name, t) in &terrains {
+        let factor = grid_params.factor_for(t.cell_size_m(), &lim);
+        let grid = LayeredGrid::new(t, factor, grid_params.layer_spacing_m, lim, true);
+        let (rows, cols) = (t.rows() as f64 - 1.0, t.cols() as f64 - 1.0);
+        let min_sep = 0.5 * rows.min(cols);
+        let mut pairs = 0;
+        while pairs < 6 {
+            let mut pick = || {
+                (
+                    rows * rng.random_range(0.05..0.95),
+                    cols * rng.random_range(0.05..0.95),
+                )
+            };
+            let (a, b) = (pick(), pick());
+            if ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt() < min_sep {
+                continue;
+            }
+            pairs += 1;
+            let start = (a.0, a.1, t.elevation(a.0, a.1) + 80.0);
+            let goal = (b.0, b.1, t.elevation(b.0, b.1) + 80.0);
+            let by_grid = theta_star(
+                &grid,
+                start_node(&grid, t, a.0, a.1),
+                grid.cell_of(b.0, b.1),
+            )
+            .is_some();
+            let p = RrtStarParams {
+                seed: pairs as u64,
+                ..Default::default()
+            };
+            let by_rrt = rrt_star(t, &lim, start, goal, &p);
+            if let Some(g) = &by_rrt {
+                assert_flyable(t, &lim, g, start, goal, p.goal_radius_m);
+            }
+            eprintln!(
+                "{name}: ({:.0}, {:.0}) -> ({:.0}, {:.0}): grid search {}, RRT* {}",
+                a.0,
+                a.1,
+                b.0,
+                b.1,
+                if by_grid { "found" } else { "none" },
+                by_rrt
+                    .as_ref()
+                    .map_or("none".to_string(), |g| format!("{:.0} m", g.cost_m))
+            );
+            match (by_grid, by_rrt.is_some()) {
+                (true, true) => both += 1,
+                (true, false) => grid_only += 1,
+                (false, true) => rrt_only += 1,
+                (false, false) => {}
             }
         }
     }
-    assert!(found >= 1, "RRT* found no path on Baja for seeds 1..=6");
+    eprintln!("grid search and RRT*: {both}; grid search only: {grid_only}; RRT* only: {rrt_only}");
+    let grid_found = both + grid_only;
+    assert!(
+        grid_found >= 10,
+        "too few solvable pairs to judge ({grid_found})"
+    );
+    assert!(
+        both as f64 >= 0.9 * grid_found as f64,
+        "RRT* found {both} of the {grid_found} paths the grid search found"
+    );
 }

@@ -116,6 +116,54 @@ class NodeProcs:
         return "\n".join(out)
 
 
+# A topic only that node publishes: the rclpy graph lists its publisher once DDS discovery
+# between the node's participant and the harness's has completed.
+MARKER_TOPIC = {
+    "global_planner_node": "reference_path",
+    "mpc_node": "mpc_status",
+    "mavlink_bridge": "bridge_status",
+}
+# Every restart made by start_discovered (printed, and reported by the cases).
+DISCOVERY_RETRIES = []
+
+
+def undiscovered(h, names):
+    """The nodes of `names` whose marker publisher the harness has not discovered."""
+    return [n for n in names if h.count_publishers(MARKER_TOPIC[n]) == 0]
+
+
+def start_discovered(h, procs, names, timeout=30.0, feed=None):
+    """Starts `names` and waits until the harness has discovered each node's endpoints (its
+    MARKER_TOPIC publisher in the rclpy graph). A node still undiscovered after `timeout` s is
+    restarted once: between RustDDS and Fast DDS on one loopback, a participant's endpoint
+    announcements occasionally never reach the peer (the harness then sees some nodes and not
+    others for minutes; docs/PERFORMANCE.md, session 15). The restart is printed and recorded in
+    DISCOVERY_RETRIES; a node undiscovered twice fails the case. `feed()` runs while waiting."""
+    for n in names:
+        procs.start(n)
+    if procs.external:
+        return
+    for attempt in (1, 2):
+        end = time.monotonic() + timeout
+        while undiscovered(h, names) and time.monotonic() < end:
+            if feed is not None:
+                feed()
+            h.spin_for(0.2)
+        missing = undiscovered(h, names)
+        if not missing:
+            return
+        if attempt == 2:
+            raise AssertionError(f"DDS discovery: the harness never discovered {missing} "
+                                 f"(after a restart)\n{procs.report()}")
+        msg = (f"DDS discovery: {missing} not discovered by the harness after {timeout:.0f} s "
+               f"(discovered: {[n for n in names if n not in missing]}); restarting {missing} once")
+        print(f"  RETRY: {msg}", flush=True)
+        DISCOVERY_RETRIES.append(msg)
+        for n in missing:
+            procs.stop(n)
+            procs.start(n)
+
+
 class Recorder:
     """Everything the harness publishes and receives, in order, for the bag and the checks."""
 

@@ -43,7 +43,7 @@ from risk_guidance_msgs.msg import MpcStatus, PlanStatus, ReferencePath
 from visualization_msgs.msg import Marker, MarkerArray
 
 sys.path.insert(0, str(Path(__file__).parent))
-from harness import Harness, NodeProcs, Recorder, radars_of  # noqa: E402
+from harness import DISCOVERY_RETRIES, Harness, NodeProcs, Recorder, radars_of, start_discovered  # noqa: E402
 from world import World  # noqa: E402
 
 FAILURES = []
@@ -321,8 +321,7 @@ def main():
     h.create_subscription(MpcStatus, "mpc_status", mstats.append, 10)
     goal_pub = h.create_publisher(PoseStamped, "goal_pose", 10,
                                   event_callbacks=PublisherEventCallbacks(incompatible_qos=inc("publisher")))
-    procs.start("global_planner_node")
-    procs.start("mpc_node")
+    start_discovered(h, procs, ("global_planner_node", "mpc_node"))
     try:
         planner, mpc = Params(h, "global_planner_node"), Params(h, "mpc_node")
         # -- list / get / describe
@@ -446,6 +445,7 @@ def main():
         bad = [ln for ln in text.splitlines() if (" ERROR " in ln and "leave_multicast_group" not in ln)
                or "Inconsistent topic" in ln or "ncompatible" in ln]
         check(not bad, f"{name}: no ERROR / inconsistent-topic / incompatible-QoS line ({bad[:3]})")
+    report["discovery_retries"] = DISCOVERY_RETRIES
     report["failures"] = FAILURES
     (out / "introspect.json").write_text(json.dumps(report, indent=2))
     print(json.dumps(report, indent=2))

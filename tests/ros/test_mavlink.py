@@ -38,7 +38,8 @@ from risk_guidance_msgs.msg import BridgeStatus, GuidanceCommand  # noqa: E402
 from sensor_msgs.msg import NavSatFix  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 
-from harness import LATCHED, RELIABLE, Harness, NodeProcs, Recorder, radars_of, score, secs, stamp  # noqa: E402
+from harness import (LATCHED, RELIABLE, Harness, NodeProcs, Recorder, radars_of, score, secs, stamp,  # noqa: E402
+                     undiscovered)
 from world import World  # noqa: E402
 
 ML = mavutil.mavlink
@@ -358,13 +359,15 @@ def case_flight(args, world, geo, out):
                      "the first reference path and the bridge's link")
                 break
             except AssertionError as e:
-                # Once, and only when the harness has discovered none of the three nodes (each
-                # publishes /diagnostics at 1 Hz): DDS discovery on this loopback failed, which
-                # the ROS tests check elsewhere; anything else is this case's failure. The first
-                # attempt's node logs stay (*.1.log) and the retry is printed and reported.
-                if attempt == 2 or h.count_publishers("/diagnostics") > 0:
+                # Once, and only when the harness has not discovered every node (each one's
+                # marker publisher, harness.MARKER_TOPIC): DDS discovery on this loopback failed
+                # for a participant, which the ROS tests check elsewhere; anything else is this
+                # case's failure. The first attempt's node logs stay (*.1.log) and the retry is
+                # printed and reported.
+                missing = undiscovered(h, ("global_planner_node", "mpc_node", "mavlink_bridge"))
+                if attempt == 2 or not missing:
                     raise
-                print(f"  RETRY: no node discovered; restarting the three nodes once. {e}", flush=True)
+                print(f"  RETRY: {missing} not discovered; restarting the three nodes once. {e}", flush=True)
                 startup_retries.append(str(e))
                 procs.stop_all()
                 for n in ("global_planner_node", "mpc_node", "mavlink_bridge"):

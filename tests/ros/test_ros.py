@@ -17,8 +17,8 @@ import rclpy
 from risk_guidance_msgs.msg import GuidanceCommand, PlanStatus, RadarTrack
 
 sys.path.insert(0, str(Path(__file__).parent))
-from harness import (Flight, Harness, NodeProcs, Patrol, Recorder, radars_of, read_bag, route_margin,  # noqa: E402
-                     score, secs, stamp, write_bag)
+from harness import (DISCOVERY_RETRIES, Flight, Harness, NodeProcs, Patrol, Recorder, radars_of,  # noqa: E402
+                     read_bag, route_margin, score, secs, stamp, start_discovered, write_bag)
 from world import World  # noqa: E402
 
 FAILURES = []
@@ -48,8 +48,7 @@ def case_e2e(args, world, out):
     h = Harness(world, rec)
     procs = NodeProcs(args.bin_dir, args.params, args.export, out, external=args.external_nodes,
                       extra={"mpc_node": ["-p", "publish_twist:=true"]})
-    procs.start("global_planner_node")
-    procs.start("mpc_node")
+    start_discovered(h, procs, ("global_planner_node", "mpc_node"))
     f = Flight(h, world, procs, radars_of(world), args.rate)
     marks = {}
 
@@ -255,8 +254,7 @@ def case_dem(args, out):
     model = ["-p", f"scenario:={args.dem_scenario}", "-p", f"data_dir:={args.data_dir}"]
     procs = NodeProcs(args.bin_dir, args.params, args.dem_export, logs,
                       extra={"global_planner_node": model, "mpc_node": model})
-    procs.start("global_planner_node")
-    procs.start("mpc_node")
+    start_discovered(h, procs, ("global_planner_node", "mpc_node"))
     f = Flight(h, world, procs, radars_of(world), args.rate)
     try:
         reached = f.run(t_max=900.0, goal_radius=world.sc["goal_radius_m"])
@@ -320,8 +318,7 @@ def case_replan(args, world, out):
     h = Harness(world, rec)
     procs = NodeProcs(args.bin_dir, args.params, args.export, out / "replan")
     (out / "replan").mkdir(exist_ok=True)
-    procs.start("global_planner_node")
-    procs.start("mpc_node")
+    start_discovered(h, procs, ("global_planner_node", "mpc_node"))
     radars = radars_of(world)
     f = Flight(h, world, procs, radars, min(args.rate, 25.0))
     info = {}
@@ -414,8 +411,7 @@ def case_period(args, world, out):
     h = Harness(world, rec)
     (out / "period").mkdir(exist_ok=True)
     procs = NodeProcs(args.bin_dir, args.params, args.export, out / "period", sim_time=False)
-    procs.start("global_planner_node")
-    procs.start("mpc_node")
+    start_discovered(h, procs, ("global_planner_node", "mpc_node"))
     radars = radars_of(world)
     s, g = world.sc["start"], world.sc["goal"]
     from harness import Uav
@@ -496,6 +492,7 @@ def main():
         if args.case in ("all", "period") and not args.external_nodes:
             report["period"] = case_period(args, world, out)
     finally:
+        report["discovery_retries"] = DISCOVERY_RETRIES
         (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
         rclpy.try_shutdown()
     print(f"report: {out / 'report.json'}")

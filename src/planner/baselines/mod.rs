@@ -1,6 +1,7 @@
 //! Geometry-only reference generators (MODEL §8 baselines): terrain clearance and climb
 //! feasibility, no radar. Each returns a polyline `(r, c, h_asl)` in DEM grid coordinates.
 
+mod buckets;
 mod dstar_lite;
 mod rrt_star;
 mod theta_star;
