@@ -153,8 +153,10 @@ def start_discovered(h, procs, names, timeout=30.0, feed=None):
         if not missing:
             return
         if attempt == 2:
+            report = procs.report()
+            procs.stop_all()  # raised before the case's own cleanup: stop the nodes here
             raise AssertionError(f"DDS discovery: the harness never discovered {missing} "
-                                 f"(after a restart)\n{procs.report()}")
+                                 f"(after a restart)\n{report}")
         msg = (f"DDS discovery: {missing} not discovered by the harness after {timeout:.0f} s "
                f"(discovered: {[n for n in names if n not in missing]}); restarting {missing} once")
         print(f"  RETRY: {msg}", flush=True)
