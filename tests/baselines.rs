@@ -9,9 +9,13 @@ use common::hills;
 use proptest::prelude::*;
 
 use risk_guidance::kinematics::UavLimits;
-use risk_guidance::planner::baselines::{DStarLite, RrtStarParams, rrt_star, theta_star};
+use risk_guidance::planner::baselines::{
+    DStarLite, RrtStarParams, edge_cost, rrt_star, theta_star, threatened_nodes,
+};
 use risk_guidance::planner::{LayeredGrid, NodeId};
-use risk_guidance::terrain::Terrain;
+use risk_guidance::radar::{DetectionModel, RadarEquation, RadarSite};
+use risk_guidance::rcs::RcsModel;
+use risk_guidance::terrain::{GridPoint3, Terrain};
 
 fn lim() -> UavLimits {
     UavLimits {
@@ -23,23 +27,19 @@ fn lim() -> UavLimits {
     }
 }
 
-/// Plain Dijkstra over the layered grid to any node of `goal_cell` (or to `goal_node`), with
-/// some cells blocked.
+/// Plain Dijkstra over the layered grid to any node of `goal_cell` (or to `goal_node`), each
+/// edge costing `edge_cost(d3, p_u, p_v)` with node penalties `penalty` (`+∞` blocks).
 fn dijkstra(
     grid: &LayeredGrid,
     start: NodeId,
     goal_cell: (usize, usize),
     goal_node: Option<NodeId>,
-    blocked: &[bool],
+    penalty: &[f64],
 ) -> Option<f64> {
     let mut dist = vec![f64::INFINITY; grid.node_count()];
     let mut heap = std::collections::BinaryHeap::new();
     dist[start as usize] = 0.0;
     heap.push(std::cmp::Reverse((0u64, start)));
-    let cell = |n: NodeId| {
-        let (i, j, _) = grid.decode(n);
-        i * grid.cols + j
-    };
     while let Some(std::cmp::Reverse((db, n))) = heap.pop() {
         let d = f64::from_bits(db);
         if d > dist[n as usize] {
@@ -49,13 +49,16 @@ fn dijkstra(
         if goal_node.map_or((i, j) == goal_cell, |g| g == n) {
             return Some(d);
         }
-        if blocked[cell(n)] {
+        let pn = penalty[n as usize];
+        if pn.is_infinite() {
             continue;
         }
         grid.for_each_successor(n, |m, _, d3| {
-            if !blocked[cell(m)] && d + d3 < dist[m as usize] {
-                dist[m as usize] = d + d3;
-                heap.push(std::cmp::Reverse(((d + d3).to_bits(), m)));
+            let pm = penalty[m as usize];
+            let c = edge_cost(d3, pn, pm);
+            if pm.is_finite() && d + c < dist[m as usize] {
+                dist[m as usize] = d + c;
+                heap.push(std::cmp::Reverse(((d + c).to_bits(), m)));
             }
         });
     }
@@ -86,8 +89,8 @@ proptest! {
         let grid = LayeredGrid::new(&t, 2, 10.0, lim(), true);
         let s = start_node(&grid, &t, 20.0, 2.0);
         let goal = grid.cell_of(20.0, 56.0);
-        let blocked = vec![false; grid.rows * grid.cols];
-        let a = dijkstra(&grid, s, goal, None, &blocked);
+        let free = vec![0.0; grid.node_count()];
+        let a = dijkstra(&grid, s, goal, None, &free);
         let th = theta_star(&grid, s, goal);
         match (a, th) {
             (Some(a), Some(th)) => {
@@ -120,22 +123,119 @@ proptest! {
         let g = grid.node(gc.0, gc.1, (lo + hi) / 2).unwrap();
         let mut d = DStarLite::new(&grid, s, g);
         d.compute();
-        let mut blocked = vec![false; grid.rows * grid.cols];
-        let a0 = dijkstra(&grid, s, gc, Some(g), &blocked).unwrap_or(f64::INFINITY);
+        let mut penalty = vec![0.0; grid.node_count()];
+        let a0 = dijkstra(&grid, s, gc, Some(g), &penalty).unwrap_or(f64::INFINITY);
         prop_assert!((d.cost() - a0).abs() <= 1e-6 * a0.max(1.0) || (a0.is_infinite() && d.cost().is_infinite()));
         for (i, j, block) in changes {
             if (i, j) == grid.cell_of(20.0, 2.0) || (i, j) == gc {
                 continue;
             }
             d.set_blocked(&[(i, j)], block);
-            blocked[i * grid.cols + j] = block;
-            let a = dijkstra(&grid, s, gc, Some(g), &blocked).unwrap_or(f64::INFINITY);
+            let (lo, hi) = grid.layer_range(i, j);
+            for n in (lo..=hi).filter_map(|l| grid.node(i, j, l)) {
+                penalty[n as usize] = if block { f64::INFINITY } else { 0.0 };
+            }
+            let a = dijkstra(&grid, s, gc, Some(g), &penalty).unwrap_or(f64::INFINITY);
             let c = d.cost();
             prop_assert!((c - a).abs() <= 1e-6 * a.max(1.0) || (a.is_infinite() && c.is_infinite()), "D* Lite {c} vs A* {a}");
             if let Some(p) = d.path() {
                 prop_assert!((p.cost_m - c).abs() <= 1e-6 * c.max(1.0));
             }
         }
+    }
+
+    #[test]
+    fn dstar_lite_repairs_to_dijkstra_under_penalties_and_a_moving_start(
+        b in bumps(),
+        steps in prop::collection::vec(
+            (prop::collection::vec((0.0..1.0f64, prop_oneof![Just(0.0), 0.5..20.0f64, Just(f64::INFINITY)], any::<bool>()), 1..12), 0usize..20, 0usize..6),
+            1..8,
+        ),
+    ) {
+        let t = hills(40, 60, &b);
+        let grid = LayeredGrid::new(&t, 2, 10.0, lim(), true);
+        let mut s = start_node(&grid, &t, 20.0, 2.0);
+        let gc = grid.cell_of(20.0, 56.0);
+        let (lo, hi) = grid.layer_range(gc.0, gc.1);
+        let g = grid.node(gc.0, gc.1, (lo + hi) / 2).unwrap();
+        let mut d = DStarLite::new(&grid, s, g);
+        d.compute();
+        let mut penalty = vec![0.0; grid.node_count()];
+        for (changes, si, sj) in steps {
+            // The start moves along the middle row (it is never blocked), then the map changes.
+            let (ci, cj) = grid.cell_of(20.0, 2.0);
+            let (ni, nj) = ((ci + si).min(grid.rows - 1), (cj + sj).min(grid.cols - 1));
+            let (slo, shi) = grid.layer_range(ni, nj);
+            if slo <= shi {
+                s = grid.node(ni, nj, (slo + shi) / 2).unwrap();
+                d.move_start(s);
+            }
+            // Changes land on the current path (a node, or its whole cell), where they matter.
+            let on_path: Vec<NodeId> = d.path().map_or(Vec::new(), |p| {
+                p.points.iter().map(|&(r, c, h)| {
+                    let (i, j) = grid.cell_of(r, c);
+                    let l = ((h - grid.h0_m) / grid.layer_spacing_m).round() as i32;
+                    grid.node(i, j, l).unwrap()
+                }).collect()
+            });
+            let mut set = Vec::new();
+            for (frac, p, column) in changes {
+                let Some(&n0) = on_path.get((frac * on_path.len() as f64) as usize) else {
+                    continue;
+                };
+                let (i, j, _) = grid.decode(n0);
+                let (lo, hi) = grid.layer_range(i, j);
+                let nodes: Vec<NodeId> = if column {
+                    (lo..=hi).filter_map(|l| grid.node(i, j, l)).collect()
+                } else {
+                    vec![n0]
+                };
+                for n in nodes {
+                    if n == s || n == g {
+                        continue;
+                    }
+                    penalty[n as usize] = p;
+                    set.push((n, p));
+                }
+            }
+            d.set_penalties(&set);
+            let a = dijkstra(&grid, s, gc, Some(g), &penalty).unwrap_or(f64::INFINITY);
+            let c = d.cost();
+            prop_assert!((c - a).abs() <= 1e-6 * a.max(1.0) || (a.is_infinite() && c.is_infinite()), "D* Lite {c} vs Dijkstra {a}");
+            if let Some(p) = d.path() {
+                prop_assert!((p.cost_m - c).abs() <= 1e-6 * c.max(1.0), "path {} vs cost {c}", p.cost_m);
+                let (si0, sj0, _) = grid.decode(s);
+                prop_assert_eq!(grid.cell_of(p.points[0].0, p.points[0].1), (si0, sj0));
+            }
+        }
+    }
+
+    #[test]
+    fn threat_zones_are_every_node_a_radar_detects_at_sigma_max(
+        b in bumps(),
+        radars in prop::collection::vec((0.0..39.0f64, 0.0..59.0f64, 5.0..30.0f64, prop::option::of(300.0..1500.0f64)), 1..4),
+    ) {
+        let t = hills(40, 60, &b);
+        let grid = LayeredGrid::new(&t, 2, 10.0, lim(), true);
+        let det = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0);
+        let sites: Vec<RadarSite> = radars
+            .iter()
+            .map(|&(r, c, agl, gate)| RadarSite::on_terrain(&t, r, c, agl).with_overrides(gate, None))
+            .collect();
+        let zones = threatened_nodes(&grid, &t, &det, &sites);
+        // Every node tested on its own.
+        let mut brute = Vec::new();
+        for n in 0..grid.node_count() as NodeId {
+            let (i, j, l) = grid.decode(n);
+            if grid.node(i, j, l) != Some(n) {
+                continue;
+            }
+            let (r, c, h) = grid.position(n);
+            if det.metric_at_least(&t, GridPoint3 { r, c, h_asl_m: h }, None, &sites, det.eta()) {
+                brute.push(n);
+            }
+        }
+        prop_assert_eq!(zones, brute);
     }
 }
 
@@ -315,4 +415,57 @@ fn rrt_star_finds_a_path_wherever_the_grid_search_does() {
         both as f64 >= 0.9 * grid_found as f64,
         "RRT* found {both} of the {grid_found} paths the grid search found"
     );
+}
+
+/// On the default scenario the incremental D* Lite, after the aircraft moved and the radars
+/// moved, finds exactly the cost a fresh search from the same state finds, with fewer
+/// expansions; a D* Lite-MPC trial replans as its radars move.
+#[test]
+fn dstar_lite_repairs_on_moving_radars_match_fresh_searches() {
+    use risk_guidance::kinematics::UavState;
+    use risk_guidance::sim::{
+        DStarReplanner, Method, Scenario, baseline_grid, radar_truth, run_method_trial, tracks_at,
+    };
+    let sc = Scenario::embedded_default().unwrap();
+    assert!(sc.sim.dstar_threat_penalty > 0.0);
+    let truth = radar_truth(&sc, 3);
+    let grid = baseline_grid(&sc);
+    let mut inc = DStarReplanner::new(&grid, &sc, sc.start);
+    let (mut reference, first) = inc
+        .plan(&sc, &tracks_at(&sc, &truth, 0.0), sc.start, 0.0)
+        .unwrap();
+    assert!(
+        first.threatened_nodes > 0,
+        "the default radars threaten nothing"
+    );
+    for t in [60.0, 120.0] {
+        let (r, c, h) = reference.at(sc.limits.speed_mps * 60.0);
+        let state = UavState {
+            r,
+            c,
+            psi_rad: sc.start.psi_rad,
+            h_asl_m: h,
+        };
+        let tracks = tracks_at(&sc, &truth, t);
+        let (next, a) = inc.plan(&sc, &tracks, state, t).unwrap();
+        let (_, b) = DStarReplanner::new(&grid, &sc, state)
+            .plan(&sc, &tracks, state, t)
+            .unwrap();
+        assert!(a.changed_nodes > 0, "t={t}: the zones did not move");
+        assert!(
+            (a.cost_m - b.cost_m).abs() <= 1e-6 * b.cost_m,
+            "t={t}: repair {} m vs fresh {} m",
+            a.cost_m,
+            b.cost_m
+        );
+        assert!(
+            a.expansions < b.expansions,
+            "t={t}: repair {} expansions, fresh {}",
+            a.expansions,
+            b.expansions
+        );
+        reference = next;
+    }
+    let trial = run_method_trial(&sc, 3, Method::DStarLiteMpc, &|_| {}).unwrap();
+    assert!(trial.replans > 0, "D* Lite-MPC never replanned");
 }

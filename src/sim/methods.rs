@@ -2,11 +2,12 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::dstar::{DStarReplanner, baseline_grid};
 use super::{Scenario, plan_from};
 use crate::kinematics::{UavState, wrap_angle};
 use crate::mpc::Control;
-use crate::planner::baselines::{DStarLite, RrtStarParams, rrt_star, theta_star};
-use crate::planner::{LayeredGrid, PlanError, ReferencePath};
+use crate::planner::baselines::{RrtStarParams, rrt_star, theta_star};
+use crate::planner::{LayeredGrid, NodeId, PlanError, ReferencePath};
 use crate::radar::{Forecast, RadarTrack, TrackForecast};
 use crate::terrain::GridPoint3;
 
@@ -44,7 +45,9 @@ impl Method {
     pub fn uses_mpc(&self) -> bool {
         !matches!(self, Method::RiskAstarAlone)
     }
-    /// True when the reference is radar-aware (and is replanned on intelligence changes).
+    /// True when the reference is radar-aware with time (Risk-A*: replanned when a radar
+    /// leaves its predicted track or the aircraft falls behind the schedule). D* Lite replans
+    /// on its own rule (its zones moved, [`super::dstar::DStarReplanner::deviation_m`]).
     pub fn radar_aware_reference(&self) -> bool {
         matches!(self, Method::RiskAstarMpc | Method::RiskAstarAlone)
     }
@@ -61,7 +64,9 @@ pub enum ReferenceError {
     NoPath(&'static str),
 }
 
-fn to_reference(
+/// A polyline resampled into a reference (`t0` [s] the time at its start), each point's
+/// margin against the radars where `tracks` predict them at its ETA.
+pub(super) fn to_reference(
     sc: &Scenario,
     tracks: &[RadarTrack],
     poly: Vec<(f64, f64, f64)>,
@@ -85,7 +90,30 @@ fn to_reference(
     )
 }
 
-/// The reference of `method` from `state` at `t0` [s]; `seed` seeds RRT*.
+/// `poly` between the aircraft at `state` and the goal at its altitude (duplicates dropped).
+pub(super) fn wrap_polyline(
+    sc: &Scenario,
+    state: UavState,
+    mut poly: Vec<(f64, f64, f64)>,
+) -> Vec<(f64, f64, f64)> {
+    let goal_h = sc.terrain.elevation(sc.goal.0, sc.goal.1) + sc.goal_agl_m;
+    poly.insert(0, (state.r, state.c, state.h_asl_m));
+    poly.push((sc.goal.0, sc.goal.1, goal_h));
+    poly.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
+    poly
+}
+
+/// The node of `grid` at the planning cell nearest `(r, c)` and its valid layer nearest
+/// `h_asl_m`.
+pub(super) fn grid_node_at(grid: &LayeredGrid, r: f64, c: f64, h_asl_m: f64) -> NodeId {
+    let (i, j) = grid.cell_of(r, c);
+    let (lo, hi) = grid.layer_range(i, j);
+    let l = (((h_asl_m - grid.h0_m) / grid.layer_spacing_m).round() as i32).clamp(lo, hi);
+    grid.node(i, j, l).expect("clamped layer is valid")
+}
+
+/// The reference of `method` from `state` at `t0` [s]; `seed` seeds RRT*. D* Lite plans once
+/// here (the runner keeps one [`DStarReplanner`](super::dstar::DStarReplanner) per trial).
 pub fn reference_for(
     method: Method,
     sc: &Scenario,
@@ -96,53 +124,24 @@ pub fn reference_for(
 ) -> Result<(ReferencePath, usize, f64), ReferenceError> {
     let started = std::time::Instant::now();
     let goal_h = sc.terrain.elevation(sc.goal.0, sc.goal.1) + sc.goal_agl_m;
-    let wrap = |mut poly: Vec<(f64, f64, f64)>| {
-        poly.insert(0, (state.r, state.c, state.h_asl_m));
-        poly.push((sc.goal.0, sc.goal.1, goal_h));
-        poly.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
-        poly
-    };
-    let p = &sc.planner;
-    let factor = p.factor_for(sc.terrain.cell_size_m(), &sc.limits);
-    let grid_start = |grid: &LayeredGrid| {
-        let (i, j) = grid.cell_of(state.r, state.c);
-        let (lo, hi) = grid.layer_range(i, j);
-        let l = (((state.h_asl_m - grid.h0_m) / grid.layer_spacing_m).round() as i32).clamp(lo, hi);
-        grid.node(i, j, l).expect("clamped layer is valid")
-    };
-    let baseline_grid = || {
-        LayeredGrid::new(
-            &sc.terrain,
-            factor,
-            p.layer_spacing_m,
-            sc.limits,
-            p.check_edges,
-        )
-    };
+    let wrap = |poly| wrap_polyline(sc, state, poly);
     let (path, effort) = match method {
         Method::RiskAstarMpc | Method::RiskAstarAlone => {
             let o = plan_from(sc, tracks, state, t0)?;
             (o.path, o.expansions)
         }
         Method::ThetaStarMpc => {
-            let grid = baseline_grid();
-            let g = theta_star(&grid, grid_start(&grid), grid.cell_of(sc.goal.0, sc.goal.1))
+            let grid = baseline_grid(sc);
+            let start = grid_node_at(&grid, state.r, state.c, state.h_asl_m);
+            let g = theta_star(&grid, start, grid.cell_of(sc.goal.0, sc.goal.1))
                 .ok_or(ReferenceError::NoPath("Theta*"))?;
             (to_reference(sc, tracks, wrap(g.points), t0), g.effort)
         }
         Method::DStarLiteMpc => {
-            let grid = baseline_grid();
-            let (gi, gj) = grid.cell_of(sc.goal.0, sc.goal.1);
-            let (lo, hi) = grid.layer_range(gi, gj);
-            let gl = (((goal_h - grid.h0_m) / grid.layer_spacing_m).round() as i32).clamp(lo, hi);
-            let mut d = DStarLite::new(
-                &grid,
-                grid_start(&grid),
-                grid.node(gi, gj, gl).expect("valid layer"),
-            );
-            d.compute();
-            let g = d.path().ok_or(ReferenceError::NoPath("D* Lite"))?;
-            (to_reference(sc, tracks, wrap(g.points), t0), g.effort)
+            let grid = baseline_grid(sc);
+            let (path, stats) =
+                DStarReplanner::new(&grid, sc, state).plan(sc, tracks, state, t0)?;
+            (path, stats.expansions)
         }
         Method::RrtStarMpc => {
             let rp = RrtStarParams {

@@ -1,5 +1,6 @@
 //! Scenario loading, the closed-loop plant, the independent evaluator and trial runs.
 
+mod dstar;
 mod evaluator;
 pub mod experiment;
 pub mod intel;
@@ -9,6 +10,7 @@ mod runner;
 mod scenario;
 pub mod stats;
 
+pub use dstar::{DStarPlanStats, DStarReplanner, baseline_grid};
 pub use evaluator::{DENSE_SPACING_M, EvalSeries, Evaluator, TrialMetrics};
 pub use methods::{Method, ReferenceError, pure_pursuit, reference_for};
 pub use plant::{Plant, Sample};

@@ -2,6 +2,7 @@
 
 use serde::Serialize;
 
+use super::dstar::{DStarReplanner, baseline_grid};
 use super::intel::IntelFeed;
 use super::methods::{Method, ReferenceError, pure_pursuit, reference_for};
 use super::{EvalSeries, Evaluator, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
@@ -202,8 +203,19 @@ pub fn run_method_trial(
         None => tracks_at(sc, &truth, t),
     };
     let tracks0 = known(0.0);
-    let (first_path, first_effort, first_time) =
-        reference_for(method, sc, &tracks0, sc.start, 0.0, seed)?;
+    // D* Lite keeps its search for the whole trial (incremental replans).
+    let dgrid = (method == Method::DStarLiteMpc).then(|| baseline_grid(sc));
+    let mut dstar = dgrid.as_ref().map(|g| DStarReplanner::new(g, sc, sc.start));
+    let (first_path, first_effort, first_time) = match dstar.as_mut() {
+        Some(d) => {
+            let started = std::time::Instant::now();
+            let (path, stats) = d
+                .plan(sc, &tracks0, sc.start, 0.0)
+                .map_err(SimError::Plan)?;
+            (path, stats.expansions, started.elapsed().as_secs_f64())
+        }
+        None => reference_for(method, sc, &tracks0, sc.start, 0.0, seed)?,
+    };
     let mut reference = first_path.clone();
     let mut pp_s = 0.0;
     let mut plan_tracks = tracks0;
@@ -241,6 +253,27 @@ pub fn run_method_trial(
                     mpc.reset_tracking();
                 }
                 plan_tracks = tracks.clone();
+            }
+        }
+        // D* Lite: replan when a radar has moved away from where its zone was computed.
+        if let Some(d) = dstar.as_mut()
+            && sc.sim.dstar_threat_penalty > 0.0
+            && sc.sim.replan_deviation_m > 0.0
+            && d.deviation_m(&tracks, t) > sc.sim.replan_deviation_m
+        {
+            match d.plan(sc, &tracks, plant.state, t) {
+                Ok((path, stats)) => {
+                    log::debug!(
+                        "D* Lite replan at t={t:.1}s: {} nodes changed, {} expansions",
+                        stats.changed_nodes,
+                        stats.expansions
+                    );
+                    (reference, replans) = (path, replans + 1);
+                    mpc.reset_tracking();
+                }
+                Err(e) => log::warn!(
+                    "D* Lite replan at t={t:.1}s failed ({e}); keeping the previous reference"
+                ),
             }
         }
         if !method.uses_mpc() {

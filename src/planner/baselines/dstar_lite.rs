@@ -1,6 +1,8 @@
 //! D* Lite (Koenig & Likhachev 2002, optimized version) on the layered grid: an incremental
-//! geometry-only replanner. When cells become blocked or free again it repairs its search
-//! instead of starting over; the start may move between replans (`k_m` bookkeeping).
+//! replanner. Every node carries a cost penalty `p ≥ 0` (0 free, `+∞` blocked); the edge
+//! `u → v` of 3-D length `d` costs `d · (1 + (p_u + p_v) / 2)` (symmetric, so the reverse
+//! search is exact). When penalties change it repairs its search instead of starting over;
+//! the start may move between replans (`k_m` bookkeeping).
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -20,9 +22,15 @@ pub struct DStarLite<'g, 'a> {
     key: Vec<Option<Key>>,
     heap: BinaryHeap<Reverse<(Key, NodeId)>>,
     k_m: f64,
-    blocked: Vec<bool>,
+    penalty: Vec<f64>,
     /// Total vertex expansions so far.
     pub expansions: usize,
+}
+
+/// The cost of an edge of 3-D length `d3_m` between nodes with penalties `pa`, `pb`.
+#[inline]
+pub fn edge_cost(d3_m: f64, pa: f64, pb: f64) -> f64 {
+    d3_m * (1.0 + 0.5 * (pa + pb))
 }
 
 fn key_of(a: f64, b: f64) -> Key {
@@ -31,7 +39,7 @@ fn key_of(a: f64, b: f64) -> Key {
 }
 
 impl<'g, 'a> DStarLite<'g, 'a> {
-    /// A planner from `start` to `goal` on `grid` (nothing blocked).
+    /// A planner from `start` to `goal` on `grid` (no penalties).
     pub fn new(grid: &'g LayeredGrid<'a>, start: NodeId, goal: NodeId) -> Self {
         let n = grid.node_count();
         let mut d = DStarLite {
@@ -43,18 +51,13 @@ impl<'g, 'a> DStarLite<'g, 'a> {
             key: vec![None; n],
             heap: BinaryHeap::new(),
             k_m: 0.0,
-            blocked: vec![false; grid.rows * grid.cols],
+            penalty: vec![0.0; n],
             expansions: 0,
         };
         d.rhs[goal as usize] = 0.0;
         let k = d.calc_key(goal);
         d.push(goal, k);
         d
-    }
-
-    fn cell(&self, n: NodeId) -> usize {
-        let (i, j, _) = self.grid.decode(n);
-        i * self.grid.cols + j
     }
 
     fn h(&self, a: NodeId, b: NodeId) -> f64 {
@@ -71,14 +74,17 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         self.heap.push(Reverse((k, s)));
     }
 
+    /// Successors of `s` with their edge costs (none out of or into a blocked node).
     fn neighbours(&self, s: NodeId) -> Vec<(NodeId, f64)> {
         let mut v = Vec::with_capacity(24);
-        if self.blocked[self.cell(s)] {
+        let ps = self.penalty[s as usize];
+        if ps.is_infinite() {
             return v;
         }
         self.grid.for_each_successor(s, |m, _, d3| {
-            if !self.blocked[self.cell(m)] {
-                v.push((m, d3));
+            let pm = self.penalty[m as usize];
+            if pm.is_finite() {
+                v.push((m, edge_cost(d3, ps, pm)));
             }
         });
         v
@@ -152,27 +158,50 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         self.start = start;
     }
 
-    /// Blocks (`true`) or frees (`false`) horizontal planning cells and repairs the search.
+    /// The current start node.
+    pub fn start(&self) -> NodeId {
+        self.start
+    }
+
+    /// The penalty of node `n`.
+    pub fn penalty(&self, n: NodeId) -> f64 {
+        self.penalty[n as usize]
+    }
+
+    /// Blocks (`true`) or frees (`false`, penalty 0) every node of the horizontal planning
+    /// cells `cells` and repairs the search.
     pub fn set_blocked(&mut self, cells: &[(usize, usize)], blocked: bool) {
-        let mut touched = Vec::new();
+        let p = if blocked { f64::INFINITY } else { 0.0 };
+        let mut changes = Vec::new();
         for &(i, j) in cells {
-            let c = i * self.grid.cols + j;
-            if self.blocked[c] == blocked {
+            let (lo, hi) = self.grid.layer_range(i, j);
+            changes.extend(
+                (lo..=hi)
+                    .filter_map(|l| self.grid.node(i, j, l))
+                    .map(|n| (n, p)),
+            );
+        }
+        self.set_penalties(&changes);
+    }
+
+    /// Sets node penalties (`(node, p)`, `p ≥ 0`, `+∞` blocks) and repairs the search: every
+    /// node whose penalty changed and its neighbours get their `rhs` recomputed (edges are
+    /// symmetric), then the search resumes.
+    pub fn set_penalties(&mut self, changes: &[(NodeId, f64)]) {
+        let mut touched = Vec::new();
+        for &(n, p) in changes {
+            debug_assert!(p >= 0.0, "penalty {p} < 0");
+            if self.penalty[n as usize] == p {
                 continue;
             }
-            // Every node of the cell and its neighbours (edges are symmetric).
-            let (lo, hi) = self.grid.layer_range(i, j);
-            let nodes: Vec<NodeId> = (lo..=hi).filter_map(|l| self.grid.node(i, j, l)).collect();
-            for &n in &nodes {
-                self.grid.for_each_successor(n, |m, _, _| touched.push(m));
-            }
-            self.blocked[c] = blocked;
-            touched.extend(nodes);
+            self.penalty[n as usize] = p;
+            self.grid.for_each_successor(n, |m, _, _| touched.push(m));
+            touched.push(n);
         }
         touched.sort_unstable();
         touched.dedup();
         for n in touched {
-            if blocked && self.blocked[self.cell(n)] {
+            if self.penalty[n as usize].is_infinite() {
                 self.g[n as usize] = f64::INFINITY;
             }
             self.update_vertex(n);

@@ -1,14 +1,16 @@
-//! Geometry-only reference generators (MODEL §8 baselines): terrain clearance and climb
-//! feasibility, no radar. Each returns a polyline `(r, c, h_asl)` in DEM grid coordinates.
+//! Geometry-oriented reference generators (MODEL §8 baselines): terrain clearance and climb
+//! feasibility; D* Lite also avoids the radars' current threat zones ([`threatened_nodes`]). Each returns a polyline `(r, c, h_asl)` in DEM grid coordinates.
 
 mod buckets;
 mod dstar_lite;
 mod rrt_star;
 mod theta_star;
+mod threat;
 
-pub use dstar_lite::DStarLite;
+pub use dstar_lite::{DStarLite, edge_cost};
 pub use rrt_star::{RrtStarParams, rrt_star};
 pub use theta_star::theta_star;
+pub use threat::threatened_nodes;
 
 /// A geometry-only path.
 #[derive(Debug, Clone, PartialEq)]
