@@ -202,6 +202,7 @@ proptest! {
             let a = dijkstra(&grid, s, gc, Some(g), &penalty).unwrap_or(f64::INFINITY);
             let c = d.cost();
             prop_assert!((c - a).abs() <= 1e-6 * a.max(1.0) || (a.is_infinite() && c.is_infinite()), "D* Lite {c} vs Dijkstra {a}");
+            prop_assert!(d.check_invariants().is_ok(), "{:?}", d.check_invariants());
             if let Some(p) = d.path() {
                 prop_assert!((p.cost_m - c).abs() <= 1e-6 * c.max(1.0), "path {} vs cost {c}", p.cost_m);
                 let (si0, sj0, _) = grid.decode(s);
@@ -417,55 +418,91 @@ fn rrt_star_finds_a_path_wherever_the_grid_search_does() {
     );
 }
 
-/// On the default scenario the incremental D* Lite, after the aircraft moved and the radars
-/// moved, finds exactly the cost a fresh search from the same state finds, with fewer
-/// expansions; a D* Lite-MPC trial replans as its radars move.
+/// On the default scenario and on Big Tujunga the incremental D* Lite, after the aircraft and
+/// the radars moved, finds the shortest path's cost (Dijkstra on the same penalties) as a fresh
+/// search from the same state does, keeps its search when nothing moved (no expansion), and a
+/// D* Lite-MPC trial replans as its radars move. (Big Tujunga seed 1 at t = 60 s once ended a repair one rounding error
+/// early: 27.0 km against the true 33.2 km.)
 #[test]
 fn dstar_lite_repairs_on_moving_radars_match_fresh_searches() {
     use risk_guidance::kinematics::UavState;
     use risk_guidance::sim::{
         DStarReplanner, Method, Scenario, baseline_grid, radar_truth, run_method_trial, tracks_at,
     };
-    let sc = Scenario::embedded_default().unwrap();
-    assert!(sc.sim.dstar_threat_penalty > 0.0);
-    let truth = radar_truth(&sc, 3);
-    let grid = baseline_grid(&sc);
-    let mut inc = DStarReplanner::new(&grid, &sc, sc.start);
-    let (mut reference, first) = inc
-        .plan(&sc, &tracks_at(&sc, &truth, 0.0), sc.start, 0.0)
-        .unwrap();
-    assert!(
-        first.threatened_nodes > 0,
-        "the default radars threaten nothing"
-    );
-    for t in [60.0, 120.0] {
-        let (r, c, h) = reference.at(sc.limits.speed_mps * 60.0);
-        let state = UavState {
+    let mut cases = vec![(Scenario::embedded_default().unwrap(), 3)];
+    if let Some(bt) = common::real_scenario("bigtujunga.yaml") {
+        cases.push((bt, 1));
+    }
+    for (sc, seed) in &cases {
+        assert!(sc.sim.dstar_threat_penalty > 0.0);
+        let truth = radar_truth(sc, *seed);
+        let grid = baseline_grid(sc);
+        let mut inc = DStarReplanner::new(&grid, sc, sc.start);
+        let (mut reference, first) = inc
+            .plan(sc, &tracks_at(sc, &truth, 0.0), sc.start, 0.0)
+            .unwrap();
+        assert!(first.threatened_nodes > 0, "{}: no threat zone", sc.name);
+        let (mut repaired, mut fresh) = (0, 0);
+        for t in [60.0, 120.0, 180.0] {
+            let (r, c, h) = reference.at(sc.limits.speed_mps * 60.0);
+            let state = UavState {
+                r,
+                c,
+                psi_rad: sc.start.psi_rad,
+                h_asl_m: h,
+            };
+            let tracks = tracks_at(sc, &truth, t);
+            let (next, a) = inc.plan(sc, &tracks, state, t).unwrap();
+            let (_, b) = DStarReplanner::new(&grid, sc, state)
+                .plan(sc, &tracks, state, t)
+                .unwrap();
+            let d = inc.search();
+            d.check_invariants().unwrap();
+            let penalty: Vec<f64> = (0..grid.node_count() as NodeId)
+                .map(|n| d.penalty(n))
+                .collect();
+            let goal = grid.cell_of(sc.goal.0, sc.goal.1);
+            let best = dijkstra(&grid, d.start(), goal, Some(d.goal()), &penalty).unwrap();
+            assert!(
+                a.changed_nodes > 0,
+                "{} t={t}: the zones did not move",
+                sc.name
+            );
+            for (what, cost) in [("repair", a.cost_m), ("fresh search", b.cost_m)] {
+                assert!(
+                    (cost - best).abs() <= 1e-9 * best,
+                    "{} t={t}: {what} {cost} m, Dijkstra {best} m",
+                    sc.name
+                );
+            }
+            repaired += a.expansions;
+            fresh += b.expansions;
+            reference = next;
+        }
+        // Not a property (a large change can cost a repair more than a new search): reported.
+        println!(
+            "{}: repairs {repaired} expansions, fresh searches {fresh}",
+            sc.name
+        );
+        // The search is kept: nothing moved, nothing to repair.
+        let (r, c, h) = reference.at(0.0);
+        let here = UavState {
             r,
             c,
             psi_rad: sc.start.psi_rad,
             h_asl_m: h,
         };
-        let tracks = tracks_at(&sc, &truth, t);
-        let (next, a) = inc.plan(&sc, &tracks, state, t).unwrap();
-        let (_, b) = DStarReplanner::new(&grid, &sc, state)
-            .plan(&sc, &tracks, state, t)
-            .unwrap();
-        assert!(a.changed_nodes > 0, "t={t}: the zones did not move");
-        assert!(
-            (a.cost_m - b.cost_m).abs() <= 1e-6 * b.cost_m,
-            "t={t}: repair {} m vs fresh {} m",
-            a.cost_m,
-            b.cost_m
+        let tracks = tracks_at(sc, &truth, 240.0);
+        inc.plan(sc, &tracks, here, 240.0).unwrap();
+        let (_, again) = inc.plan(sc, &tracks, here, 240.0).unwrap();
+        assert_eq!(
+            (again.changed_nodes, again.expansions),
+            (0, 0),
+            "{}",
+            sc.name
         );
-        assert!(
-            a.expansions < b.expansions,
-            "t={t}: repair {} expansions, fresh {}",
-            a.expansions,
-            b.expansions
-        );
-        reference = next;
     }
-    let trial = run_method_trial(&sc, 3, Method::DStarLiteMpc, &|_| {}).unwrap();
+    let sc = &cases[0].0;
+    let trial = run_method_trial(sc, 3, Method::DStarLiteMpc, &|_| {}).unwrap();
     assert!(trial.replans > 0, "D* Lite-MPC never replanned");
 }

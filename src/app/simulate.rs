@@ -1,4 +1,5 @@
-//! `simulate`: closed-loop trials of Risk-A* + MPC with the independent evaluator.
+//! `simulate`: closed-loop trials of one method (Risk-A* + MPC by default) with the
+//! independent evaluator.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -7,7 +8,7 @@ use std::time::Instant;
 
 use super::{AppError, create_dir, scenario_line, trial_figures, write_json_file, write_text};
 use crate::report::{self, FailedTrial, SummaryJson};
-use crate::sim::{Scenario, TrialResult, run_trial};
+use crate::sim::{Method, Scenario, TrialResult, run_method_trial};
 
 /// What to run and where to write it.
 #[derive(Debug, Clone)]
@@ -22,6 +23,8 @@ pub struct SimulateOptions {
     pub figures: bool,
     /// Also write the first trial as a rosbag2 MCAP bag into this new directory.
     pub bag: Option<PathBuf>,
+    /// The method flown (reference generator + executor).
+    pub method: Method,
 }
 
 /// Progress of a simulation, reported to the caller's callback.
@@ -60,8 +63,9 @@ impl SimulateOutcome {
     /// `README.md` of the output directory: what ran, how each trial ended, what each file is.
     pub fn readme(&self, sc: &Scenario, opts: &SimulateOptions) -> String {
         let mut s = format!(
-            "# simulate: {} trial(s) from seed {}\n\n{}\n\n",
+            "# simulate: {} trial(s) of {} from seed {}\n\n{}\n\n",
             opts.trials,
+            opts.method.label(),
             opts.seed,
             scenario_line(sc)
         );
@@ -221,7 +225,7 @@ pub fn simulate(
     for k in 0..opts.trials {
         let seed = opts.seed + k as u64;
         let flying = |fraction| progress(TrialProgress::Flying { trial: k, fraction });
-        match run_trial(sc, seed, &flying) {
+        match run_method_trial(sc, seed, opts.method, &flying) {
             Ok(r) => {
                 progress(TrialProgress::Done {
                     trial: k,

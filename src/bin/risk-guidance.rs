@@ -10,8 +10,8 @@ use risk_guidance::app::{self, ScenarioSource};
 use risk_guidance::kinematics::{AltitudeModel, UavState};
 use risk_guidance::mpc::Control;
 use risk_guidance::report;
-use risk_guidance::sim::Scenario;
 use risk_guidance::sim::experiment::{Shard, Suite};
+use risk_guidance::sim::{Method, Scenario};
 
 #[derive(Parser)]
 #[command(
@@ -93,6 +93,10 @@ enum Cmd {
         /// Also write the first trial as a rosbag2 MCAP bag into this (new) directory.
         #[arg(long)]
         bag: Option<PathBuf>,
+        /// Method: risk-astar-mpc (the paper's) | theta-star-mpc | d-star-lite-mpc |
+        /// rrt-star-mpc | mpc-alone | risk-astar-alone.
+        #[arg(long, default_value = "risk-astar-mpc", value_parser = parse_method)]
+        method: Method,
     },
     /// Risk-A* alone: reference path (JSON, CSV) and a figure.
     Plan {
@@ -241,6 +245,21 @@ fn parse_suite(s: &str) -> Result<Suite, String> {
     }
 }
 
+fn parse_method(s: &str) -> Result<Method, String> {
+    const ALL: [Method; 6] = [
+        Method::RiskAstarMpc,
+        Method::ThetaStarMpc,
+        Method::DStarLiteMpc,
+        Method::RrtStarMpc,
+        Method::MpcAlone,
+        Method::RiskAstarAlone,
+    ];
+    ALL.into_iter().find(|m| m.cli_name() == s).ok_or_else(|| {
+        let names: Vec<_> = ALL.iter().map(Method::cli_name).collect();
+        format!("--method: {s:?} is not one of {}", names.join(", "))
+    })
+}
+
 fn parse_shard(s: &str) -> Result<Shard, String> {
     Shard::parse(s).map_err(|e| format!("--shard: {e}"))
 }
@@ -289,9 +308,10 @@ fn run(cli: Cli) -> Result<()> {
             out,
             no_figures,
             bag,
+            method,
         } => {
             let sc = scenario.load(data_dir, dem.as_deref())?;
-            println!("{}", app::scenario_line(&sc));
+            println!("{} | method {}", app::scenario_line(&sc), method.label());
             let pb = bar(
                 (trials.max(1) * 1000) as u64,
                 "{elapsed_precise} [{bar:40}] {percent}% {msg}",
@@ -302,6 +322,7 @@ fn run(cli: Cli) -> Result<()> {
                 out,
                 figures: !no_figures,
                 bag,
+                method,
             };
             let o = app::simulate(&sc, &opts, &|p| match p {
                 app::TrialProgress::Flying { trial, fraction } => {

@@ -68,6 +68,11 @@ impl<'g, 'a> DStarReplanner<'g, 'a> {
         }
     }
 
+    /// The D* Lite search (its penalties, start and costs).
+    pub fn search(&self) -> &DStarLite<'g, 'a> {
+        &self.dstar
+    }
+
     /// The largest distance [m] between where a radar was when the zones were computed and
     /// where `tracks` put it at `t_s` (infinite before the first plan or when the radar count
     /// changed).

@@ -28,7 +28,9 @@ pub enum Suite {
     Soak,
     /// The paper's §4.4 dynamic-RCS ablation: Risk-A*-MPC whose MPC uses `σ(α)` vs the same
     /// MPC with `σ_max` at every aspect (`mpc.rcs: max`); the world and the evaluator keep
-    /// `σ(α)`.
+    /// `σ(α)`. Theta*-MPC too (since session 16): its radar-free reference runs into the
+    /// radars' LOS, where the MPC's use of the aspect shows even when Risk-A*'s corridor is
+    /// masked throughout.
     Rcs,
     /// Risk-A*-MPC over the RCS parameters (world, planner, MPC and evaluator alike):
     /// `σ_ref` 1 / 2 / 4 m² with `η` kept (the peak power scaled by `σ_ref,0 / σ_ref`) and
@@ -51,11 +53,12 @@ impl Suite {
                 Method::MpcAlone,
                 Method::RiskAstarAlone,
             ],
-            Suite::Sensitivity
-            | Suite::Intel
-            | Suite::Soak
-            | Suite::Rcs
-            | Suite::RcsSensitivity => vec![Method::RiskAstarMpc],
+            // The paper's method, and a geometry-only reference that leads the MPC into the
+            // radars' LOS, where only the aspect keeps it undetected.
+            Suite::Rcs => vec![Method::RiskAstarMpc, Method::ThetaStarMpc],
+            Suite::Sensitivity | Suite::Intel | Suite::Soak | Suite::RcsSensitivity => {
+                vec![Method::RiskAstarMpc]
+            }
         }
     }
     /// Scenario variants `(label, scenario)`.

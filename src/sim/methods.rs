@@ -41,6 +41,17 @@ impl Method {
             Method::RiskAstarAlone => "Risk-A* alone",
         }
     }
+    /// The command-line / YAML spelling (`risk-astar-mpc`, …), as serde writes it.
+    pub fn cli_name(&self) -> &'static str {
+        match self {
+            Method::RiskAstarMpc => "risk-astar-mpc",
+            Method::ThetaStarMpc => "theta-star-mpc",
+            Method::DStarLiteMpc => "d-star-lite-mpc",
+            Method::RrtStarMpc => "rrt-star-mpc",
+            Method::MpcAlone => "mpc-alone",
+            Method::RiskAstarAlone => "risk-astar-alone",
+        }
+    }
     /// True when the executor is the MPC.
     pub fn uses_mpc(&self) -> bool {
         !matches!(self, Method::RiskAstarAlone)
@@ -201,5 +212,25 @@ pub fn pure_pursuit(
     Control {
         heading_rate_rad_s: omega,
         climb_rate_m_s: vz,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Method;
+
+    #[test]
+    fn cli_names_are_the_serde_names() {
+        for m in [
+            Method::RiskAstarMpc,
+            Method::ThetaStarMpc,
+            Method::DStarLiteMpc,
+            Method::RrtStarMpc,
+            Method::MpcAlone,
+            Method::RiskAstarAlone,
+        ] {
+            let json = serde_json::to_string(&m).unwrap();
+            assert_eq!(json, format!("\"{}\"", m.cli_name()));
+        }
     }
 }

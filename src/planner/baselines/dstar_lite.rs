@@ -33,6 +33,25 @@ pub fn edge_cost(d3_m: f64, pa: f64, pb: f64) -> f64 {
     d3_m * (1.0 + 0.5 * (pa + pb))
 }
 
+/// Whether `a ≥ b` for the search's termination, with first components within a relative
+/// `1e-9` treated as equal (then the second decides). A node's key `min(g, rhs) + h + k_m` and
+/// the start's `g + k_m` are sums rounded differently: a node on the start's straight path has
+/// a key equal to the start's in exact arithmetic and may round one ulp above it, and ending
+/// the search there leaves the start's `g` resting on a stale (underconsistent) value (found
+/// on Big Tujunga: a 27.0 km "path" where the shortest was 33.2 km). Searching on past a tie
+/// is always safe; stopping early is not.
+fn key_at_least(a: Key, b: Key) -> bool {
+    let (a1, b1) = (f64::from_bits(a.0), f64::from_bits(b.0));
+    let tol = 1e-9 * b1.abs().max(1.0);
+    if a1 > b1 + tol {
+        true
+    } else if a1 < b1 - tol {
+        false
+    } else {
+        f64::from_bits(a.1) >= f64::from_bits(b.1)
+    }
+}
+
 fn key_of(a: f64, b: f64) -> Key {
     // Non-negative floats (and +inf) order like their bit patterns.
     (a.to_bits(), b.to_bits())
@@ -122,7 +141,7 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         while let Some((k_old, u)) = self.top() {
             let k_start = self.calc_key(self.start);
             let start_consistent = self.rhs[self.start as usize] == self.g[self.start as usize];
-            if k_old >= k_start && start_consistent {
+            if start_consistent && key_at_least(k_old, k_start) {
                 break;
             }
             self.expansions += 1;
@@ -156,6 +175,11 @@ impl<'g, 'a> DStarLite<'g, 'a> {
     pub fn move_start(&mut self, start: NodeId) {
         self.k_m += self.h(self.start, start);
         self.start = start;
+    }
+
+    /// The goal node.
+    pub fn goal(&self) -> NodeId {
+        self.goal
     }
 
     /// The current start node.
@@ -209,6 +233,59 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         self.compute();
     }
 
+    /// Checks D* Lite's invariants over every node (for tests; O(nodes × degree)): each
+    /// `rhs` is the one-step lookahead of its successors' `g`, and every inconsistent node
+    /// (`g ≠ rhs`) is queued under a key that bounds its key now from below (the start may
+    /// have moved since). Returns the first violation found.
+    #[doc(hidden)]
+    pub fn check_invariants(&self) -> Result<(), String> {
+        let queued: std::collections::HashSet<(Key, NodeId)> =
+            self.heap.iter().map(|&Reverse(e)| e).collect();
+        for n in 0..self.grid.node_count() as NodeId {
+            let (i, j, l) = self.grid.decode(n);
+            if self.grid.node(i, j, l) != Some(n) {
+                continue;
+            }
+            if n != self.goal {
+                let best = self
+                    .neighbours(n)
+                    .iter()
+                    .map(|&(s, c)| c + self.g[s as usize])
+                    .fold(f64::INFINITY, f64::min);
+                if best != self.rhs[n as usize] {
+                    return Err(format!(
+                        "node {n}: rhs {} but lookahead {best}",
+                        self.rhs[n as usize]
+                    ));
+                }
+            }
+            if self.g[n as usize] != self.rhs[n as usize] {
+                match self.key[n as usize] {
+                    Some(k) if queued.contains(&(k, n)) => {
+                        // A lower bound of the key now (up to rounding: `k_m` is a sum).
+                        if !key_at_least(self.calc_key(n), k) {
+                            return Err(format!(
+                                "node {n}: queued key {:?} above its key now {:?}",
+                                (f64::from_bits(k.0), f64::from_bits(k.1)),
+                                {
+                                    let c = self.calc_key(n);
+                                    (f64::from_bits(c.0), f64::from_bits(c.1))
+                                }
+                            ));
+                        }
+                    }
+                    k => {
+                        return Err(format!(
+                            "node {n}: g {} rhs {} not queued (key {k:?})",
+                            self.g[n as usize], self.rhs[n as usize]
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The current path from the start to the goal, greedily following `g`.
     pub fn path(&self) -> Option<GeoPath> {
         if !self.cost().is_finite() {
@@ -217,7 +294,12 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         let mut pts = vec![self.start];
         let mut cur = self.start;
         let mut cost = 0.0;
-        while cur != self.goal && pts.len() <= self.grid.node_count() {
+        while cur != self.goal {
+            // A consistent search's `g` falls strictly along the path; a walk longer than the
+            // graph is a broken search, not a path.
+            if pts.len() > self.grid.node_count() {
+                return None;
+            }
             let (next, c) = self.neighbours(cur).into_iter().min_by(|a, b| {
                 (a.1 + self.g[a.0 as usize])
                     .total_cmp(&(b.1 + self.g[b.0 as usize]))
