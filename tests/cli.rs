@@ -209,6 +209,8 @@ fn bad_cli_values_fail_cleanly() {
     assert_clean_failure(&out, &["--state", "1e300", "m ASL"]);
     let out = run(&["simulate", "--trials", "0"]);
     assert_clean_failure(&out, &["--trials"]);
+    let out = run(&["simulate", "--method", "a-star-mpc"]);
+    assert_clean_failure(&out, &["--method", "a-star-mpc", "theta-star-mpc"]);
 }
 
 #[test]
