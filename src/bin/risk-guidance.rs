@@ -246,18 +246,13 @@ fn parse_suite(s: &str) -> Result<Suite, String> {
 }
 
 fn parse_method(s: &str) -> Result<Method, String> {
-    const ALL: [Method; 6] = [
-        Method::RiskAstarMpc,
-        Method::ThetaStarMpc,
-        Method::DStarLiteMpc,
-        Method::RrtStarMpc,
-        Method::MpcAlone,
-        Method::RiskAstarAlone,
-    ];
-    ALL.into_iter().find(|m| m.cli_name() == s).ok_or_else(|| {
-        let names: Vec<_> = ALL.iter().map(Method::cli_name).collect();
-        format!("--method: {s:?} is not one of {}", names.join(", "))
-    })
+    Method::ALL
+        .into_iter()
+        .find(|m| m.cli_name() == s)
+        .ok_or_else(|| {
+            let names: Vec<_> = Method::ALL.iter().map(Method::cli_name).collect();
+            format!("--method: {s:?} is not one of {}", names.join(", "))
+        })
 }
 
 fn parse_shard(s: &str) -> Result<Shard, String> {

@@ -30,6 +30,15 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method, in the paper's order.
+    pub const ALL: [Method; 6] = [
+        Method::RiskAstarMpc,
+        Method::ThetaStarMpc,
+        Method::DStarLiteMpc,
+        Method::RrtStarMpc,
+        Method::MpcAlone,
+        Method::RiskAstarAlone,
+    ];
     /// Display name in the paper's style.
     pub fn label(&self) -> &'static str {
         match self {
@@ -221,14 +230,7 @@ mod tests {
 
     #[test]
     fn cli_names_are_the_serde_names() {
-        for m in [
-            Method::RiskAstarMpc,
-            Method::ThetaStarMpc,
-            Method::DStarLiteMpc,
-            Method::RrtStarMpc,
-            Method::MpcAlone,
-            Method::RiskAstarAlone,
-        ] {
+        for m in Method::ALL {
             let json = serde_json::to_string(&m).unwrap();
             assert_eq!(json, format!("\"{}\"", m.cli_name()));
         }

@@ -109,14 +109,17 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         v
     }
 
+    /// The one-step lookahead `min_s c(u, s) + g(s)` over the successors of `u`.
+    fn lookahead(&self, u: NodeId) -> f64 {
+        self.neighbours(u)
+            .iter()
+            .map(|&(s, c)| c + self.g[s as usize])
+            .fold(f64::INFINITY, f64::min)
+    }
+
     fn update_vertex(&mut self, u: NodeId) {
         if u != self.goal {
-            let best = self
-                .neighbours(u)
-                .iter()
-                .map(|&(s, c)| c + self.g[s as usize])
-                .fold(f64::INFINITY, f64::min);
-            self.rhs[u as usize] = best;
+            self.rhs[u as usize] = self.lookahead(u);
         }
         if self.g[u as usize] != self.rhs[u as usize] {
             let k = self.calc_key(u);
@@ -247,11 +250,7 @@ impl<'g, 'a> DStarLite<'g, 'a> {
                 continue;
             }
             if n != self.goal {
-                let best = self
-                    .neighbours(n)
-                    .iter()
-                    .map(|&(s, c)| c + self.g[s as usize])
-                    .fold(f64::INFINITY, f64::min);
+                let best = self.lookahead(n);
                 if best != self.rhs[n as usize] {
                     return Err(format!(
                         "node {n}: rhs {} but lookahead {best}",
