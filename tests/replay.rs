@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use risk_guidance::kinematics::{Integration, step};
 use risk_guidance::report::bag::cdr;
 use risk_guidance::ros::convert::{
-    header, odometry_of, reference_from_msg, reference_to_msg, state_from_odometry, to_time,
-    tracks_from_msg,
+    header, odometry_of, reference_from_msg, reference_to_msg, state_from_odometry, time_s,
+    to_time, tracks_from_msg,
 };
 use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
 use risk_guidance::ros::params::ParamSet;
@@ -47,8 +47,20 @@ impl Rec {
     }
 }
 
-/// Records `periods` control periods of a lockstep flight of both cores.
-fn record(periods: usize) -> Vec<BagMessage> {
+/// How the recorder's order may differ from the MPC node's.
+#[derive(Clone, Copy, Default)]
+struct Delivery {
+    /// At this control update (index) the MPC has not yet seen the odometry and tracks of the
+    /// last sample period before it (nor the odometry before that): it steps from inputs a
+    /// full sample older than any cut of the bag's order allows, and gets them after.
+    lag_update: Option<usize>,
+    /// The recorder gets each reference path after the MPC's next command.
+    late_reference: bool,
+}
+
+/// Records `periods` control periods of a lockstep flight of both cores, with the
+/// recorder's order as `delivery` says, and each update's `MpcStatus`.
+fn record(periods: usize, delivery: Delivery) -> Vec<BagMessage> {
     let ((pp, pm), (mp, mm)) = nodes();
     let frame = "map";
     let truth = radar_truth(&pm, 1);
@@ -63,6 +75,8 @@ fn record(periods: usize) -> Vec<BagMessage> {
         c: pm.goal.1,
     });
     let mut seq_published = 0;
+    let mut withheld: Vec<Withheld> = Vec::new();
+    let mut late: Vec<(risk_guidance::ros::ReferencePath, PlanStatus)> = Vec::new();
     let dt = 0.5;
     let steps_per_period = (mp.control_period_s / dt).round() as usize;
     for k in 0..=(periods * steps_per_period) {
@@ -71,7 +85,15 @@ fn record(periods: usize) -> Vec<BagMessage> {
         rec.add("/odom", t, &odom);
         let (st, ts) = state_from_odometry(&odom, &pm.terrain, frame).unwrap();
         planner.on_state(st, ts);
-        mpc.on_state(st, ts);
+        // Withheld from the MPC: the two samples before a lagging update.
+        let lagging = delivery
+            .lag_update
+            .is_some_and(|u| k + 1 >= u * steps_per_period && k <= u * steps_per_period);
+        if lagging {
+            withheld.push(Withheld::State(st, ts));
+        } else {
+            mpc.on_state(st, ts);
+        }
         if k % 2 == 0 {
             let tracks = tracks_at(&pm, &truth, t);
             let msg = RadarTrackArray {
@@ -100,7 +122,12 @@ fn record(periods: usize) -> Vec<BagMessage> {
             };
             rec.add("/radar_tracks", t, &msg);
             planner.on_tracks(tracks_from_msg(&msg, &pm.terrain, frame).unwrap());
-            mpc.on_tracks(tracks_from_msg(&msg, &mm.terrain, frame).unwrap());
+            let v = tracks_from_msg(&msg, &mm.terrain, frame).unwrap();
+            if lagging {
+                withheld.push(Withheld::Tracks(v));
+            } else {
+                mpc.on_tracks(v);
+            }
         }
         rec.add("/clock", t, &Clock { clock: to_time(t) });
         if k == 0 {
@@ -121,23 +148,38 @@ fn record(periods: usize) -> Vec<BagMessage> {
         if let Some(job) = planner.poll(t, &pm) {
             let o = job.run(&pm, &|| false).unwrap();
             let r = reference_to_msg(&o.path, &pm.terrain, job.start_time_s, frame);
-            rec.add("/reference_path", t, &r);
+            let ps = PlanStatus {
+                header: header(t, frame),
+                error_code: PlanStatus::NONE,
+                error_msg: format!("plan #{}: {}", job.seq, job.reason),
+                ..PlanStatus::default()
+            };
+            if delivery.late_reference {
+                late.push((r.clone(), ps));
+            } else {
+                rec.add("/reference_path", t, &r);
+                rec.add("/plan_status", t, &ps);
+            }
             seq_published += 1;
-            rec.add(
-                "/plan_status",
-                t,
-                &PlanStatus {
-                    header: header(t, frame),
-                    error_code: PlanStatus::NONE,
-                    error_msg: format!("plan #{}: {}", job.seq, job.reason),
-                    ..PlanStatus::default()
-                },
+            mpc.on_reference(
+                reference_from_msg(&r, &mm.terrain, frame).unwrap(),
+                time_s(&r.header.stamp),
             );
-            mpc.on_reference(reference_from_msg(&r, &mm.terrain, frame).unwrap());
         }
         if k % steps_per_period == 0 {
             let out = mpc.step(t);
             rec.add("/guidance_command", t, &out.command);
+            rec.add("/mpc_status", t, &out.status);
+            for (r, ps) in late.drain(..) {
+                rec.add("/reference_path", t, &r);
+                rec.add("/plan_status", t, &ps);
+            }
+            for w in withheld.drain(..) {
+                match w {
+                    Withheld::State(st, ts) => mpc.on_state(st, ts),
+                    Withheld::Tracks(v) => mpc.on_tracks(v),
+                }
+            }
             (w, vz) = (out.command.heading_rate_rad_s, out.command.climb_rate_m_s);
         }
         s = step(
@@ -156,9 +198,15 @@ fn record(periods: usize) -> Vec<BagMessage> {
     rec.0
 }
 
+/// An MPC input held back from the core.
+enum Withheld {
+    State(risk_guidance::kinematics::UavState, f64),
+    Tracks(Vec<risk_guidance::ros::convert::IdTrack>),
+}
+
 #[test]
 fn a_recorded_run_replays_bit_for_bit_and_a_one_bit_change_is_named() {
-    let bag = record(12);
+    let bag = record(12, Delivery::default());
     let n_cmd = bag
         .iter()
         .filter(|m| m.topic == "/guidance_command")
@@ -168,6 +216,7 @@ fn a_recorded_run_replays_bit_for_bit_and_a_one_bit_change_is_named() {
     let r = replay(&bag, &planner, &mpc).unwrap();
     assert_eq!(r.first_difference, None, "{r:?}");
     assert_eq!((r.commands, r.references), (n_cmd, n_ref), "{r:?}");
+    assert_eq!(r.pinned, 0, "in the bag's order: nothing to pin");
     assert!(n_cmd >= 12 && n_ref >= 1);
 
     // One bit of the 8th command's heading rate (the last byte of the f64 after the stamp).
@@ -206,4 +255,54 @@ fn a_recorded_run_replays_bit_for_bit_and_a_one_bit_change_is_named() {
     let d = r.first_difference.expect("the altered reference is found");
     assert_eq!(d.topic, "/reference_path");
     assert!(d.what.contains("waypoints[3].position.y"), "{}", d.what);
+}
+
+/// The bag without its `/mpc_status` messages.
+fn without_status(bag: &[BagMessage]) -> Vec<BagMessage> {
+    bag.iter()
+        .filter(|m| m.topic != "/mpc_status")
+        .cloned()
+        .collect()
+}
+
+#[test]
+fn an_update_from_inputs_older_than_the_bag_order_allows_is_reproduced_from_its_status() {
+    let (planner, mpc) = nodes();
+    // Update 5 stepped from the odometry and tracks of a sample before any cut of its window.
+    let bag = record(
+        8,
+        Delivery {
+            lag_update: Some(5),
+            ..Delivery::default()
+        },
+    );
+    let n_cmd = bag
+        .iter()
+        .filter(|m| m.topic == "/guidance_command")
+        .count();
+    let r = replay(&bag, &planner, &mpc).unwrap();
+    assert_eq!(r.first_difference, None, "{r:?}");
+    assert_eq!((r.commands, r.pinned), (n_cmd, 1), "{r:?}");
+    // Without the status naming its inputs, that update is a difference: the pin is needed.
+    let r = replay(&without_status(&bag), &planner, &mpc).unwrap();
+    let d = r.first_difference.expect("the lagging update differs");
+    assert_eq!(
+        (d.topic.as_str(), d.index),
+        ("/guidance_command", 5),
+        "{d:?}"
+    );
+
+    // A reference the recorder got after the command that already followed it.
+    let bag = record(
+        4,
+        Delivery {
+            late_reference: true,
+            ..Delivery::default()
+        },
+    );
+    let r = replay(&bag, &planner, &mpc).unwrap();
+    assert_eq!(r.first_difference, None, "{r:?}");
+    assert!(r.pinned >= 1 && r.references >= 1, "{r:?}");
+    let r = replay(&without_status(&bag), &planner, &mpc).unwrap();
+    assert!(r.first_difference.is_some(), "{r:?}");
 }

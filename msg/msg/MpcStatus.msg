@@ -14,3 +14,5 @@ uint8 mode                             # MODE_*
 float64 solve_time_s
 string reason                          # why the update is degraded (empty when normal)
 TrackStatus[] tracks                   # every radar track the update assumed: age and uncertainty
+builtin_interfaces/Time state_stamp      # stamp of the odometry the update flew from (zero: none, or stamped at zero)
+builtin_interfaces/Time reference_stamp  # header stamp of the reference path it followed (zero: none, or stamped at zero)

@@ -18,7 +18,7 @@ use futures::StreamExt;
 
 use node_common::*;
 use risk_guidance::ros::convert::{
-    TrackGate, nav_path, reference_from_msg, state_from_odometry, tracks_from_msg,
+    TrackGate, nav_path, reference_from_msg, state_from_odometry, time_s, tracks_from_msg,
 };
 use risk_guidance::ros::diagnostics;
 use risk_guidance::ros::mpc_core::{MpcCore, MpcNodeParams};
@@ -137,8 +137,12 @@ async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<(
             Some(m) = refs.next() => match m {
                 Ok((msg, _)) => match reference_from_msg(&msg, &terrain, &frame) {
                     Ok(r) => {
-                        log::info!("reference path: {} waypoints, {:.0} m", r.points.len(), r.length_m());
-                        core.on_reference(r);
+                        let (n, len) = (r.points.len(), r.length_m());
+                        if core.on_reference(r, time_s(&msg.header.stamp)) {
+                            log::info!("reference path: {n} waypoints, {len:.0} m");
+                        } else {
+                            log::info!("reference path delivered again ({n} waypoints): tracking kept");
+                        }
                         // Holding only for want of a path: resume at once, not a period later.
                         if last_reason.contains("no reference path") {
                             next = None;

@@ -404,9 +404,16 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let r = app::replay(&bag, &params_file, &param, data_dir)?;
             println!(
-                "replayed {} messages: {} guidance commands and {} reference paths reproduced bit for bit; \
-                 {} not compared; node starts seen on /rosout: planner {}, MPC {}",
-                r.messages, r.commands, r.references, r.not_compared, r.restarts.0, r.restarts.1
+                "replayed {} messages: {} guidance commands and {} reference paths reproduced bit for bit \
+                 ({} commands from the inputs their MpcStatus names: delivered in another order than \
+                 recorded); {} not compared; node starts seen on /rosout: planner {}, MPC {}",
+                r.messages,
+                r.commands,
+                r.references,
+                r.pinned,
+                r.not_compared,
+                r.restarts.0,
+                r.restarts.1
             );
             if let Some(d) = r.first_difference {
                 println!(

@@ -18,7 +18,7 @@ use crate::sim::Scenario;
 use super::convert::{IdTrack, TrackGateParams, header, to_time, track_status};
 use super::node_params::{ParamTable, ParamValue, reread};
 use super::params::{CommonParams, ParamError, ParamSet, read_node_and_model};
-use super::{GuidanceCommand, MpcStatus, Twist, TwistStamped, Vector3};
+use super::{GuidanceCommand, MpcStatus, Time, Twist, TwistStamped, Vector3};
 
 /// Parameters of `mpc_node`.
 #[derive(Debug, Clone, PartialEq)]
@@ -166,7 +166,8 @@ pub struct MpcCore {
     mpc: Mpc,
     state: Option<(UavState, f64)>,
     tracks: Option<Vec<IdTrack>>,
-    reference: Option<RefPath>,
+    /// The reference path and its message's header stamp [s].
+    reference: Option<(RefPath, f64)>,
     prev: Control,
     rejections: Vec<String>,
     /// Node time of the last odometry-band warning logged [s].
@@ -252,10 +253,36 @@ impl MpcCore {
         self.tracks = Some(tracks);
     }
 
-    /// A new reference path (tracking restarts on it).
-    pub fn on_reference(&mut self, p: RefPath) {
-        self.reference = Some(p);
+    /// A reference path with its message's header stamp [s]: tracking restarts on a new one.
+    /// The one in force delivered again (a latched sample after a DDS rediscovery, a planner
+    /// republishing its plan) changes nothing, so a re-delivery cannot move the tracker.
+    /// Returns whether the path was new.
+    pub fn on_reference(&mut self, p: RefPath, stamp_s: f64) -> bool {
+        if self
+            .reference
+            .as_ref()
+            .is_some_and(|(q, t)| *t == stamp_s && *q == p)
+        {
+            return false;
+        }
+        self.reference = Some((p, stamp_s));
         self.mpc.reset_tracking();
+        true
+    }
+
+    /// Stamp of the state the next update flies from.
+    pub fn state_stamp(&self) -> Option<Time> {
+        self.state.map(|(_, t)| to_time(t))
+    }
+
+    /// Header stamp of the reference the next update follows.
+    pub fn reference_stamp(&self) -> Option<Time> {
+        self.reference.as_ref().map(|(_, t)| to_time(*t))
+    }
+
+    /// The tracks the next update assumes, as its status lists them at `now_s`.
+    pub fn track_status(&self, now_s: f64) -> Vec<crate::ros::TrackStatus> {
+        track_status(self.tracks.as_deref().unwrap_or(&[]), now_s)
     }
 
     /// Ages at `now_s` of the state (by its stamp) and of the oldest track (by observation).
@@ -368,7 +395,9 @@ impl MpcCore {
             mode,
             solve_time_s: 0.0,
             reason: format!("{reason}: {what}"),
-            tracks: track_status(self.tracks.as_deref().unwrap_or(&[]), now_s),
+            tracks: self.track_status(now_s),
+            state_stamp: self.state_stamp().unwrap_or_default(),
+            reference_stamp: self.reference_stamp().unwrap_or_default(),
         };
         self.output(now_s, command, status, predicted)
     }
@@ -509,7 +538,7 @@ impl MpcCore {
                 GuidanceCommand::MODE_HOLD,
             );
         }
-        let Some(reference) = &self.reference else {
+        let Some((reference, _)) = &self.reference else {
             return self.safe(
                 now_s,
                 Some(state),
@@ -577,7 +606,9 @@ impl MpcCore {
             mode: mode_code(out.status.mode),
             solve_time_s: out.status.solve_time_s,
             reason: notes.join("; "),
-            tracks: track_status(self.tracks.as_deref().unwrap_or(&[]), now_s),
+            tracks: self.track_status(now_s),
+            state_stamp: self.state_stamp().unwrap_or_default(),
+            reference_stamp: self.reference_stamp().unwrap_or_default(),
         };
         let mut predicted = vec![(state.r, state.c, state.h_asl_m)];
         predicted.extend(out.predicted.iter().map(|p| (p.r, p.c, p.h_asl_m)));
@@ -701,7 +732,11 @@ mod tests {
         let job = planner.poll(0.0, &model).unwrap();
         let plan = job.run(&model, &|| false).unwrap();
         let end = *plan.path.points.last().unwrap();
-        mpc.on_reference(plan.path);
+        assert!(mpc.on_reference(plan.path.clone(), 0.0));
+        // The same path delivered again keeps the tracker; a new stamp is a new path.
+        assert!(!mpc.on_reference(plan.path.clone(), 0.0));
+        assert!(mpc.on_reference(plan.path.clone(), 1.0));
+        assert!(mpc.on_reference(plan.path, 0.0));
         mpc.on_tracks(Vec::new());
         mpc.on_state(model.start, 0.0);
         mpc.note_rejection("radar_tracks: tracks[0].position.x = NaN: must be finite".into());

@@ -301,6 +301,11 @@ pub struct MpcStatus {
     pub reason: String,
     /// The tracks the update assumed.
     pub tracks: Vec<TrackStatus>,
+    /// Stamp of the odometry the update flew from (zero: no state yet, or one stamped zero).
+    pub state_stamp: Time,
+    /// Header stamp of the reference path the update followed (zero: none yet, or one
+    /// stamped zero).
+    pub reference_stamp: Time,
 }
 
 impl RosMessage for MpcStatus {
@@ -315,6 +320,8 @@ impl RosMessage for MpcStatus {
         ("float64", "solve_time_s"),
         ("string", "reason"),
         ("TrackStatus[]", "tracks"),
+        ("builtin_interfaces/Time", "state_stamp"),
+        ("builtin_interfaces/Time", "reference_stamp"),
     ];
 }
 

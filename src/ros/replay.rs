@@ -29,11 +29,11 @@ use crate::sim::Scenario;
 
 use super::convert::{
     TrackGate, goal_from_pose, reference_from_msg, reference_to_msg, state_from_odometry, time_s,
-    tracks_from_msg,
+    track_status, tracks_from_msg,
 };
 use super::mpc_core::{MpcCore, MpcNodeParams};
 use super::planner_core::{PlannerCore, PlannerNodeParams, same_goal};
-use super::{Clock, GuidanceCommand, Odometry, PoseStamped, RadarTrackArray};
+use super::{Clock, GuidanceCommand, MpcStatus, Odometry, PoseStamped, RadarTrackArray, Time};
 use super::{ReferencePath, RosoutLog};
 
 /// Why a replay could not run.
@@ -158,6 +158,10 @@ pub struct ReplayReport {
     /// Recorded commands / references not compared (after the first difference, or a
     /// reference whose plan status was not recorded).
     pub not_compared: usize,
+    /// Commands reproduced only from the inputs their recorded `MpcStatus` names (its
+    /// `state_stamp`, `reference_stamp` and track ages): the node had seen its topics in
+    /// another order than the bag holds them (DDS orders each topic, not one across topics).
+    pub pinned: usize,
     /// Node starts ("… ready") seen on `/rosout` (planner, MPC).
     pub restarts: (usize, usize),
     /// The first difference, if any.
@@ -227,7 +231,9 @@ impl MpcSide {
             }
             Decoded::Reference(r) => {
                 match reference_from_msg(r, &model.terrain, frame) {
-                    Ok(lr) => self.core.on_reference(lr),
+                    Ok(lr) => {
+                        self.core.on_reference(lr, time_s(&r.header.stamp));
+                    }
                     Err(e) => self.core.note_rejection(e.to_string()),
                 }
                 self.last_ref = Some(r.clone());
@@ -255,6 +261,7 @@ enum Decoded {
     Rosout(RosoutLog),
     Reference(ReferencePath),
     Command(GuidanceCommand),
+    Status(MpcStatus),
     Other,
 }
 
@@ -276,6 +283,7 @@ fn decode_all(messages: &[BagMessage]) -> Result<Vec<Decoded>, ReplayError> {
                 "/rosout" => Decoded::Rosout(decode(&m.data).map_err(e)?),
                 "/reference_path" => Decoded::Reference(decode(&m.data).map_err(e)?),
                 "/guidance_command" => Decoded::Command(decode(&m.data).map_err(e)?),
+                "/mpc_status" => Decoded::Status(decode(&m.data).map_err(e)?),
                 _ => Decoded::Other,
             })
         })
@@ -348,17 +356,97 @@ fn window(dec: &[Decoded], from: usize, limit: usize, t: f64) -> (usize, usize) 
     (lo, hi.max(lo))
 }
 
-/// The MPC: every recorded command reproduced in order; the first that is not.
+/// The recorded `MpcStatus` of the update stamped `stamp`: the one nearest to the command at
+/// index `i` (a node publishes both at once; a recorder may hold them in either order).
+fn recorded_status<'a>(dec: &'a [Decoded], i: usize, stamp: &Time) -> Option<&'a MpcStatus> {
+    dec.iter()
+        .enumerate()
+        .filter_map(|(j, d)| match d {
+            Decoded::Status(st) if st.header.stamp == *stamp => Some((j.abs_diff(i), st)),
+            _ => None,
+        })
+        .min_by_key(|(k, _)| *k)
+        .map(|(_, st)| st)
+}
+
+/// Sets `side`'s inputs to those `st` says the update at `t` used, where they differ from
+/// what the cut gave: the odometry stamped `st.state_stamp` and the reference stamped
+/// `st.reference_stamp` (the latest recorded before the command at `i`, the reference
+/// anywhere: a node may get it before the recorder does), and the track array whose ages at
+/// `t` are `st.tracks` (a zero-stamped track is observed at the node's clock on arrival: each
+/// recorded clock is tried). False if a named input is not in the bag.
+#[allow(clippy::too_many_arguments)]
+fn pin_inputs(
+    side: &mut MpcSide,
+    st: &MpcStatus,
+    t: f64,
+    dec: &[Decoded],
+    clock_at: &[Option<f64>],
+    i: usize,
+    mp: &MpcNodeParams,
+    mm: &Scenario,
+) -> bool {
+    let frame = &mp.common.frame_id;
+    let zero = Time::default();
+    if side.core.state_stamp() != Some(st.state_stamp) {
+        let odom = dec[..i].iter().rev().find_map(|d| match d {
+            Decoded::Odom(o) if o.header.stamp == st.state_stamp => {
+                state_from_odometry(o, &mm.terrain, frame).ok()
+            }
+            _ => None,
+        });
+        match odom {
+            Some((s, ts)) => side.core.on_state(s, ts),
+            // A zero stamp is "no state" (or one stamped at time zero, not recorded).
+            None if st.state_stamp == zero => {}
+            None => return false,
+        }
+    }
+    if side.core.reference_stamp() != Some(st.reference_stamp) {
+        let before = dec[..i].iter().rev();
+        let after = dec[i..].iter();
+        let r = before.chain(after).find_map(|d| match d {
+            Decoded::Reference(r) if r.header.stamp == st.reference_stamp => Some(r.clone()),
+            _ => None,
+        });
+        match r {
+            Some(r) => side.apply(&Decoded::Reference(r), t, mp, mm),
+            None if st.reference_stamp == zero => {}
+            None => return false,
+        }
+    }
+    if side.core.track_status(t) != st.tracks {
+        let mut clocks: Vec<f64> = clock_at[..i].iter().rev().flatten().copied().collect();
+        clocks.dedup();
+        let found = dec[..i].iter().rev().find_map(|d| {
+            let Decoded::Tracks(a) = d else { return None };
+            let v = tracks_from_msg(a, &mm.terrain, frame).ok()?;
+            let zero_stamped = v.iter().any(|x| x.track.t_obs_s == 0.0);
+            let nows = if zero_stamped { &clocks[..] } else { &[t][..] };
+            nows.iter().find_map(|&now| {
+                let v = TrackGate::new(mp.tracks).admit(v.clone(), now).ok()?;
+                (track_status(&v, t) == st.tracks).then_some(v)
+            })
+        });
+        let Some(v) = found else { return false };
+        side.core.on_tracks(v);
+    }
+    true
+}
+
+/// The MPC: every recorded command reproduced in order; the first that is not. Per command,
+/// every cut of its window is tried (latest first); where none reproduces it, the cuts are
+/// tried again with the inputs its recorded `MpcStatus` names ([`pin_inputs`]).
 fn replay_mpc(
     messages: &[BagMessage],
     dec: &[Decoded],
     clock_at: &[Option<f64>],
     mpc: &(MpcNodeParams, Scenario),
-) -> (usize, usize, Option<(usize, Difference)>) {
+) -> MpcReplay {
     let (mp, mm) = mpc;
     let mut ms = MpcSide::new(mp, mm);
     let mut applied = 0usize; // messages [0, applied) are in `ms`
-    let (mut ok, mut index) = (0, 0);
+    let mut out = MpcReplay::default();
     for (i, d) in dec.iter().enumerate() {
         let Decoded::Command(recorded) = d else {
             continue;
@@ -369,43 +457,80 @@ fn replay_mpc(
         for (d, c) in dec[applied..lo].iter().zip(&clock_at[applied..lo]) {
             base.apply(d, c.unwrap_or(0.0), mp, mm);
         }
+        let status = recorded_status(dec, i, &recorded.stamp);
         let mut found = None;
         let mut first_try = None;
-        for cut in (lo..=hi).rev() {
-            let mut trial = base.clone();
-            for (d, c) in dec[lo..cut].iter().zip(&clock_at[lo..cut]) {
-                trial.apply(d, c.unwrap_or(0.0), mp, mm);
-            }
-            let out = trial.core.step(t);
-            if bytes(&out.command) == bytes(recorded) {
-                found = Some((trial, cut));
+        'passes: for pinned in [false, true] {
+            if pinned && status.is_none() {
                 break;
             }
-            first_try.get_or_insert(out.command);
+            for cut in (lo..=hi).rev() {
+                let mut trial = base.clone();
+                for (d, c) in dec[lo..cut].iter().zip(&clock_at[lo..cut]) {
+                    trial.apply(d, c.unwrap_or(0.0), mp, mm);
+                }
+                if pinned
+                    && !pin_inputs(
+                        &mut trial,
+                        status.expect("checked"),
+                        t,
+                        dec,
+                        clock_at,
+                        i,
+                        mp,
+                        mm,
+                    )
+                {
+                    continue;
+                }
+                let step = trial.core.step(t);
+                if bytes(&step.command) == bytes(recorded) {
+                    found = Some((trial, cut, pinned));
+                    break 'passes;
+                }
+                first_try.get_or_insert(step.command);
+            }
         }
         match found {
-            Some((trial, cut)) => {
+            Some((trial, cut, pinned)) => {
                 ms = trial;
                 applied = cut;
-                ok += 1;
+                out.ok += 1;
+                out.pinned += usize::from(pinned);
             }
             None => {
                 let total = dec
                     .iter()
                     .filter(|d| matches!(d, Decoded::Command(_)))
                     .count();
-                let diff = Difference {
-                    topic: messages[i].topic.clone(),
-                    index,
-                    log_time_ns: messages[i].log_time_ns,
-                    what: first_field_difference(recorded, &first_try.unwrap_or_default()),
-                };
-                return (ok, total - ok - 1, Some((i, diff)));
+                out.left = total - out.ok - 1;
+                out.difference = Some((
+                    i,
+                    Difference {
+                        topic: messages[i].topic.clone(),
+                        index: out.ok,
+                        log_time_ns: messages[i].log_time_ns,
+                        what: first_field_difference(recorded, &first_try.unwrap_or_default()),
+                    },
+                ));
+                return out;
             }
         }
-        index += 1;
     }
-    (ok, 0, None)
+    out
+}
+
+/// What the MPC's replay found.
+#[derive(Default)]
+struct MpcReplay {
+    /// Commands reproduced.
+    ok: usize,
+    /// Of those, reproduced from the inputs their status names.
+    pinned: usize,
+    /// Not compared (after the difference).
+    left: usize,
+    /// The first difference and its message index.
+    difference: Option<(usize, Difference)>,
 }
 
 /// The planner: each recorded reference (stamped with its plan's start time `T`) rebuilt by
@@ -541,7 +666,12 @@ pub fn replay(
             .filter(|d| matches!(d, Decoded::Rosout(l) if l.msg == "mpc_node ready"))
             .count(),
     );
-    let (commands, c_left, c_diff) = replay_mpc(messages, &dec, &clock_at, mpc);
+    let MpcReplay {
+        ok: commands,
+        pinned,
+        left: c_left,
+        difference: c_diff,
+    } = replay_mpc(messages, &dec, &clock_at, mpc);
     let (references, r_left, r_diff) = replay_planner(messages, &dec, &clock_at, planner);
     let first_difference = match (c_diff, r_diff) {
         (Some(a), Some(b)) => Some(if a.0 <= b.0 { a.1 } else { b.1 }),
@@ -552,6 +682,7 @@ pub fn replay(
         commands,
         references,
         not_compared: c_left + r_left,
+        pinned,
         restarts,
         first_difference,
     })

@@ -183,6 +183,15 @@ def case_e2e(args, world, out):
     check(len(text(PlanStatus.GOAL_OUTSIDE_MAP)) >= 1, "goal off the map answered with GOAL_OUTSIDE_MAP")
     check(any("rejected input" in m.reason and "pose.pose.position.x" in m.reason for m in h.mstat),
           "NaN odometry rejected, named in an MpcStatus")
+    # Each update names the odometry and the reference it used: stamps this harness sent / got.
+    sent_odom = {secs(m.header.stamp) for (tp, _, _, m) in rec.rows if tp == "/odom"}
+    ref_stamps = {secs(r.header.stamp) for r in h.refs} | {0.0}
+    with_state = [m for m in h.mstat if (m.state_stamp.sec, m.state_stamp.nanosec) != (0, 0)]
+    ages = sorted(secs(m.header.stamp) - secs(m.state_stamp) for m in with_state)
+    check(len(with_state) > 0 and all(secs(m.state_stamp) in sent_odom for m in with_state)
+          and ages[0] >= -1e-9 and all(secs(m.reference_stamp) in ref_stamps for m in h.mstat),
+          f"MpcStatus names a sent odometry stamp and a received reference stamp ({len(with_state)} with a state; "
+          f"state age median {ages[len(ages) // 2] if ages else float('nan'):.2f} s, max {ages[-1] if ages else float('nan'):.2f} s)")
     if not args.external_nodes:
         check(len(h.refs) > marks.get("refs_before_global_planner_node", 1e9),
               "the restarted planner replanned (a new reference path after its restart)")
