@@ -96,6 +96,30 @@ fn bigtujunga_strict_flights_keep_the_floor() {
     }
 }
 
+/// Soak seed 1226 on Big Tujunga (session 16): the MPC finds no feasible rollout from
+/// t = 105 s on (a radar moves across the reference) and the lag replan comes only at 153 s,
+/// after the aircraft was seen. Replanning at the first infeasible update avoids it.
+#[test]
+fn bigtujunga_a_replan_at_the_first_infeasible_update_escapes_detection() {
+    let Some(dir) = common::dem_dir() else { return };
+    let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
+    assert_eq!(sc.sim.replan_on_fallback_s, 3.0, "the default");
+    let with = run_trial(&sc, 1226, &|_| {}).unwrap();
+    sc.sim.replan_on_fallback_s = 0.0;
+    let without = run_trial(&sc, 1226, &|_| {}).unwrap();
+    let (w, wo) = (&with.metrics, &without.metrics);
+    assert!(wo.dense_exposure_time_s > 0.0, "{wo:?}");
+    assert!(without.infeasible_updates > 0);
+    assert_eq!(
+        (w.exposure_time_s, w.dense_exposure_time_s),
+        (0.0, 0.0),
+        "{w:?}"
+    );
+    assert!(w.reached_goal, "{w:?}");
+    assert!(with.replans > without.replans);
+    assert_terrain_safe(&sc, 1226, &with);
+}
+
 #[test]
 fn baja_scenario_succeeds_unexposed() {
     let Some(dir) = common::dem_dir() else { return };

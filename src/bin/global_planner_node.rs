@@ -21,12 +21,12 @@ use node_common::*;
 use risk_guidance::planner::{PlanError, PlanOutcome};
 use risk_guidance::ros::convert::{
     TrackGate, goal_from_pose, header, nav_path, reference_to_msg, start_from_pose,
-    state_from_odometry, track_status, tracks_from_msg,
+    state_from_odometry, time_s, track_status, tracks_from_msg,
 };
 use risk_guidance::ros::node_params::ParamTable;
 use risk_guidance::ros::planner_core::{PlanJob, PlannerCore, PlannerNodeParams, same_goal};
 use risk_guidance::ros::{
-    DiagnosticArray, MarkerArray, NavSatFix, Odometry, Path, PlanStatus, PoseStamped,
+    DiagnosticArray, MarkerArray, MpcStatus, NavSatFix, Odometry, Path, PlanStatus, PoseStamped,
     RadarTrackArray, ReferencePath,
 };
 use risk_guidance::ros::{diagnostics, markers};
@@ -139,6 +139,8 @@ async fn run(
     let tracks_sub =
         subscription::<RadarTrackArray>(&mut node, &setup, "radar_tracks", reliable(10))?;
     let odom_sub = subscription::<Odometry>(&mut node, &setup, "odom", best_effort(5))?;
+    // The MPC's outcome: an update without a feasible rollout asks for a replan.
+    let mpc_status_sub = subscription::<MpcStatus>(&mut node, &setup, "mpc_status", reliable(10))?;
     // One reader on the goal. Volatile (the default) matches every publisher (RViz,
     // `ros2 topic pub`, a latched one) without a QoS incompatibility; transient-local
     // (`goal_durability`) also recovers a latched goal after a restart but is incompatible
@@ -186,6 +188,7 @@ async fn run(
     let mut clock_stream = clock_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     let mut tracks = pin!(tracks_sub.async_stream());
     let mut odom = pin!(odom_sub.async_stream());
+    let mut mpc_status = pin!(mpc_status_sub.async_stream());
     let mut goals = pin!(goal_sub.async_stream());
     let mut shutdown = Shutdown::new()?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
@@ -226,6 +229,10 @@ async fn run(
                     }
                 },
                 Err(e) => log::warn!("odom: undecodable message: {e:?}"),
+            },
+            Some(m) = mpc_status.next() => match m {
+                Ok((msg, _)) => core.on_mpc_status(msg.mode, time_s(&msg.header.stamp)),
+                Err(e) => log::warn!("mpc_status: undecodable message: {e:?}"),
             },
             Some(m) = goals.next() => match m {
                 Ok((msg, _)) => match goal_from_pose(&msg, &model.terrain, &frame) {

@@ -28,6 +28,10 @@ pub struct PlannerNodeParams {
     /// stamp minus the planned ETA of its closest reference point) [s], at most once per this
     /// interval; 0 = never.
     pub replan_lag_s: f64,
+    /// Replan when the MPC reports an update without a feasible rollout (`MpcStatus.mode`
+    /// `MODE_FALLBACK`): the reference leads where a radar will see the aircraft. At most once
+    /// per this interval [s]; 0 = never.
+    pub replan_on_fallback_s: f64,
     /// Goal height above ground [m] (the goal pose's z is ignored).
     pub goal_agl_m: f64,
     /// A UAV state older than this is not planned from [s].
@@ -90,6 +94,7 @@ impl PlannerNodeParams {
             replan_deviation_m: p.in_range("replan_deviation_m", 1000.0, 0.0, 1e6)?,
             replan_min_interval_s: p.in_range("replan_min_interval_s", 1.0, 0.0, 3600.0)?,
             replan_lag_s: p.in_range("replan_lag_s", 30.0, 0.0, 1e6)?,
+            replan_on_fallback_s: p.in_range("replan_on_fallback_s", 3.0, 0.0, 1e6)?,
             goal_agl_m: p.positive_at_most("goal_agl_m", 80.0, 10_000.0)?,
             state_timeout_s: p.positive_at_most("state_timeout_s", 5.0, 3600.0)?,
             tracks: read_gate(p)?,
@@ -121,6 +126,7 @@ pub const PLANNER_DYNAMIC: &[&str] = &[
     "replan_deviation_m",
     "replan_min_interval_s",
     "replan_lag_s",
+    "replan_on_fallback_s",
     "state_timeout_s",
     "id_churn_dwell_s",
     "track_future_tolerance_s",
@@ -187,6 +193,8 @@ pub enum ReplanReason {
         /// State stamp minus the planned ETA of the closest reference point [s].
         lag_s: f64,
     },
+    /// The MPC found no feasible rollout on the reference in force.
+    MpcInfeasible,
 }
 
 impl std::fmt::Display for ReplanReason {
@@ -206,6 +214,7 @@ impl std::fmt::Display for ReplanReason {
             ReplanReason::BehindSchedule { lag_s } => {
                 write!(f, "{lag_s:.0} s behind the reference's schedule")
             }
+            ReplanReason::MpcInfeasible => write!(f, "the MPC found no feasible rollout"),
         }
     }
 }
@@ -268,6 +277,8 @@ pub struct PlannerCore {
     /// The latest job whose outcome is known ([`PlannerCore::on_plan`]): no lag replan while a
     /// later one runs (its reference will replace the schedule).
     done_seq: u64,
+    /// Node time of the last replan requested for an MPC fallback [s].
+    last_fallback_s: Option<f64>,
 }
 
 impl PlannerCore {
@@ -286,6 +297,7 @@ impl PlannerCore {
             blind_ok: false,
             schedule: None,
             last_lag_s: None,
+            last_fallback_s: None,
             done_seq: 0,
         }
     }
@@ -325,6 +337,26 @@ impl PlannerCore {
                 self.last_lag_s = Some(stamp_s);
                 self.pending = Some(ReplanReason::BehindSchedule { lag_s });
             }
+        }
+    }
+
+    /// An MPC update's mode (`MpcStatus.mode`) at its stamp [s]: an update without a feasible
+    /// rollout (`MODE_FALLBACK`) requests a replan from the latest state, at most once per
+    /// `replan_on_fallback_s`, and not while a plan is pending or running (its reference may be
+    /// the way out).
+    pub fn on_mpc_status(&mut self, mode: u8, stamp_s: f64) {
+        let limit = self.params.replan_on_fallback_s;
+        if mode == crate::ros::GuidanceCommand::MODE_FALLBACK
+            && limit > 0.0
+            && self.pending.is_none()
+            && self.schedule.is_some()
+            && self.done_seq == self.seq
+            && self
+                .last_fallback_s
+                .is_none_or(|t| stamp_s - t >= limit || stamp_s < t)
+        {
+            self.last_fallback_s = Some(stamp_s);
+            self.pending = Some(ReplanReason::MpcInfeasible);
         }
     }
 
@@ -557,6 +589,64 @@ mod tests {
         c.on_plan(j.seq, None);
         c.on_state(at(1000.0), 102.0);
         assert!(c.poll(102.0, &m).is_some());
+    }
+
+    #[test]
+    fn replans_once_per_interval_when_the_mpc_finds_no_feasible_rollout() {
+        use crate::ros::GuidanceCommand as G;
+        let (mut c, m) = core();
+        assert_eq!(c.params().replan_on_fallback_s, 3.0);
+        c.on_tracks(Vec::new());
+        c.on_goal(m.goal);
+        c.on_state(m.start, 0.0);
+        // Before any reference is in force, a fallback asks for nothing more.
+        let j = c.poll(0.0, &m).expect("the first plan");
+        c.on_mpc_status(G::MODE_FALLBACK, 0.5);
+        assert!(c.poll(1.0, &m).is_none(), "the first plan is still running");
+        let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
+        let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
+        let path = ReferencePath::from_polyline(&pts, 30.0, 100.0, 0.0, 25.0, |_, _, _, _| 0.0);
+        c.on_plan(j.seq, Some(std::sync::Arc::new(path)));
+        // Normal updates: nothing; a fallback: a replan from the latest state.
+        c.on_state(m.start, 3.0);
+        c.on_mpc_status(G::MODE_NORMAL, 3.0);
+        c.on_mpc_status(G::MODE_STALL, 3.0);
+        assert!(c.poll(3.0, &m).is_none());
+        c.on_mpc_status(G::MODE_FALLBACK, 6.0);
+        c.on_state(m.start, 6.0);
+        let j = c.poll(6.0, &m).expect("a replan on the fallback");
+        assert_eq!(j.reason, ReplanReason::MpcInfeasible);
+        assert!(j.reason.to_string().contains("no feasible rollout"));
+        // While it runs, and within 3 s of the request, no other; then again.
+        c.on_mpc_status(G::MODE_FALLBACK, 7.0);
+        assert!(c.poll(7.5, &m).is_none());
+        c.on_plan(j.seq, None);
+        c.on_mpc_status(G::MODE_FALLBACK, 8.0);
+        assert!(c.poll(8.5, &m).is_none(), "within replan_on_fallback_s");
+        c.on_mpc_status(G::MODE_FALLBACK, 9.0);
+        c.on_state(m.start, 9.0);
+        assert!(c.poll(9.0, &m).is_some());
+        // 0 = never.
+        let (mut c, m) = core();
+        c.params.replan_on_fallback_s = 0.0;
+        c.on_tracks(Vec::new());
+        c.on_goal(m.goal);
+        c.on_state(m.start, 0.0);
+        let j = c.poll(0.0, &m).unwrap();
+        c.on_plan(
+            j.seq,
+            Some(std::sync::Arc::new(ReferencePath::from_polyline(
+                &pts,
+                30.0,
+                100.0,
+                0.0,
+                25.0,
+                |_, _, _, _| 0.0,
+            ))),
+        );
+        c.on_mpc_status(G::MODE_FALLBACK, 6.0);
+        c.on_state(m.start, 6.0);
+        assert!(c.poll(6.0, &m).is_none());
     }
 
     fn core() -> (PlannerCore, Scenario) {

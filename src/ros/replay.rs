@@ -1,6 +1,6 @@
 //! Deterministic replay of a recorded flight: a rosbag2 MCAP bag's inputs (`/clock`, `/odom`,
-//! `/radar_tracks`, `/goal_pose`) are fed, in the bag's order, through the same node cores the
-//! nodes run ([`PlannerCore`], [`MpcCore`], the track gates), and every recorded
+//! `/radar_tracks`, `/goal_pose`; `/mpc_status` for the planner) are fed, in the bag's order,
+//! through the same node cores the nodes run ([`PlannerCore`], [`MpcCore`], the track gates), and every recorded
 //! `GuidanceCommand` and `ReferencePath` is reproduced and compared bit for bit (CDR bytes) —
 //! or the first message that differs is named, with the first differing field.
 //!
@@ -333,6 +333,7 @@ impl PlannerSide {
                     self.core.on_goal(g);
                 }
             }
+            Decoded::Status(st) => self.core.on_mpc_status(st.mode, time_s(&st.header.stamp)),
             Decoded::Rosout(l) if l.msg == "global_planner_node ready" => *self = Self::new(pp),
             _ => {}
         }

@@ -231,6 +231,7 @@ pub fn run_method_trial(
     let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
     let mut uncovered = 0;
     let mut last_lag_replan_s = f64::NEG_INFINITY;
+    let mut last_fallback_replan_s = f64::NEG_INFINITY;
     let mut reached = false;
     let mut stopped = false;
     let mut crashed = false;
@@ -306,7 +307,26 @@ pub fn run_method_trial(
             }
         }
         let fc = TrackForecast::new(&sc.terrain, &tracks);
-        let out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
+        let mut out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
+        // No feasible rollout: replan from here, and solve the update again on the new path.
+        if out.status.mode == MpcMode::Fallback
+            && sc.sim.replan_on_fallback_s > 0.0
+            && method.radar_aware_reference()
+            && t - last_fallback_replan_s >= sc.sim.replan_on_fallback_s
+        {
+            last_fallback_replan_s = t;
+            if let Some(path) =
+                replan_or_keep(sc, &tracks, plant.state, t, "no feasible MPC rollout")
+            {
+                (reference, pp_s, replans) = (path, 0.0, replans + 1);
+                mpc.reset_tracking();
+                plan_tracks = tracks.clone();
+                let first_s = out.status.solve_time_s;
+                out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
+                // The update's cost is both solves (the planner's is not the MPC's).
+                out.status.solve_time_s += first_s;
+            }
+        }
         solve_ms.push(out.status.solve_time_s * 1e3);
         log::trace!(
             "t={t:.1}s: MPC update {:?}, {:.2} ms, {} of {} rollouts feasible",

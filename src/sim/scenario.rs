@@ -223,6 +223,12 @@ pub struct SimParams {
     /// radar covers the way ahead) flies on a schedule the plan never checked. At most one such
     /// replan per this many seconds; 0 = never.
     pub replan_lag_s: f64,
+    /// Replan from the current state when the MPC finds no feasible rollout (fallback): the
+    /// reference leads where a radar will see the aircraft, and the planner, searching the
+    /// radars' predicted motion from here, may find a way the MPC's horizon cannot. The update
+    /// is then solved again on the new reference. At most one such replan per this many
+    /// seconds; 0 = never.
+    pub replan_on_fallback_s: f64,
     /// D* Lite-MPC's threat-zone penalty: an edge into or out of a node some radar would
     /// detect from where it is now (σ_max, MODEL §8) costs `1 + p/2` (both ends: `1 + p`) times
     /// its length; D* Lite repairs its search when the zones move. 0 = the radar-free D* Lite
@@ -244,6 +250,7 @@ impl Default for SimParams {
             on_infeasible: OnInfeasible::Fallback,
             replan_deviation_m: 1000.0,
             replan_lag_s: 30.0,
+            replan_on_fallback_s: 3.0,
             dstar_threat_penalty: 10.0,
             heatmap_agl_m: 80.0,
             intel: None,
@@ -690,6 +697,7 @@ impl Scenario {
         in_range("sim.max_time_s", s.max_time_s, 0.0, 1e6)?;
         in_range("sim.replan_deviation_m", s.replan_deviation_m, 0.0, 1e7)?;
         in_range("sim.replan_lag_s", s.replan_lag_s, 0.0, 1e6)?;
+        in_range("sim.replan_on_fallback_s", s.replan_on_fallback_s, 0.0, 1e6)?;
         in_range("sim.dstar_threat_penalty", s.dstar_threat_penalty, 0.0, 1e6)?;
         in_range("sim.heatmap_agl_m", s.heatmap_agl_m, 0.0, 20_000.0)?;
         if let Some(i) = &s.intel {
