@@ -1,8 +1,9 @@
 //! Deterministic replay of a recorded flight: a rosbag2 MCAP bag's inputs (`/clock`, `/odom`,
 //! `/radar_tracks`, `/goal_pose`; `/mpc_status` for the planner) are fed, in the bag's order,
-//! through the same node cores the nodes run ([`PlannerCore`], [`MpcCore`], the track gates), and every recorded
-//! `GuidanceCommand` and `ReferencePath` is reproduced and compared bit for bit (CDR bytes) —
-//! or the first message that differs is named, with the first differing field.
+//! through the same node cores the nodes run ([`PlannerCore`], [`MpcCore`], the track gates),
+//! and every recorded `GuidanceCommand` and `ReferencePath` is reproduced and compared bit for
+//! bit (CDR bytes) — or the first message that differs is named, with the first differing
+//! field.
 //!
 //! What is replayed, and how:
 //! - The MPC core is stepped at each recorded command's stamp (the node's clock at that
@@ -458,12 +459,16 @@ fn replay_mpc(
         for (d, c) in dec[applied..lo].iter().zip(&clock_at[applied..lo]) {
             base.apply(d, c.unwrap_or(0.0), mp, mm);
         }
-        let status = recorded_status(dec, i, &recorded.stamp);
+        let mut status = None;
         let mut found = None;
         let mut first_try = None;
         'passes: for pinned in [false, true] {
-            if pinned && status.is_none() {
-                break;
+            // The status is looked up only when the bag's order reproduced nothing.
+            if pinned {
+                status = recorded_status(dec, i, &recorded.stamp);
+                if status.is_none() {
+                    break;
+                }
             }
             for cut in (lo..=hi).rev() {
                 let mut trial = base.clone();
