@@ -389,7 +389,12 @@ def main():
             h.odom(now, uav, 0.0, 0.0, world.uav["speed_mps"])
             h.tracks(now, radars)
             h.spin_for(0.2)
-        check(goal_pub.get_subscription_count() == 1, "the planner's goal reader matched the volatile publisher")
+        # At least one reader: a planner restarted by start_discovered leaves its first
+        # participant's reader matched until that participant's lease runs out, so the count
+        # may briefly be 2. One plan per goal is checked below from the plan statuses.
+        readers = goal_pub.get_subscription_count()
+        nodes = sorted({i.node_name for i in h.get_subscriptions_info_by_topic("/goal_pose")})
+        check(readers >= 1, f"the planner's goal reader matched the volatile publisher ({readers} reader(s), nodes {nodes})")
         n0 = len(statuses)
         msg = PoseStamped()
         msg.header.frame_id = "map"
