@@ -59,6 +59,9 @@ def main():
         s.setblocking(False)
         socks[n] = s
     by_fd = {s.fileno(): n for n, s in socks.items()}
+    # tests/ros/split.sh starts the test only after this line: frames sent before the ports
+    # are bound (the nodes' first discovery announcements) would be lost.
+    print(f"netem_switch: ready on {names}", flush=True)
     rng = random.Random(args.seed)
     conf = {"loss": 0.0, "delay_ms": 0.0}
     conf_mtime = None

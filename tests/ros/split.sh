@@ -43,6 +43,13 @@ echo '{"loss": 0.0, "delay_ms": 0.0}' > "$CONTROL"
 ip netns exec "$SW" "$VENV/bin/python" -u tests/ros/netem_switch.py --ports p_gs,p_air,p_sim \
   --impair p_gs,p_air --control "$CONTROL" --max-s 1000 > "$OUT/netem_switch.log" 2>&1 &
 SWITCH_PID=$!
+# Bounded wait until the switch has bound its ports (it prints a ready line).
+for _ in $(seq 1 100); do
+  grep -q "netem_switch: ready" "$OUT/netem_switch.log" 2>/dev/null && break
+  kill -0 "$SWITCH_PID" 2>/dev/null || { cat "$OUT/netem_switch.log" >&2; echo "netem_switch.py exited" >&2; exit 1; }
+  sleep 0.2
+done
+grep -q "netem_switch: ready" "$OUT/netem_switch.log" || { echo "netem_switch.py not ready after 20 s" >&2; exit 1; }
 # The whole run is bounded: a hung DDS stack cannot keep CI waiting.
 timeout 900 ip netns exec "$SIM" "$VENV/bin/python" -u tests/ros/test_split.py \
   --bin-dir "$BIN" --params "$PARAMS" --export "$EXPORT" --out "$OUT" \

@@ -27,7 +27,8 @@ import rclpy
 from risk_guidance_msgs.msg import MpcStatus
 
 sys.path.insert(0, str(Path(__file__).parent))
-from harness import Flight, Harness, NodeProcs, Recorder, radars_of, score, secs  # noqa: E402
+from harness import (DISCOVERY_RETRIES, Flight, Harness, NodeProcs, Recorder, radars_of, score,  # noqa: E402
+                     secs, start_discovered)
 from world import World  # noqa: E402
 
 FAILURES = []
@@ -84,8 +85,10 @@ def main():
     procs = NodeProcs(args.bin_dir, args.params, args.export, out,
                       netns={"global_planner_node": args.ground_ns, "mpc_node": args.air_ns},
                       extra={"global_planner_node": ["-p", "goal_durability:=transient_local"]})
-    procs.start("global_planner_node")
-    procs.start("mpc_node")
+    # Started as every harness case starts them: a node whose endpoints the harness has not
+    # discovered after 30 s is restarted once (the sporadic RustDDS / Fast DDS discovery miss
+    # of docs/PERFORMANCE.md, session 15); the restart is reported in split.json.
+    start_discovered(h, procs, ("global_planner_node", "mpc_node"))
     f = Flight(h, world, procs, radars_of(world), args.rate, hold_timeout=90.0)
     marks = {}
 
@@ -205,7 +208,8 @@ def main():
               "cut_reason": in_cut[0].reason if in_cut else None,
               "link": {"loss": lossy[0], "delay_ms": lossy[1], "cut_s": args.cut_s},
               "restart_after_s": args.restart_after_s,
-              "starts_per_restart": {k: v["starts"] for k, v in sup.items()}}
+              "starts_per_restart": {k: v["starts"] for k, v in sup.items()},
+              "discovery_retries": DISCOVERY_RETRIES}
     (out / "split.json").write_text(json.dumps(report, indent=2, default=float))
     h.destroy_node()
     rclpy.shutdown()
