@@ -183,12 +183,19 @@ fn main() {
             return;
         }
     };
-    certify_rows(&sc);
-    if std::env::var("RISK_GUIDANCE_BENCH_ONLY").is_ok_and(|v| v == "certify") {
+    // RISK_GUIDANCE_BENCH_ONLY = certify | planner | mpc runs one part (unset: all three).
+    let only = std::env::var("RISK_GUIDANCE_BENCH_ONLY").ok();
+    let part = |name: &str| only.as_deref().is_none_or(|o| o == name);
+    if part("certify") {
+        certify_rows(&sc);
+    }
+    if part("planner") {
+        planner_rows();
+    }
+    if !part("mpc") {
         return;
     }
     sc.sim.altitude_model = AltitudeModel::Clip;
-    planner_rows();
     let threads = rayon::current_num_threads();
     println!(
         "## MPC update with many radars (Big Tujunga, clip, 2025 rollouts, {} updates per row, {threads} threads)\n",

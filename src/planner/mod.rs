@@ -5,6 +5,7 @@ mod flyable;
 mod grid;
 mod reference;
 mod risk_astar;
+mod split;
 
 pub use flyable::{
     DIRS, FlightLeg, PieceBounds, TurnGeometry, band_ok_straight, band_ok_turn, band_ok_with,

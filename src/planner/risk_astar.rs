@@ -22,7 +22,7 @@ use super::flyable::{
     DIRS, FlightLeg, TurnGeometry, band_ok_turn, band_ok_with, fillet_legs, piece_bounds,
     sample_legs,
 };
-use super::{LayeredGrid, NodeId, ReferencePath};
+use super::{LayeredGrid, NodeId, ReferencePath, split};
 use crate::certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
 use crate::radar::{DetectionModel, Forecast, PointForecast, RadarSite};
@@ -385,7 +385,7 @@ impl SiteCache<'_> {
             let mut v = Vec::new();
             self.forecast
                 .sites_at(self.t0 + k as f64 * self.step, &mut v);
-            self.slots[k] = Some(v);
+            self.slots[k] = Some(split::interleaved(v));
         }
         self.slots[k].as_deref().unwrap()
     }
@@ -400,7 +400,15 @@ struct Spent {
 /// Plans a reference path with Risk-A*; with the continuous check, a reference that cannot be
 /// certified between its points is repaired (the search repeated avoiding the planning cells
 /// around the failure) or rejected ([`RiskAstarParams::continuous_check`]).
+///
+/// Runs on a rayon worker thread (moved into the global pool when called from outside one):
+/// with many radar sites each point's radar tests are split over two tasks
+/// (`planner/split.rs`), and a join from a worker costs far less than one from outside the
+/// pool. The plan is the same at any thread count.
 pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOutcome, PlanError> {
+    if rayon::current_thread_index().is_none() {
+        return rayon::scope(|_| plan_risk_astar(req, p));
+    }
     let t_start = Instant::now();
     let spent = Spent {
         t_start,
@@ -795,7 +803,7 @@ fn search(
                 _ => {
                     count_test();
                     let here = sites.at(req.start_time_s + tm);
-                    let v = det.max_metric(terrain, GridPoint3 { r, c, h_asl_m: h }, None, here);
+                    let v = split::max_metric(&det, terrain, GridPoint3 { r, c, h_asl_m: h }, here);
                     node_metric[cache] = (slot, v);
                     v
                 }
@@ -810,9 +818,9 @@ fn search(
                 count_test();
                 let sites_q = sites.at(req.start_time_s + t_rel);
                 if p.prune_fraction >= 1.0 {
-                    det.exceeds(terrain, pt, None, sites_q)
+                    split::exceeds(&det, terrain, pt, sites_q)
                 } else {
-                    det.metric_at_least(terrain, pt, None, sites_q, prune)
+                    split::metric_at_least(&det, terrain, pt, sites_q, prune)
                 }
             };
             if p.edge_radar_spacing_m > 0.0 && !escaping {
