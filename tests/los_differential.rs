@@ -1,6 +1,7 @@
 //! Differential test of the fast LOS against the reference sampled LOS (MODEL §1): zero
 //! disagreements over seeded random radar/target pairs on every real DEM and on the synthetic
-//! default, including rays placed on the visibility boundary by bisection.
+//! default, including rays placed on the visibility boundary by bisection; and the probed LOS
+//! (`Terrain::line_of_sight_probed`) with carried-over, random and neighbouring-ray probes.
 //!
 //! CI runs 20,000 pairs per terrain; the full run is
 //! `RISK_GUIDANCE_LOS_PAIRS=1000000 cargo test --release --test los_differential -- --nocapture`.
@@ -25,6 +26,7 @@ fn check(name: &str, t: &Terrain, seed: u64) {
     let (rows, cols) = (t.rows() as f64, t.cols() as f64);
     let reach = 45_000.0 / t.cell_size_m();
     let (mut visible, mut boundary, mut disagree) = (0usize, 0usize, Vec::new());
+    let (mut carried, mut probed_blocked) = (0u32, 0usize);
     for k in 0..n {
         let rr = rng.random_range(0.0..rows - 1.0);
         let rc = rng.random_range(0.0..cols - 1.0);
@@ -74,10 +76,37 @@ fn check(name: &str, t: &Terrain, seed: u64) {
         if a != b {
             disagree.push((radar, target, clearance, a, b));
         }
+        // The probed LOS: with the probe carried from the previous pair, with a random probe,
+        // and for a neighbouring target of the same radar with this ray's probe (the
+        // planner's use: nearby rays masked by the same terrain).
+        let mut random = rng.random_range(0..3000u32);
+        for probe in [&mut carried, &mut random] {
+            let p = t.line_of_sight_probed(radar, target, clearance, probe);
+            if p != a {
+                disagree.push((radar, target, clearance, a, p));
+            }
+        }
+        let near = GridPoint3 {
+            r: (tr + rng.random_range(-2.0..2.0)).clamp(0.0, rows - 1.0),
+            c: (tc + rng.random_range(-2.0..2.0)).clamp(0.0, cols - 1.0),
+            h_asl_m: h + rng.random_range(-10.0..10.0),
+        };
+        let had_probe = carried != 0;
+        let want = t.line_of_sight_reference(radar, near, clearance);
+        let got = t.line_of_sight_probed(radar, near, clearance, &mut carried);
+        probed_blocked += (had_probe && !want) as usize;
+        if got != want {
+            disagree.push((radar, near, clearance, want, got));
+        }
     }
     println!(
-        "{name}: {n} pairs, {visible} visible, {boundary} on the boundary, {} disagreements",
+        "{name}: {n} pairs, {visible} visible, {boundary} on the boundary, {probed_blocked} \
+         probed neighbours blocked, {} disagreements",
         disagree.len()
+    );
+    assert!(
+        probed_blocked > n / 20,
+        "{name}: only {probed_blocked} blocked neighbours with a probe"
     );
     assert!(
         disagree.is_empty(),

@@ -25,7 +25,7 @@ use super::flyable::{
 use super::{LayeredGrid, NodeId, ReferencePath, split};
 use crate::certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
-use crate::radar::{DetectionModel, Forecast, PointForecast, RadarSite};
+use crate::radar::{DetectionModel, Forecast, LosMemo, PointForecast, RadarSite};
 use crate::terrain::{GridPoint3, Terrain};
 
 /// Whether Risk-A* plans a reference the aircraft can fly without help (see
@@ -791,6 +791,8 @@ fn search(
     // The radar tests of the move `n → m` (states) arriving at `tm` (relative seconds): the
     // risk term, or None when the move is pruned.
     let mut radar_pruned = 0usize;
+    // One LOS memo entry per site, carried from test to test for its probe (split.rs).
+    let mut los_memo: Vec<LosMemo> = Vec::new();
     // `from`: the position of `n`'s parent (flyable search: a turn at `n` is flown as the
     // fillet arc the reference will carry, and the arc is checked instead of the corner).
     let mut radar_test =
@@ -803,7 +805,13 @@ fn search(
                 _ => {
                     count_test();
                     let here = sites.at(req.start_time_s + tm);
-                    let v = split::max_metric(&det, terrain, GridPoint3 { r, c, h_asl_m: h }, here);
+                    let v = split::max_metric(
+                        &det,
+                        terrain,
+                        GridPoint3 { r, c, h_asl_m: h },
+                        here,
+                        &mut los_memo,
+                    );
                     node_metric[cache] = (slot, v);
                     v
                 }
@@ -818,9 +826,9 @@ fn search(
                 count_test();
                 let sites_q = sites.at(req.start_time_s + t_rel);
                 if p.prune_fraction >= 1.0 {
-                    split::exceeds(&det, terrain, pt, sites_q)
+                    split::exceeds(&det, terrain, pt, sites_q, &mut los_memo)
                 } else {
-                    split::metric_at_least(&det, terrain, pt, sites_q, prune)
+                    split::metric_at_least(&det, terrain, pt, sites_q, prune, &mut los_memo)
                 }
             };
             if p.edge_radar_spacing_m > 0.0 && !escaping {

@@ -7,23 +7,30 @@
 //! of threads (with one thread `rayon::join` runs both halves in turn); only the wall time does.
 //! Below [`SPLIT_MIN_SITES`] sites one call does all (a join costs more than a few LOS rays).
 
-use crate::radar::{DetectionModel, RadarSite};
+use crate::radar::{DetectionModel, LosMemo, RadarSite};
 use crate::terrain::{GridPoint3, Terrain};
 
 /// The fewest sites for which a point's test is split over two tasks.
 pub(crate) const SPLIT_MIN_SITES: usize = 8;
 
 /// Runs `f` on the whole of `sites`, or on its two halves in parallel, combining with `join`.
+/// `memo` (resized to one entry per site, its altitudes forgotten: the point is a new one)
+/// carries each site's LOS probe from call to call ([`LosMemo::probe`]).
 fn split<T: Send>(
     sites: &[RadarSite],
-    f: impl Fn(&[RadarSite]) -> T + Sync,
+    memo: &mut Vec<LosMemo>,
+    f: impl Fn(&[RadarSite], &mut [LosMemo]) -> T + Sync,
     join: impl FnOnce(T, T) -> T,
 ) -> T {
+    memo.resize(sites.len(), LosMemo::default());
+    memo.iter_mut().for_each(LosMemo::moved);
     if sites.len() < SPLIT_MIN_SITES {
-        return f(sites);
+        return f(sites, memo);
     }
-    let (a, b) = sites.split_at(sites.len() / 2);
-    let (x, y) = rayon::join(|| f(a), || f(b));
+    let mid = sites.len() / 2;
+    let (a, b) = sites.split_at(mid);
+    let (ma, mb) = memo.split_at_mut(mid);
+    let (x, y) = rayon::join(|| f(a, ma), || f(b, mb));
     join(x, y)
 }
 
@@ -33,8 +40,14 @@ pub(crate) fn max_metric(
     terrain: &Terrain,
     pt: GridPoint3,
     sites: &[RadarSite],
+    memo: &mut Vec<LosMemo>,
 ) -> f64 {
-    split(sites, |s| det.max_metric(terrain, pt, None, s), f64::max)
+    split(
+        sites,
+        memo,
+        |s, m| det.max_metric_memo(terrain, pt, None, s, m),
+        f64::max,
+    )
 }
 
 /// [`DetectionModel::exceeds`] with the aspect unknown: the same answer.
@@ -43,8 +56,14 @@ pub(crate) fn exceeds(
     terrain: &Terrain,
     pt: GridPoint3,
     sites: &[RadarSite],
+    memo: &mut Vec<LosMemo>,
 ) -> bool {
-    split(sites, |s| det.exceeds(terrain, pt, None, s), |x, y| x || y)
+    split(
+        sites,
+        memo,
+        |s, m| det.exceeds_memo(terrain, pt, None, s, m),
+        |x, y| x || y,
+    )
 }
 
 /// [`DetectionModel::metric_at_least`] with the aspect unknown: the same answer.
@@ -54,10 +73,12 @@ pub(crate) fn metric_at_least(
     pt: GridPoint3,
     sites: &[RadarSite],
     threshold: f64,
+    memo: &mut Vec<LosMemo>,
 ) -> bool {
     split(
         sites,
-        |s| det.metric_at_least(terrain, pt, None, s, threshold),
+        memo,
+        |s, _| det.metric_at_least(terrain, pt, None, s, threshold),
         |x, y| x || y,
     )
 }
@@ -108,6 +129,8 @@ mod tests {
         let mixed = interleaved(sites.clone());
         assert_eq!(mixed.len(), sites.len());
         let (mut seen, mut hidden) = (0, 0);
+        // One memo carried over every point, as the search does: probes from other points.
+        let (mut m1, mut m2) = (Vec::new(), Vec::new());
         for i in 0..40 {
             for j in 0..40 {
                 let (r, c) = (
@@ -121,14 +144,16 @@ mod tests {
                         h_asl_m: t.elevation(r, c) + agl,
                     };
                     let whole = det.max_metric(&t, pt, None, &sites);
-                    assert_eq!(max_metric(&det, &t, pt, &sites).to_bits(), whole.to_bits());
-                    assert_eq!(max_metric(&det, &t, pt, &mixed).to_bits(), whole.to_bits());
+                    let split_whole = max_metric(&det, &t, pt, &sites, &mut m1);
+                    assert_eq!(split_whole.to_bits(), whole.to_bits());
+                    let split_mixed = max_metric(&det, &t, pt, &mixed, &mut m2);
+                    assert_eq!(split_mixed.to_bits(), whole.to_bits());
                     let ex = det.exceeds(&t, pt, None, &sites);
-                    assert_eq!(exceeds(&det, &t, pt, &mixed), ex);
+                    assert_eq!(exceeds(&det, &t, pt, &mixed, &mut m2), ex);
                     for f in [0.25, 1.0] {
                         let th = f * det.eta();
                         assert_eq!(
-                            metric_at_least(&det, &t, pt, &mixed, th),
+                            metric_at_least(&det, &t, pt, &mixed, th, &mut m1),
                             det.metric_at_least(&t, pt, None, &sites, th)
                         );
                     }

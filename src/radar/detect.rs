@@ -64,6 +64,11 @@ pub struct LosMemo {
     /// The radar's metric without LOS (`K σ / r⁴`, −∞ outside its range gate) at the
     /// horizontal position and heading of its key: it does not depend on the altitude.
     pub metric: Option<MemoMetric>,
+    /// Where the last blocked ray from this site was blocked (samples from the target; 0:
+    /// none): tested first by the next ray ([`Terrain::line_of_sight_probed`]). Any value
+    /// gives the same answers; it only saves work when nearby rays are masked by the same
+    /// terrain. Kept by [`LosMemo::moved`].
+    pub probe: u32,
 }
 
 /// A metric remembered by a [`LosMemo`], with the exact position and heading it holds for.
@@ -81,11 +86,20 @@ impl Default for LosMemo {
             visible_from: f64::INFINITY,
             blocked_to: f64::NEG_INFINITY,
             metric: None,
+            probe: 0,
         }
     }
 }
 
 impl LosMemo {
+    /// Forgets the altitudes, for calls at another horizontal position (the metric is keyed by
+    /// its exact position and stays; so does the probe, which any position may use).
+    #[inline]
+    pub fn moved(&mut self) {
+        self.visible_from = f64::INFINITY;
+        self.blocked_to = f64::NEG_INFINITY;
+    }
+
     /// The LOS answer at `uav` (its horizontal position fixed for this memo), from memory when
     /// implied, else computed and remembered.
     #[inline]
@@ -103,7 +117,7 @@ impl LosMemo {
         if h <= self.blocked_to {
             return false;
         }
-        let v = terrain.line_of_sight(site.point(), uav, clearance_m);
+        let v = terrain.line_of_sight_probed(site.point(), uav, clearance_m, &mut self.probe);
         if v {
             self.visible_from = h;
         } else {

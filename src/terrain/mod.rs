@@ -280,10 +280,50 @@ impl Terrain {
         target: GridPoint3,
         clearance_m: f64,
     ) -> bool {
+        self.fast_walk(&RaySamples::new(radar, target), clearance_m)
+            .is_none()
+    }
+
+    /// [`Terrain::line_of_sight`] that first tests one sample named by `probe`: the distance
+    /// from the target, in samples, of the sample that blocked an earlier ray (0: none). When
+    /// that sample blocks this ray too the answer is `false` at once — a blocking sample is
+    /// one the reference finds blocking (same sample, same predicate) — else the fast walk
+    /// runs. `probe` becomes the distance of this ray's blocking sample (kept when the ray is
+    /// visible). The same answer as [`Terrain::line_of_sight`] whatever `probe` holds; the
+    /// reference mode ignores the probe.
+    pub fn line_of_sight_probed(
+        &self,
+        radar: GridPoint3,
+        target: GridPoint3,
+        clearance_m: f64,
+        probe: &mut u32,
+    ) -> bool {
+        if self.los_mode == LosMode::Reference {
+            return self.line_of_sight_reference(radar, target, clearance_m);
+        }
         let samples = RaySamples::new(radar, target);
-        let RaySamples {
-            dr, dc, dh, n, inv, ..
-        } = samples;
+        let n = samples.n;
+        let back = *probe as usize;
+        if (1..=n).contains(&back) {
+            let (r, c, ray) = samples.at(n + 1 - back);
+            if self.elevation(r, c) + clearance_m >= ray {
+                return false;
+            }
+        }
+        match self.fast_walk(&samples, clearance_m) {
+            Some(i) => {
+                *probe = (n + 1 - i) as u32;
+                false
+            }
+            None => true,
+        }
+    }
+
+    /// The fast path's walk: `Some(i)` for the first sample from the target end that blocks
+    /// the ray, `None` when it is visible.
+    fn fast_walk(&self, samples: &RaySamples, clearance_m: f64) -> Option<usize> {
+        let radar = samples.radar;
+        let (dr, dc, dh, n, inv) = (samples.dr, samples.dc, samples.dh, samples.n, samples.inv);
         let at = |i: usize| samples.at(i);
         let mut i = n;
         while i >= 1 {
@@ -335,11 +375,11 @@ impl Terrain {
                 continue;
             }
             if self.elevation(r, c) + clearance_m >= ray {
-                return false;
+                return Some(i);
             }
             i -= 1;
         }
-        true
+        None
     }
 
     /// A copy of this terrain on a coarser grid: every `factor`-th sample. Used for figures.
