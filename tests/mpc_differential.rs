@@ -10,8 +10,17 @@ use risk_guidance::radar::TrackForecast;
 use risk_guidance::sim::{Scenario, lattice_tracks, radar_truth, run_trial, tracks_at};
 use risk_guidance::terrain::LosMode;
 
+/// Compares every `stride`-th update of the flight; `RISK_GUIDANCE_MPC_DIFF_STRIDE` overrides
+/// it for longer runs (1 = every update; CI keeps the default).
 fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
-    compare_with(sc, seed, stride, 0).0
+    let stride = std::env::var("RISK_GUIDANCE_MPC_DIFF_STRIDE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&v: &usize| v >= 1)
+        .unwrap_or(stride);
+    let n = compare_with(sc, seed, stride, 0).0;
+    eprintln!("stride {stride}: {n} updates compared");
+    n
 }
 
 /// Compares `(updates, fallback updates)` along the flight, with `extra` lattice radars added
