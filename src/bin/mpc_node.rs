@@ -67,6 +67,21 @@ fn on_odom(
     }
 }
 
+/// What the first update waits for: the inputs not received yet (with simulated time, `/clock`
+/// first), or the start-up wait when all have arrived.
+fn waiting_for(core: &MpcCore, clock: &NodeClock) -> String {
+    let mut missing = Vec::new();
+    if clock.now().is_none() {
+        missing.push("/clock (use_sim_time)");
+    }
+    missing.extend(core.missing_inputs());
+    if missing.is_empty() {
+        "all inputs received, first update due".into()
+    } else {
+        format!("waiting for {}", missing.join(", "))
+    }
+}
+
 async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<()> {
     let p = core.params().clone();
     let frame = p.common.frame_id.clone();
@@ -110,6 +125,7 @@ async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<(
     let mut shutdown = Shutdown::new()?;
     let mut tick = tokio::time::interval(Duration::from_millis(5));
     let started = Instant::now();
+    let mut next_wait_warn = p.startup_wait_s;
     log::info!("mpc_node ready");
     loop {
         tokio::select! {
@@ -157,15 +173,25 @@ async fn run(setup: NodeSetup, mut core: MpcCore, table: ParamTable) -> Result<(
             },
             _ = tick.tick() => {}
         }
+        let waiting = (last_status.is_none()).then(|| waiting_for(&core, &clock));
+        if let Some(w) = &waiting {
+            // Before the first update: say what is missing (a DDS match that never formed
+            // shows here as an input that never arrives), at startup_wait_s and then every 30 s.
+            let waited = started.elapsed().as_secs_f64();
+            if waited >= next_wait_warn {
+                next_wait_warn = waited + 30.0;
+                log::warn!("no update after {waited:.0} s (wall): {w}");
+            }
+        }
         if last_diag.elapsed() >= Duration::from_secs(1) {
             last_diag = Instant::now();
             let t = clock.now().unwrap_or(0.0);
-            let d = match &last_status {
-                Some(st) => diagnostics::mpc(&setup.name, st, core.input_ages(t)),
-                None => diagnostics::starting(
+            let d = match (&last_status, &waiting) {
+                (Some(st), _) => diagnostics::mpc(&setup.name, st, core.input_ages(t)),
+                (None, w) => diagnostics::starting(
                     &setup.name,
                     "guidance",
-                    "no update yet: waiting for state, path and tracks",
+                    &format!("no update yet: {}", w.as_deref().unwrap_or("")),
                 ),
             };
             send(&diag_pub, "diagnostics", diagnostics::array(t, vec![d])).await;

@@ -301,6 +301,22 @@ impl MpcCore {
         self.state.is_some() && self.reference.is_some() && self.tracks.is_some()
     }
 
+    /// The inputs not received yet, by topic: `odom` (state), `reference_path`,
+    /// `radar_tracks`; empty once [`MpcCore::ready`].
+    pub fn missing_inputs(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if self.state.is_none() {
+            v.push("odom");
+        }
+        if self.reference.is_none() {
+            v.push("reference_path");
+        }
+        if self.tracks.is_none() {
+            v.push("radar_tracks");
+        }
+        v
+    }
+
     /// Whether a reference path is held.
     pub fn has_reference(&self) -> bool {
         self.reference.is_some()

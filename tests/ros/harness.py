@@ -132,6 +132,22 @@ def undiscovered(h, names):
     return [n for n in names if h.count_publishers(MARKER_TOPIC[n]) == 0]
 
 
+# What the MPC's status says when an input has never arrived (src/ros/mpc_core.rs and
+# src/bin/mpc_node.rs), by the topic that carries it.
+MPC_MISSING = {"/clock": "/clock", "odom": "no UAV state yet", "reference_path": "no reference path yet",
+               "radar_tracks": "no radar tracks received"}
+
+
+def mpc_missing(diag):
+    """The inputs the MPC's diagnostics message says it has never received: before its first
+    update ("waiting for ..."), or in the reason of an update made without them."""
+    if not diag:
+        return []
+    waiting = diag.split("waiting for", 1)[1] if "waiting for" in diag else ""
+    return [topic for topic, said in MPC_MISSING.items()
+            if (topic in waiting) or (said in diag and said != topic)]
+
+
 def start_discovered(h, procs, names, timeout=30.0, feed=None):
     """Starts `names` and waits until the harness has discovered each node's endpoints (its
     MARKER_TOPIC publisher in the rclpy graph). A node still undiscovered after `timeout` s is
@@ -317,6 +333,34 @@ class Flight:
                     last_tracks = now
         return time.monotonic() - t0
 
+    def first_update(self, timeout=40.0):
+        """Holds t = 0 until the MPC's first command from all its inputs (its MpcStatus names
+        none missing). An MPC that, after `timeout` s, has made no update (no /clock) or updated
+        without an input the harness or the planner is publishing (odom, radar_tracks,
+        reference_path: a DDS match between two participants that never formed, as
+        start_discovered handles for the harness's own view) is restarted once, printed and
+        recorded in DISCOVERY_RETRIES; the same twice fails the case."""
+        h = self.h
+
+        def ok():
+            return bool(h.cmds) and bool(h.mstat) and not mpc_missing(h.mstat[-1].reason)
+
+        for attempt in (1, 2):
+            try:
+                self.wait_for(ok, timeout, "the MPC's first command from all its inputs", tracks_every=0.3)
+                return
+            except AssertionError as e:
+                said = h.mstat[-1].reason if h.mstat else "no MpcStatus (no update)"
+                if attempt == 2 or self.procs.external:
+                    raise AssertionError(f"{e}; the MPC's last status: {said!r}\n{self.procs.report()}") from None
+                msg = (f"the MPC made no update from all its inputs in {timeout:.0f} s (last status: "
+                       f"{said!r}); restarting mpc_node once")
+                print(f"  RETRY: {msg}", flush=True)
+                DISCOVERY_RETRIES.append(msg)
+                self.procs.stop("mpc_node")
+                h.mstat.clear()
+                self.procs.start("mpc_node")
+
     def set_rate(self, rate):
         """Changes the real-time factor from the current sim time on (no catching up)."""
         now = time.monotonic()
@@ -332,6 +376,7 @@ class Flight:
         self.first_plan_wait_s = self.wait_for(lambda: len(h.refs) > 0, 120, "the first reference path",
                                                tracks_every=0.3)
         self.first_ref_wall = time.monotonic()
+        self.first_update()
         next_track_t = 0.0
         self._wall0 = start_wall = time.monotonic()
         reached = False

@@ -39,7 +39,7 @@ from sensor_msgs.msg import NavSatFix  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 
 from harness import (LATCHED, RELIABLE, Harness, NodeProcs, Recorder, radars_of, score, secs, stamp,  # noqa: E402
-                     undiscovered)
+                     mpc_missing, undiscovered)
 from world import World  # noqa: E402
 
 ML = mavutil.mavlink
@@ -293,6 +293,20 @@ def geodesy_errors(geo, odoms, sent):
     return errs
 
 
+def mpc_diag(diags):
+    """The MPC node's last /diagnostics message (None before any)."""
+    msgs = [st.message for _, st in diags if st.name.startswith("mpc_node")]
+    return msgs[-1] if msgs else None
+
+
+def unmatched_inputs(diag, odom_flows):
+    """The inputs the MPC says it has never received although their publishers are running and
+    publishing: /clock and radar_tracks (the harness), reference_path (the planner, whose path
+    the harness received), odom (the bridge, when the harness receives its odometry)."""
+    flows = ["/clock", "radar_tracks", "reference_path"] + (["odom"] if odom_flows else [])
+    return [i for i in mpc_missing(diag) if i in flows]
+
+
 def case_flight(args, world, geo, out):
     print("== MAVLink end to end: planner + MPC + mavlink_bridge + pymavlink ArduPlane (GUIDED)", flush=True)
     rec = Recorder()
@@ -357,16 +371,27 @@ def case_flight(args, world, geo, out):
             try:
                 hold(lambda: len(h.refs) > 0 and any(s.link == BridgeStatus.LINK_UP for s in bs), 120,
                      "the first reference path and the bridge's link")
+                try:
+                    hold(lambda: len(h.cmds) > 0 and mpc_diag(diags) and not mpc_missing(mpc_diag(diags)),
+                         40.0, "the first guidance command from an MPC with all its inputs")
+                except AssertionError as e:
+                    raise AssertionError(f"{e}\nthe MPC's last diagnostics: {mpc_diag(diags)!r}") from None
                 break
             except AssertionError as e:
-                # Once, and only when the harness has not discovered every node (each one's
-                # marker publisher, harness.MARKER_TOPIC): DDS discovery on this loopback failed
-                # for a participant, which the ROS tests check elsewhere; anything else is this
-                # case's failure. The first attempt's node logs stay (*.1.log) and the retry is
-                # printed and reported.
+                # Once, and only for a DDS match that never formed on this loopback: the harness
+                # has not discovered every node (each one's marker publisher,
+                # harness.MARKER_TOPIC), or the MPC reports, before its first update, that it
+                # is still waiting for an input another participant publishes (/clock and
+                # radar_tracks: the harness; odom: the bridge, whose odometry the harness
+                # receives). Which the ROS tests check elsewhere; anything else is this case's
+                # failure. The first attempt's node logs stay (*.1.log) and the retry is printed
+                # and reported.
                 missing = undiscovered(h, ("global_planner_node", "mpc_node", "mavlink_bridge"))
-                if attempt == 2 or not missing:
+                unmatched = unmatched_inputs(mpc_diag(diags), bool(odoms))
+                if attempt == 2 or not (missing or unmatched):
                     raise
+                if unmatched:
+                    missing = [f"mpc_node's {', '.join(unmatched)} reader"]
                 print(f"  RETRY: {missing} not discovered; restarting the three nodes once. {e}", flush=True)
                 startup_retries.append(str(e))
                 procs.stop_all()
