@@ -5,7 +5,7 @@
 
 mod common;
 
-use risk_guidance::mpc::{Control, Mpc};
+use risk_guidance::mpc::{Control, Mpc, RolloutEval};
 use risk_guidance::radar::TrackForecast;
 use risk_guidance::sim::{Scenario, lattice_tracks, radar_truth, run_trial, tracks_at};
 use risk_guidance::terrain::LosMode;
@@ -174,7 +174,7 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
     let r = run_trial(&sc, 4, &|_| {}).unwrap();
     let truth = radar_truth(&sc, 4);
     let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
-    let (mut fallbacks, mut pruned, mut unsafe_left_out) = (0, 0, 0);
+    let (mut fallbacks, mut pruned, mut unsafe_left_out, mut ranked_out) = (0, 0, 0, 0);
     for extra in [7, 27] {
         let (mut fast, mut full) = (Mpc::new(sc.mpc), Mpc::new(sc.mpc));
         full.set_exhaustive_fallback(true);
@@ -200,6 +200,10 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
                 }
             }
             fallbacks += (!a.feasible) as usize;
+            if !a.feasible {
+                ranked_out +=
+                    ranked_out_after_best(fast.last_rollouts(), full.last_rollouts(), &sc, s.t_s);
+            }
             pruned += fast.last_rollouts().iter().filter(|x| x.pruned).count();
             // Left out as not terrain-safe (no violation counted, AGL bound below h_min).
             unsafe_left_out += fast
@@ -223,6 +227,61 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
         pruned > 0,
         "nothing was pruned: the cutoff is not exercised"
     );
+    eprintln!(
+        "{ranked_out} fallback rollouts not evaluated exactly (their bounds ranked them out)"
+    );
+    assert!(
+        ranked_out > 0,
+        "the fallback's rank bound left nothing out: not exercised"
+    );
+}
+
+/// The fallback's rank (the ranking `Mpc::update` documents, restated here from the exhaustive
+/// evaluation): terrain-safe first, then fewest detection violations, lowest peak M/η, fewest
+/// terrain violations, lowest cost.
+fn fallback_key(e: &RolloutEval, h_min: f64) -> (bool, usize, f64, usize, f64) {
+    (
+        e.min_agl_bound_m < h_min,
+        e.violations - e.terrain_violations,
+        e.peak_ratio,
+        e.terrain_violations,
+        e.cost.total(),
+    )
+}
+
+/// The rollouts a fallback update did not evaluate exactly (`skipped`) must rank, by their
+/// exhaustive values, strictly after the best terrain-safe rollout of the exhaustive
+/// evaluation; their counts are exact. Returns how many there were.
+fn ranked_out_after_best(
+    fast: &[RolloutEval],
+    full: &[RolloutEval],
+    sc: &Scenario,
+    t: f64,
+) -> usize {
+    let h_min = sc.limits.h_min_agl_m;
+    let best = full
+        .iter()
+        .filter(|y| y.min_agl_bound_m >= h_min)
+        .map(|y| fallback_key(y, h_min))
+        .min_by(|x, y| x.partial_cmp(y).expect("finite keys"));
+    let mut n = 0;
+    for (x, y) in fast.iter().zip(full).filter(|(x, _)| x.skipped) {
+        n += 1;
+        let best = best.expect("a rollout is skipped only when one is terrain-safe");
+        assert!(
+            fallback_key(y, h_min).partial_cmp(&best) == Some(std::cmp::Ordering::Greater),
+            "t={t}: rollout {}/{} not evaluated exactly ranks {:?}, not after the best {best:?}",
+            y.first,
+            y.second,
+            fallback_key(y, h_min)
+        );
+        assert_eq!(
+            (x.violations, x.terrain_violations, x.min_agl_bound_m),
+            (y.violations, y.terrain_violations, y.min_agl_bound_m)
+        );
+        assert!(x.peak_ratio <= y.peak_ratio && x.cost.total() <= y.cost.total());
+    }
+    n
 }
 
 /// Branch and bound against the exhaustive search (every rollout evaluated), both on the fast

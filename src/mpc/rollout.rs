@@ -113,7 +113,10 @@ pub struct RolloutEval {
     /// are partial).
     pub pruned: bool,
     /// Not evaluated (branch and bound, [`crate::mpc::MpcParams::branch_and_bound`]): a lower
-    /// bound of its cost exceeds the chosen rollout's cost, so it cannot be chosen.
+    /// bound of its cost exceeds the chosen rollout's cost, so it cannot be chosen. In a
+    /// fallback update: not evaluated exactly, because lower bounds of its peak M/η and cost
+    /// (with its exact violation counts) rank it after a rollout that was; its counts and AGL
+    /// bound are exact, its peak, margin and cost are those lower bounds.
     pub skipped: bool,
     /// Lower bound of the AGL over the evaluated path [m] (strict; `+∞` under clip).
     pub min_agl_bound_m: f64,

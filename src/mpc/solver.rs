@@ -1108,6 +1108,9 @@ impl Mpc {
                             ev.min_margin = g.min_margin;
                             ev.min_agl_bound_m = g.min_agl_bound_m;
                             ev.pruned = g.pruned;
+                            // Evaluated by the fallback's first pass (whatever a normal
+                            // update's bound left out).
+                            ev.skipped = false;
                         }
                     }
                 };
@@ -1247,16 +1250,75 @@ impl Mpc {
                 };
                 // Pass 2: exactly, the rollouts that can still be chosen.
                 segments(&mut self.first_full, Depth::Full, memo_len);
-                second(
-                    &mut self.grouped[..n_evals],
-                    &self.first_full,
-                    None,
-                    Some(&keep),
-                );
-                copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
+                // Among terrain-safe rollouts with the fewest detection violations, branch and
+                // bound over the fallback's rank: pass 1 left each kept rollout's detection
+                // and terrain violation counts and AGL bound exact, and its peak M/η and cost
+                // lower bounds (its metric is exact where it reaches the hard limit, else a
+                // lower value, 0: a lower peak, a wider margin, a lower risk term; every other
+                // cost term is exact). Kept rollouts are evaluated exactly in the order of
+                // those bounds, in batches of 8 doubling (the best one known only between
+                // batches: the same batches at any thread count), until the next one's bounds
+                // rank after the best evaluated rollout (`fallback_order`: it and every later
+                // one cannot be chosen; `skipped`).
+                let ranked = p.branch_and_bound
+                    && !self.exhaustive_fallback
+                    && self.evals[..n_evals]
+                        .iter()
+                        .zip(&keep)
+                        .any(|(e, &k)| k && safe(e));
+                let mut chosen_from = keep.clone();
+                if ranked {
+                    let lb = self.evals[..n_evals].to_vec();
+                    let mut order: Vec<usize> = (0..n_evals).filter(|&i| keep[i]).collect();
+                    order.sort_by(|&i, &j| fallback_order(&lb[i], &lb[j], h_min).then(i.cmp(&j)));
+                    let mut best: Option<usize> = None;
+                    let (mut next, mut batch) = (0, 8);
+                    let mut mask = vec![false; n_evals];
+                    let beaten = |i: usize, best: Option<usize>, evals: &[RolloutEval]| {
+                        best.is_some_and(|b| {
+                            fallback_order(&lb[i], &evals[b], h_min) == std::cmp::Ordering::Greater
+                        })
+                    };
+                    while next < order.len() && !beaten(order[next], best, &self.evals) {
+                        mask.fill(false);
+                        let (start, end) = (next, (next + batch).min(order.len()));
+                        while next < end && !beaten(order[next], best, &self.evals) {
+                            mask[order[next]] = true;
+                            next += 1;
+                        }
+                        second(
+                            &mut self.grouped[..n_evals],
+                            &self.first_full,
+                            None,
+                            Some(&mask),
+                        );
+                        copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
+                        let evals = &self.evals[..n_evals];
+                        best = order[start..next]
+                            .iter()
+                            .copied()
+                            .chain(best)
+                            .min_by(|&i, &j| {
+                                fallback_order(&evals[i], &evals[j], h_min).then(i.cmp(&j))
+                            });
+                        batch *= 2;
+                    }
+                    for &i in &order[next..] {
+                        chosen_from[i] = false;
+                        self.evals[i].skipped = true;
+                    }
+                } else {
+                    second(
+                        &mut self.grouped[..n_evals],
+                        &self.first_full,
+                        None,
+                        Some(&keep),
+                    );
+                    copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
+                }
                 let evals = &self.evals[..n_evals];
                 let mut i = (0..n_evals)
-                    .filter(|&i| keep[i])
+                    .filter(|&i| chosen_from[i])
                     .min_by(|&i, &j| fallback_order(&evals[i], &evals[j], h_min).then(i.cmp(&j)))
                     .unwrap_or(0);
                 let replay_full = replay_on.then(|| eval_replay(Depth::Full));
