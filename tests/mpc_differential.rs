@@ -68,6 +68,9 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
         let (a, b) = (fast.last_rollouts(), slow.last_rollouts());
         assert_eq!(a.len(), b.len());
         fallbacks += (!outs[0].feasible) as usize;
+        if !outs[0].feasible {
+            ranked_out_after_best(a, b, sc, s.t_s);
+        }
         let pruned = a.iter().filter(|x| x.pruned).count();
         pruned_total += pruned;
         assert!(
@@ -86,7 +89,15 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
             if outs[0].feasible {
                 assert_eq!(x.peak_ratio, y.peak_ratio);
             }
-            if !x.pruned {
+            if x.skipped && !outs[0].feasible {
+                // Ranked out by the fallback's bounds: exact terrain figures, a lower bound of
+                // the violations (checked against the exhaustive rank below).
+                assert_eq!(
+                    (x.terrain_violations, x.min_agl_bound_m),
+                    (y.terrain_violations, y.min_agl_bound_m)
+                );
+                assert!(x.violations <= y.violations);
+            } else if !x.pruned {
                 // Counted exactly in the fallback's first pass (and in normal updates, up to
                 // the first violation on both paths).
                 assert_eq!(
@@ -192,7 +203,7 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
             assert_eq!(a.predicted, b.predicted);
             for (x, y) in fast.last_rollouts().iter().zip(full.last_rollouts()) {
                 assert_eq!((x.feasible, x.reject), (y.feasible, y.reject));
-                if !x.pruned {
+                if !x.pruned && !x.skipped {
                     assert_eq!(
                         (x.violations, x.terrain_violations),
                         (y.violations, y.terrain_violations)
@@ -251,7 +262,8 @@ fn fallback_key(e: &RolloutEval, h_min: f64) -> (bool, usize, f64, usize, f64) {
 
 /// The rollouts a fallback update did not evaluate exactly (`skipped`) must rank, by their
 /// exhaustive values, strictly after the best terrain-safe rollout of the exhaustive
-/// evaluation; their counts are exact. Returns how many there were.
+/// evaluation; their terrain figures are exact, their violations, peak and cost lower bounds.
+/// Returns how many there were.
 fn ranked_out_after_best(
     fast: &[RolloutEval],
     full: &[RolloutEval],
@@ -276,10 +288,17 @@ fn ranked_out_after_best(
             fallback_key(y, h_min)
         );
         assert_eq!(
-            (x.violations, x.terrain_violations, x.min_agl_bound_m),
-            (y.violations, y.terrain_violations, y.min_agl_bound_m)
+            (x.terrain_violations, x.min_agl_bound_m),
+            (y.terrain_violations, y.min_agl_bound_m)
         );
-        assert!(x.peak_ratio <= y.peak_ratio && x.cost.total() <= y.cost.total());
+        assert!(
+            x.violations <= y.violations
+                && x.peak_ratio <= y.peak_ratio
+                && x.cost.total() <= y.cost.total(),
+            "t={t}: rollout {}/{}: its bounds exceed its exhaustive values",
+            y.first,
+            y.second
+        );
     }
     n
 }

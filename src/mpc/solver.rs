@@ -10,7 +10,7 @@ use super::rollout::{
     UpdateCtx, Vertical,
 };
 use super::stall::{StallDetector, StallParams};
-use super::{CandidateGrid, CostWeights};
+use super::{CandidateGrid, CostBreakdown, CostWeights};
 use crate::certify::{Certifier, ContinuousCheck};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState};
 use crate::planner::ReferencePath;
@@ -1108,13 +1108,17 @@ impl Mpc {
                             ev.min_margin = g.min_margin;
                             ev.min_agl_bound_m = g.min_agl_bound_m;
                             ev.pruned = g.pruned;
-                            // Evaluated by the fallback's first pass (whatever a normal
-                            // update's bound left out).
-                            ev.skipped = false;
+                            ev.skipped = g.skipped;
                         }
                     }
                 };
                 let safe = |e: &RolloutEval| e.min_agl_bound_m >= h_min;
+                // The fallback evaluates every rollout (whatever a normal update's bound left
+                // out), unless its own bounds skip it below.
+                for g in &mut self.grouped[..n_evals] {
+                    g.skipped = false;
+                }
+                let mut terrain_bounds: Vec<(f64, usize, CostBreakdown)> = Vec::new();
                 let det = |e: &RolloutEval| e.violations - e.terrain_violations;
                 // Terrain safety first, from radar-free propagation of every check
                 // (`Depth::Terrain`: the same path and AGL bound as the full evaluation, no
@@ -1125,15 +1129,17 @@ impl Mpc {
                 } else {
                     segments(&mut self.first_geo, Depth::Terrain, 0);
                     let fg = &self.first_geo;
-                    // (not terrain-safe, terrain-safe, AGL bound), in group order.
-                    let mut verdict = vec![(false, false, f64::INFINITY); n_evals];
+                    // (not terrain-safe, terrain-safe, AGL bound, terrain violations, cost at
+                    // M = 0), in group order.
+                    let mut verdict =
+                        vec![(false, false, f64::INFINITY, 0, CostBreakdown::default()); n_evals];
                     for_each_member(&mut verdict, group, 0, true, |gidx, m, v, _memo, track| {
                         let (a, b) = member(gidx, m);
                         let fa = &fg[a];
                         // The bound only falls along the path: a first segment below h_min
                         // decides its rollouts.
-                        let bound = if fa.min_agl_bound_m < h_min {
-                            fa.min_agl_bound_m
+                        let (bound, tv, cost) = if fa.min_agl_bound_m < h_min {
+                            (fa.min_agl_bound_m, 0, CostBreakdown::default())
                         } else {
                             let sb = ctx.propagate_after(
                                 fa,
@@ -1145,16 +1151,22 @@ impl Mpc {
                                     ..PropagateIo::default()
                                 },
                             );
-                            fa.min_agl_bound_m.min(sb.min_agl_bound_m)
+                            (
+                                fa.min_agl_bound_m.min(sb.min_agl_bound_m),
+                                fa.terrain_violations + sb.terrain_violations,
+                                fa.cost.add(&sb.cost),
+                            )
                         };
-                        *v = (bound < h_min, bound >= h_min, bound);
+                        *v = (bound < h_min, bound >= h_min, bound, tv, cost);
                     });
                     verdict.iter().any(|v| v.1).then(|| {
                         let mut allowed = vec![true; n_evals];
+                        terrain_bounds.resize(n_evals, (0.0, 0, CostBreakdown::default()));
                         for gidx in 0..n_evals / group {
                             for m in 0..group {
                                 let (a, b) = member(gidx, m);
-                                let (not_safe, _, bound) = verdict[gidx * group + m];
+                                let (not_safe, _, bound, tv, cost) = verdict[gidx * group + m];
+                                terrain_bounds[a * np + b] = (bound, tv, cost);
                                 if not_safe {
                                     allowed[a * np + b] = false;
                                     self.grouped[gidx * group + m] = RolloutEval {
@@ -1170,13 +1182,75 @@ impl Mpc {
                         allowed
                     })
                 };
-                let allowed = allowed.as_deref();
                 // Pass 1. The cutoff: the detection violations of a pilot, the rollout that
                 // repeats the terrain-safe first segment with the fewest (lowest index on a
                 // tie), when it is terrain-safe; no rollout with more can be chosen.
                 segments(&mut self.first_full, Depth::Count(usize::MAX), memo_len);
                 let ff = &self.first_full;
                 let seg_det = |x: &SegOut| x.violations - x.terrain_violations;
+                // Before any radar is counted, the fallback's rank bounded: each terrain-safe
+                // rollout's terrain violations, AGL bound and cost at M = 0 are exact or lower
+                // bounds from the terrain pass, its first segment's detection count and peak
+                // lower bounds of its own. One rollout, the best by those bounds, is evaluated
+                // exactly; a rollout whose bounds rank after it (`fallback_order`) cannot be
+                // chosen and is not counted (`skipped`).
+                let mut allowed = allowed;
+                if let Some(ok) = allowed.as_mut().filter(|_| p.branch_and_bound) {
+                    let tb = &terrain_bounds;
+                    let lb = |i: usize| {
+                        let a = i / np;
+                        let (bound, tv, cost) = tb[i];
+                        RolloutEval {
+                            first: a,
+                            second: i % np,
+                            min_agl_bound_m: bound,
+                            terrain_violations: tv,
+                            violations: tv + seg_det(&ff[a]),
+                            peak_ratio: ff[a].peak_ratio,
+                            cost,
+                            skipped: true,
+                            ..RolloutEval::empty()
+                        }
+                    };
+                    let pilot = (0..n_evals)
+                        .filter(|&i| ok[i])
+                        .min_by(|&i, &j| fallback_order(&lb(i), &lb(j), h_min).then(i.cmp(&j)));
+                    if let Some(i) = pilot {
+                        let fa = ctx.propagate(
+                            &state,
+                            0,
+                            p.n1,
+                            controls[i / np],
+                            u_prev,
+                            false,
+                            Depth::Full,
+                            PropagateIo::default(),
+                        );
+                        let sb = ctx.propagate_after(
+                            &fa,
+                            (p.n1, p.n2),
+                            controls[i % np],
+                            Depth::Full,
+                            PropagateIo::default(),
+                        );
+                        let mut key = RolloutEval::empty();
+                        key.join(&fa, &sb);
+                        for gidx in 0..n_evals / group {
+                            for m in 0..group {
+                                let (a, b) = member(gidx, m);
+                                let j = a * np + b;
+                                if ok[j]
+                                    && fallback_order(&lb(j), &key, h_min)
+                                        == std::cmp::Ordering::Greater
+                                {
+                                    ok[j] = false;
+                                    self.grouped[gidx * group + m] = lb(j);
+                                }
+                            }
+                        }
+                    }
+                }
+                let allowed = allowed.as_deref();
                 let pilot = (0..ff.len())
                     .filter(|&a| ff[a].min_agl_bound_m >= h_min)
                     .min_by_key(|&a| (seg_det(&ff[a]), a));
@@ -1235,11 +1309,12 @@ impl Mpc {
                 let evals = &self.evals[..n_evals];
                 let keep: Vec<bool> = if self.exhaustive_fallback {
                     vec![true; n_evals]
-                } else if evals.iter().any(|e| safe(e) && !e.pruned) {
-                    let fewest = evals.iter().filter(|e| safe(e) && !e.pruned).map(det).min();
+                } else if evals.iter().any(|e| safe(e) && !e.pruned && !e.skipped) {
+                    let counted = |e: &RolloutEval| safe(e) && !e.pruned && !e.skipped;
+                    let fewest = evals.iter().filter(|e| counted(e)).map(det).min();
                     evals
                         .iter()
-                        .map(|e| safe(e) && !e.pruned && Some(det(e)) == fewest)
+                        .map(|e| counted(e) && Some(det(e)) == fewest)
                         .collect()
                 } else {
                     let best = evals
