@@ -98,14 +98,19 @@ fn bigtujunga_strict_flights_keep_the_floor() {
 
 /// Soak seed 1015 on Big Tujunga (session 16): from t = 108 s the MPC finds no feasible
 /// rollout (a radar moves across the reference) and the schedule-lag replan comes only at
-/// 165 s; the aircraft is seen at 123.5 s. Replanning at every infeasible update avoids it.
-/// (Not every such trial: seed 1226 is still seen for 1.9 s with it, 9.2 s without;
-/// `docs/RESULTS.md`, session 17.)
+/// 165 s; the aircraft is seen at 123.5 s. Replanning at every infeasible update
+/// (`sim.replan_on_fallback_s` = 3 s) avoids it. Not every such trial: seed 1226 is still
+/// seen for 1.9 s with it, 9.2 s without, and seeds 13, 26 and 49 of the 50-trial suite are
+/// seen only with it — why it is off by default (`docs/RESULTS.md`, sessions 17 and 19).
 #[test]
 fn bigtujunga_a_replan_at_the_first_infeasible_update_escapes_detection() {
     let Some(dir) = common::dem_dir() else { return };
     let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
-    assert_eq!(sc.sim.replan_on_fallback_s, 3.0, "the default");
+    assert_eq!(
+        sc.sim.replan_on_fallback_s, 0.0,
+        "off by default (session 19)"
+    );
+    sc.sim.replan_on_fallback_s = 3.0;
     let with = run_trial(&sc, 1015, &|_| {}).unwrap();
     sc.sim.replan_on_fallback_s = 0.0;
     let without = run_trial(&sc, 1015, &|_| {}).unwrap();

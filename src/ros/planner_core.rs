@@ -30,7 +30,7 @@ pub struct PlannerNodeParams {
     pub replan_lag_s: f64,
     /// Replan when the MPC reports an update without a feasible rollout (`MpcStatus.mode`
     /// `MODE_FALLBACK`): the reference leads where a radar will see the aircraft. At most once
-    /// per this interval [s]; 0 = never.
+    /// per this interval [s]; 0 = never (the default, as `sim.replan_on_fallback_s`).
     pub replan_on_fallback_s: f64,
     /// Goal height above ground [m] (the goal pose's z is ignored).
     pub goal_agl_m: f64,
@@ -94,7 +94,7 @@ impl PlannerNodeParams {
             replan_deviation_m: p.in_range("replan_deviation_m", 1000.0, 0.0, 1e6)?,
             replan_min_interval_s: p.in_range("replan_min_interval_s", 1.0, 0.0, 3600.0)?,
             replan_lag_s: p.in_range("replan_lag_s", 30.0, 0.0, 1e6)?,
-            replan_on_fallback_s: p.in_range("replan_on_fallback_s", 3.0, 0.0, 1e6)?,
+            replan_on_fallback_s: p.in_range("replan_on_fallback_s", 0.0, 0.0, 1e6)?,
             goal_agl_m: p.positive_at_most("goal_agl_m", 80.0, 10_000.0)?,
             state_timeout_s: p.positive_at_most("state_timeout_s", 5.0, 3600.0)?,
             tracks: read_gate(p)?,
@@ -595,7 +595,8 @@ mod tests {
     fn replans_once_per_interval_when_the_mpc_finds_no_feasible_rollout() {
         use crate::ros::GuidanceCommand as G;
         let (mut c, m) = core();
-        assert_eq!(c.params().replan_on_fallback_s, 3.0);
+        assert_eq!(c.params().replan_on_fallback_s, 0.0, "off by default");
+        c.params.replan_on_fallback_s = 3.0;
         c.on_tracks(Vec::new());
         c.on_goal(m.goal);
         c.on_state(m.start, 0.0);

@@ -227,7 +227,9 @@ pub struct SimParams {
     /// reference leads where a radar will see the aircraft, and the planner, searching the
     /// radars' predicted motion from here, may find a way the MPC's horizon cannot. The update
     /// is then solved again on the new reference. At most one such replan per this many
-    /// seconds; 0 = never.
+    /// seconds; 0 = never (the default since session 19: on Big Tujunga's 50 trials the
+    /// references changing at every infeasible update led the aircraft into view more often
+    /// than they led it out, 47/50 against 49/50; `docs/RESULTS.md`).
     pub replan_on_fallback_s: f64,
     /// D* Lite-MPC's threat-zone penalty: an edge into or out of a node some radar would
     /// detect from where it is now (σ_max, MODEL §8) costs `1 + p/2` (both ends: `1 + p`) times
@@ -250,7 +252,7 @@ impl Default for SimParams {
             on_infeasible: OnInfeasible::Fallback,
             replan_deviation_m: 1000.0,
             replan_lag_s: 30.0,
-            replan_on_fallback_s: 3.0,
+            replan_on_fallback_s: 0.0,
             dstar_threat_penalty: 10.0,
             heatmap_agl_m: 80.0,
             intel: None,
