@@ -1341,7 +1341,6 @@ impl Mpc {
                         .iter()
                         .zip(&keep)
                         .any(|(e, &k)| k && safe(e));
-                let mut chosen_from = keep.clone();
                 if ranked {
                     let lb = self.evals[..n_evals].to_vec();
                     let mut order: Vec<usize> = (0..n_evals).filter(|&i| keep[i]).collect();
@@ -1379,7 +1378,6 @@ impl Mpc {
                         batch *= 2;
                     }
                     for &i in &order[next..] {
-                        chosen_from[i] = false;
                         self.evals[i].skipped = true;
                     }
                 } else {
@@ -1393,7 +1391,8 @@ impl Mpc {
                 }
                 let evals = &self.evals[..n_evals];
                 let mut i = (0..n_evals)
-                    .filter(|&i| chosen_from[i])
+                    // Kept and evaluated exactly (every `skipped` flag is this fallback's own).
+                    .filter(|&i| keep[i] && !evals[i].skipped)
                     .min_by(|&i, &j| fallback_order(&evals[i], &evals[j], h_min).then(i.cmp(&j)))
                     .unwrap_or(0);
                 let replay_full = replay_on.then(|| eval_replay(Depth::Full));
