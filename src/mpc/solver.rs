@@ -423,6 +423,8 @@ pub struct Mpc {
     last_replayed: bool,
     /// Evaluate every rollout exactly in a fallback (for reports), not only those that can win.
     exhaustive_fallback: bool,
+    /// The fallback's per-group LOS memos and terrain tracks.
+    fallback_ws: GroupWorkspace,
 }
 
 impl Mpc {
@@ -452,6 +454,7 @@ impl Mpc {
             replay: Vec::with_capacity(steps),
             last_replayed: false,
             exhaustive_fallback: false,
+            fallback_ws: GroupWorkspace::default(),
         }
     }
 
@@ -698,19 +701,23 @@ impl Mpc {
         let (n_omega, n_vz) = (n_h, grid.n_vz);
         // Every first segment into `out`: stopping at the first violation, or (`full`) every
         // check evaluated with a LOS memo of `memo_len` entries (the fallback ranking).
+        let segments_of =
+            |out: &mut Vec<SegOut>, depth: Depth, memo_len: usize, need: Option<&[bool]>| {
+                first_segments(
+                    out,
+                    &ctx,
+                    &state,
+                    controls,
+                    n_vz,
+                    (p.n1, u_prev),
+                    depth,
+                    memo_len,
+                    p.share_los,
+                    need,
+                )
+            };
         let segments = |out: &mut Vec<SegOut>, depth: Depth, memo_len: usize| {
-            first_segments(
-                out,
-                &ctx,
-                &state,
-                controls,
-                n_vz,
-                p.n1,
-                u_prev,
-                depth,
-                memo_len,
-                p.share_los,
-            )
+            segments_of(out, depth, memo_len, None)
         };
         segments(&mut self.first, Depth::FirstViolation, 0);
         let first = &self.first;
@@ -732,12 +739,14 @@ impl Mpc {
         let each_rollout = |grouped: &mut [RolloutEval],
                             first: &[SegOut],
                             mask: Option<&[bool]>,
+                            kept: Option<&mut GroupWorkspace>,
                             eval: &RolloutFn<'_>| {
             for_each_member(
                 grouped,
                 group,
                 memo_len,
                 p.share_los,
+                kept,
                 |gidx, m, ev, memo, track| {
                     if mask.is_some_and(|k| !k[gidx]) {
                         return;
@@ -780,7 +789,7 @@ impl Mpc {
         };
         // Groups evaluated (`mask`) from their first segments, results in group order.
         let evaluate_groups = |grouped: &mut [RolloutEval], mask: Option<&[bool]>| {
-            each_rollout(grouped, first, mask, &normal)
+            each_rollout(grouped, first, mask, None, &normal)
         };
         let n_groups = n_evals / group;
         // Branch and bound: groups not evaluated (in bound order).
@@ -794,6 +803,7 @@ impl Mpc {
                 group,
                 0,
                 true,
+                None,
                 |gidx, m, lb, _memo, track| {
                     let (a, b) = member(gidx, m);
                     let fa = &fg[a];
@@ -1059,41 +1069,49 @@ impl Mpc {
                 // detection violations, or if none is terrain-safe the ones with the highest
                 // clearance bound. Every other rollout ranks below one of these on a key the
                 // first pass computed exactly. `exhaustive_fallback` evaluates all exactly.
-                // Second segments of every rollout (`keep`: only those) after the first
-                // segments `first_full`; in the counting pass (`cutoff`: Some) a rollout stops
-                // once its detection violations exceed the cutoff.
+                // Second segments of the rollouts `keep` marks (every one: None) after the first
+                // segments `first_full`, in the fallback's per-group workspace `kept`; in the
+                // counting pass (`cutoff`: Some) a rollout stops once its detection violations
+                // exceed the cutoff.
                 let second = |grouped: &mut [RolloutEval],
                               first_full: &[SegOut],
                               cutoff: Option<usize>,
-                              keep: Option<&[bool]>| {
-                    each_rollout(grouped, first_full, None, &|a, b, fa, ev, memo, track| {
-                        if keep.is_some_and(|k| !k[a * np + b]) {
-                            return;
-                        }
-                        let depth = match cutoff {
-                            None => Depth::Full,
-                            Some(cut) => {
-                                let first_det = fa.violations - fa.terrain_violations;
-                                if first_det > cut {
-                                    let stop = SegOut {
-                                        pruned: true,
-                                        ..SegOut::placeholder(&fa.end)
-                                    };
-                                    ev.join(fa, &stop);
-                                    return;
-                                }
-                                Depth::Count(cut - first_det)
+                              keep: Option<&[bool]>,
+                              kept: &mut GroupWorkspace| {
+                    each_rollout(
+                        grouped,
+                        first_full,
+                        None,
+                        Some(kept),
+                        &|a, b, fa, ev, memo, track| {
+                            if keep.is_some_and(|k| !k[a * np + b]) {
+                                return;
                             }
-                        };
-                        let sb = ctx.propagate_after(
-                            fa,
-                            (p.n1, p.n2),
-                            controls[b],
-                            depth,
-                            shared(memo, track),
-                        );
-                        ev.join(fa, &sb);
-                    });
+                            let depth = match cutoff {
+                                None => Depth::Full,
+                                Some(cut) => {
+                                    let first_det = fa.violations - fa.terrain_violations;
+                                    if first_det > cut {
+                                        let stop = SegOut {
+                                            pruned: true,
+                                            ..SegOut::placeholder(&fa.end)
+                                        };
+                                        ev.join(fa, &stop);
+                                        return;
+                                    }
+                                    Depth::Count(cut - first_det)
+                                }
+                            };
+                            let sb = ctx.propagate_after(
+                                fa,
+                                (p.n1, p.n2),
+                                controls[b],
+                                depth,
+                                shared(memo, track),
+                            );
+                            ev.join(fa, &sb);
+                        },
+                    );
                 };
                 let copy_back = |grouped: &[RolloutEval], evals: &mut [RolloutEval]| {
                     for gidx in 0..n_evals / group {
@@ -1112,12 +1130,20 @@ impl Mpc {
                         }
                     }
                 };
+                // Position of rollout `i` (candidate order) in group order.
+                let slot = |i: usize| {
+                    let (a, b) = (i / np, i % np);
+                    let (ia, va, ib, vb) = (a / n_vz, a % n_vz, b / n_vz, b % n_vz);
+                    (ia * n_omega + ib) * group + va * n_vz + vb
+                };
                 let safe = |e: &RolloutEval| e.min_agl_bound_m >= h_min;
                 // The fallback evaluates every rollout (whatever a normal update's bound left
                 // out), unless its own bounds skip it below.
                 for g in &mut self.grouped[..n_evals] {
                     g.skipped = false;
                 }
+                // Each group's LOS memo and terrain track, kept through every pass below.
+                self.fallback_ws.reset(n_groups, memo_len);
                 let mut terrain_bounds: Vec<(f64, usize, CostBreakdown)> = Vec::new();
                 let det = |e: &RolloutEval| e.violations - e.terrain_violations;
                 // Terrain safety first, from radar-free propagation of every check
@@ -1133,32 +1159,39 @@ impl Mpc {
                     // M = 0), in group order.
                     let mut verdict =
                         vec![(false, false, f64::INFINITY, 0, CostBreakdown::default()); n_evals];
-                    for_each_member(&mut verdict, group, 0, true, |gidx, m, v, _memo, track| {
-                        let (a, b) = member(gidx, m);
-                        let fa = &fg[a];
-                        // The bound only falls along the path: a first segment below h_min
-                        // decides its rollouts.
-                        let (bound, tv, cost) = if fa.min_agl_bound_m < h_min {
-                            (fa.min_agl_bound_m, 0, CostBreakdown::default())
-                        } else {
-                            let sb = ctx.propagate_after(
-                                fa,
-                                (p.n1, p.n2),
-                                controls[b],
-                                Depth::Terrain,
-                                PropagateIo {
-                                    track: Some(track),
-                                    ..PropagateIo::default()
-                                },
-                            );
-                            (
-                                fa.min_agl_bound_m.min(sb.min_agl_bound_m),
-                                fa.terrain_violations + sb.terrain_violations,
-                                fa.cost.add(&sb.cost),
-                            )
-                        };
-                        *v = (bound < h_min, bound >= h_min, bound, tv, cost);
-                    });
+                    for_each_member(
+                        &mut verdict,
+                        group,
+                        0,
+                        true,
+                        Some(&mut self.fallback_ws),
+                        |gidx, m, v, _memo, track| {
+                            let (a, b) = member(gidx, m);
+                            let fa = &fg[a];
+                            // The bound only falls along the path: a first segment below h_min
+                            // decides its rollouts.
+                            let (bound, tv, cost) = if fa.min_agl_bound_m < h_min {
+                                (fa.min_agl_bound_m, 0, CostBreakdown::default())
+                            } else {
+                                let sb = ctx.propagate_after(
+                                    fa,
+                                    (p.n1, p.n2),
+                                    controls[b],
+                                    Depth::Terrain,
+                                    PropagateIo {
+                                        track: Some(track),
+                                        ..PropagateIo::default()
+                                    },
+                                );
+                                (
+                                    fa.min_agl_bound_m.min(sb.min_agl_bound_m),
+                                    fa.terrain_violations + sb.terrain_violations,
+                                    fa.cost.add(&sb.cost),
+                                )
+                            };
+                            *v = (bound < h_min, bound >= h_min, bound, tv, cost);
+                        },
+                    );
                     verdict.iter().any(|v| v.1).then(|| {
                         let mut allowed = vec![true; n_evals];
                         terrain_bounds.resize(n_evals, (0.0, 0, CostBreakdown::default()));
@@ -1182,36 +1215,36 @@ impl Mpc {
                         allowed
                     })
                 };
-                // Pass 1. The cutoff: the detection violations of a pilot, the rollout that
-                // repeats the terrain-safe first segment with the fewest (lowest index on a
-                // tie), when it is terrain-safe; no rollout with more can be chosen.
+                // Pass 1: every first segment counted exactly.
                 segments(&mut self.first_full, Depth::Count(usize::MAX), memo_len);
                 let ff = &self.first_full;
                 let seg_det = |x: &SegOut| x.violations - x.terrain_violations;
-                // Before any radar is counted, the fallback's rank bounded: each terrain-safe
-                // rollout's terrain violations, AGL bound and cost at M = 0 are exact or lower
-                // bounds from the terrain pass, its first segment's detection count and peak
-                // lower bounds of its own. One rollout, the best by those bounds, is evaluated
-                // exactly; a rollout whose bounds rank after it (`fallback_order`) cannot be
-                // chosen and is not counted (`skipped`).
+                // Before any second segment is counted, the fallback's rank bounded: each
+                // terrain-safe rollout's terrain violations, AGL bound and cost at M = 0 are
+                // exact or lower bounds from the terrain pass, its first segment's detection
+                // count (exact) and peak lower bounds of its own. One rollout, the best by
+                // those bounds, is evaluated exactly; a rollout whose bounds rank after it
+                // (`fallback_order`) cannot be chosen and is not counted (`skipped`). Its
+                // detection count is the counting pass's first cutoff.
+                let tb = &terrain_bounds;
+                let lb = |i: usize| {
+                    let a = i / np;
+                    let (bound, tv, cost) = tb[i];
+                    RolloutEval {
+                        first: a,
+                        second: i % np,
+                        min_agl_bound_m: bound,
+                        terrain_violations: tv,
+                        violations: tv + seg_det(&ff[a]),
+                        peak_ratio: ff[a].peak_ratio,
+                        cost,
+                        skipped: true,
+                        ..RolloutEval::empty()
+                    }
+                };
                 let mut allowed = allowed;
+                let mut cutoff = usize::MAX;
                 if let Some(ok) = allowed.as_mut().filter(|_| p.branch_and_bound) {
-                    let tb = &terrain_bounds;
-                    let lb = |i: usize| {
-                        let a = i / np;
-                        let (bound, tv, cost) = tb[i];
-                        RolloutEval {
-                            first: a,
-                            second: i % np,
-                            min_agl_bound_m: bound,
-                            terrain_violations: tv,
-                            violations: tv + seg_det(&ff[a]),
-                            peak_ratio: ff[a].peak_ratio,
-                            cost,
-                            skipped: true,
-                            ..RolloutEval::empty()
-                        }
-                    };
                     let pilot = (0..n_evals)
                         .filter(|&i| ok[i])
                         .min_by(|&i, &j| fallback_order(&lb(i), &lb(j), h_min).then(i.cmp(&j)));
@@ -1235,76 +1268,65 @@ impl Mpc {
                         );
                         let mut key = RolloutEval::empty();
                         key.join(&fa, &sb);
-                        for gidx in 0..n_evals / group {
-                            for m in 0..group {
-                                let (a, b) = member(gidx, m);
-                                let j = a * np + b;
-                                if ok[j]
-                                    && fallback_order(&lb(j), &key, h_min)
-                                        == std::cmp::Ordering::Greater
-                                {
-                                    ok[j] = false;
-                                    self.grouped[gidx * group + m] = lb(j);
-                                }
+                        if safe(&key) {
+                            cutoff = det(&key);
+                        }
+                        for j in 0..n_evals {
+                            if ok[j]
+                                && fallback_order(&lb(j), &key, h_min)
+                                    == std::cmp::Ordering::Greater
+                            {
+                                ok[j] = false;
+                                self.grouped[slot(j)] = lb(j);
                             }
                         }
                     }
                 }
                 let allowed = allowed.as_deref();
-                let pilot = (0..ff.len())
-                    .filter(|&a| ff[a].min_agl_bound_m >= h_min)
-                    .min_by_key(|&a| (seg_det(&ff[a]), a));
-                let cutoff = match pilot {
-                    Some(a) if !self.exhaustive_fallback => {
-                        let sb = ctx.propagate_after(
-                            &ff[a],
-                            (p.n1, p.n2),
-                            controls[a],
-                            Depth::Count(usize::MAX),
-                            PropagateIo::default(),
-                        );
-                        if ff[a].min_agl_bound_m.min(sb.min_agl_bound_m) >= h_min {
-                            seg_det(&ff[a]) + seg_det(&sb)
-                        } else {
-                            usize::MAX
-                        }
-                    }
-                    _ => usize::MAX,
-                };
-                // A tighter cutoff (or a first one when the pilot is not terrain-safe) from the
-                // rollouts after the PILOTS terrain-safe first segments with the fewest
-                // violations (every second segment of each), counted with the pilot's cutoff:
-                // the fewest violations of a terrain-safe one there.
-                let cutoff = if self.exhaustive_fallback {
-                    cutoff
+                // The counting pass, in batches (64 rollouts, doubling) in the order of those
+                // bounds (without them, of the first segment's detection count), the cutoff the
+                // fewest detection violations of a terrain-safe rollout counted so far: no
+                // rollout with more can be chosen, and a rollout stops counting once it has
+                // more. The cutoff changes only between batches, so the same rollouts are
+                // pruned at any thread count. The exhaustive fallback counts every rollout
+                // without a cutoff.
+                let mut order: Vec<usize> = (0..n_evals)
+                    .filter(|&i| allowed.is_none_or(|ok| ok[i]))
+                    .collect();
+                if tb.is_empty() {
+                    order.sort_by_key(|&i| (seg_det(&ff[i / np]), i));
                 } else {
-                    const PILOTS: usize = 3;
-                    let mut firsts: Vec<usize> = (0..ff.len())
-                        .filter(|&a| ff[a].min_agl_bound_m >= h_min)
-                        .collect();
-                    firsts.sort_by_key(|&a| (seg_det(&ff[a]), a));
-                    firsts.truncate(PILOTS);
-                    let mut mask = vec![false; n_evals];
-                    for &a in &firsts {
-                        mask[a * np..(a + 1) * np].fill(true);
+                    order.sort_by(|&i, &j| fallback_order(&lb(i), &lb(j), h_min).then(i.cmp(&j)));
+                }
+                let dynamic = !self.exhaustive_fallback;
+                let (mut next, mut batch) = (0, 64);
+                let mut mask = vec![false; n_evals];
+                while next < order.len() {
+                    let end = if dynamic {
+                        (next + batch).min(order.len())
+                    } else {
+                        order.len()
+                    };
+                    mask.fill(false);
+                    for &i in &order[next..end] {
+                        mask[i] = true;
                     }
-                    if let Some(ok) = allowed {
-                        mask.iter_mut().zip(ok).for_each(|(x, &y)| *x &= y);
-                    }
-                    second(&mut self.grouped[..n_evals], ff, Some(cutoff), Some(&mask));
-                    let mut tight = cutoff;
-                    for gidx in 0..n_evals / group {
-                        for m in 0..group {
-                            let (a, b) = member(gidx, m);
-                            let g = &self.grouped[gidx * group + m];
-                            if mask[a * np + b] && !g.pruned && safe(g) {
-                                tight = tight.min(det(g));
-                            }
+                    second(
+                        &mut self.grouped[..n_evals],
+                        ff,
+                        Some(cutoff),
+                        Some(&mask),
+                        &mut self.fallback_ws,
+                    );
+                    for &i in &order[next..end] {
+                        let g = &self.grouped[slot(i)];
+                        if !g.pruned && safe(g) {
+                            cutoff = cutoff.min(det(g));
                         }
                     }
-                    tight
-                };
-                second(&mut self.grouped[..n_evals], ff, Some(cutoff), allowed);
+                    next = end;
+                    batch *= 2;
+                }
                 copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
                 let evals = &self.evals[..n_evals];
                 let keep: Vec<bool> = if self.exhaustive_fallback {
@@ -1323,8 +1345,13 @@ impl Mpc {
                         .fold(f64::NEG_INFINITY, f64::max);
                     evals.iter().map(|e| e.min_agl_bound_m == best).collect()
                 };
-                // Pass 2: exactly, the rollouts that can still be chosen.
-                segments(&mut self.first_full, Depth::Full, memo_len);
+                // Pass 2: exactly, the rollouts that can still be chosen, from their first
+                // segments evaluated exactly (only those that start a kept rollout).
+                let mut starts = vec![false; np];
+                for (i, &k) in keep.iter().enumerate() {
+                    starts[i / np] |= k;
+                }
+                segments_of(&mut self.first_full, Depth::Full, memo_len, Some(&starts));
                 // Among terrain-safe rollouts with the fewest detection violations, branch and
                 // bound over the fallback's rank: pass 1 left each kept rollout's detection
                 // and terrain violation counts and AGL bound exact, and its peak M/η and cost
@@ -1365,6 +1392,7 @@ impl Mpc {
                             &self.first_full,
                             None,
                             Some(&mask),
+                            &mut self.fallback_ws,
                         );
                         copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
                         let evals = &self.evals[..n_evals];
@@ -1386,6 +1414,7 @@ impl Mpc {
                         &self.first_full,
                         None,
                         Some(&keep),
+                        &mut self.fallback_ws,
                     );
                     copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
                 }
@@ -1521,8 +1550,8 @@ fn fallback_order(x: &RolloutEval, y: &RolloutEval, h_min: f64) -> std::cmp::Ord
 }
 
 /// Evaluates every first segment into `out` (one per control pair), in groups of one horizontal
-/// law (`n_vz` pairs that fly the same track and share its LOS memo and terrain bounds); `full`
-/// evaluates every check (the fallback), else stops at the first violation.
+/// law (`n_vz` pairs that fly the same track and share its LOS memo and terrain bounds), as deep
+/// as `depth` says; with `need`, only the segments it marks (the others are placeholders).
 #[allow(clippy::too_many_arguments)]
 fn first_segments(
     out: &mut Vec<SegOut>,
@@ -1530,36 +1559,68 @@ fn first_segments(
     state: &UavState,
     controls: &[(Horizontal, Vertical)],
     n_vz: usize,
-    n1: usize,
-    u_prev: (f64, f64),
+    (n1, u_prev): (usize, (f64, f64)),
     depth: Depth,
     memo_len: usize,
     share: bool,
+    need: Option<&[bool]>,
 ) {
     out.clear();
     out.resize(controls.len(), SegOut::placeholder(state));
-    for_each_member(out, n_vz, memo_len, share, |ia, m, seg, memo, track| {
-        *seg = ctx.propagate(
-            state,
-            0,
-            n1,
-            controls[ia * n_vz + m],
-            u_prev,
-            false,
-            depth,
-            PropagateIo {
-                memo: (depth != Depth::FirstViolation).then_some(memo),
-                track: Some(track),
-                ..PropagateIo::default()
-            },
-        );
-    });
+    for_each_member(
+        out,
+        n_vz,
+        memo_len,
+        share,
+        None,
+        |ia, m, seg, memo, track| {
+            if need.is_some_and(|n| !n[ia * n_vz + m]) {
+                return;
+            }
+            *seg = ctx.propagate(
+                state,
+                0,
+                n1,
+                controls[ia * n_vz + m],
+                u_prev,
+                false,
+                depth,
+                PropagateIo {
+                    memo: (depth != Depth::FirstViolation).then_some(memo),
+                    track: Some(track),
+                    ..PropagateIo::default()
+                },
+            );
+        },
+    );
 }
 
 /// Per-thread scratch of [`for_each_member`]: a LOS memo and the terrain bounds of a track.
 type Scratch = (Vec<LosMemo>, TerrainTrack);
 
-/// Runs `eval(group, member, item, memo, track)` for every item of `items` in groups of
+/// Per-group workspaces kept across the calls of one update's fallback (its passes and
+/// batches): each group's LOS memo (`memo_len` entries) and the terrain bounds of its
+/// horizontal track. What they hold is exact for that group's track whichever pass filled it
+/// (LOS answers are monotone in altitude whatever the depth of the call that found them), so
+/// keeping them changes no answer, only the work.
+#[derive(Debug, Clone, Default)]
+struct GroupWorkspace {
+    memo: Vec<LosMemo>,
+    memo_len: usize,
+    tracks: Vec<TerrainTrack>,
+}
+
+impl GroupWorkspace {
+    /// Forgets everything: `n_groups` groups of `memo_len` memo entries each.
+    fn reset(&mut self, n_groups: usize, memo_len: usize) {
+        self.memo.clear();
+        self.memo.resize(n_groups * memo_len, LosMemo::default());
+        self.memo_len = memo_len;
+        self.tracks.resize_with(n_groups, TerrainTrack::default);
+        self.tracks.iter_mut().for_each(TerrainTrack::clear);
+    }
+}
+
 /// Scores rollout `(a, b)` from its first segment into the evaluation, with the group's LOS memo
 /// and terrain track.
 type RolloutFn<'f> =
@@ -1586,30 +1647,60 @@ fn recorded<'x>(
     }
 }
 
+/// Runs `eval(group, member, item, memo, track)` for every item of `items` in groups of
 /// `group` consecutive items (rollouts that fly one horizontal track): groups in parallel, the
 /// members of a group from the last to the first, sharing one LOS memo of `memo_len` entries
-/// and one terrain track (cleared for each group, and for each member when `share` is false —
-/// the oracle). Each item is written by exactly one call, so the results do not depend on
+/// and one terrain track — cleared for each group, or with `kept` the group's own from the
+/// workspace, as earlier calls left them — and cleared for each member when `share` is false
+/// (the oracle). Each item is written by exactly one call, so the results do not depend on
 /// scheduling.
 fn for_each_member<T: Send>(
     items: &mut [T],
     group: usize,
     memo_len: usize,
     share: bool,
+    kept: Option<&mut GroupWorkspace>,
     eval: impl Fn(usize, usize, &mut T, &mut [LosMemo], &mut TerrainTrack) + Sync,
 ) {
-    items.par_chunks_mut(group).enumerate().for_each_init(
-        || -> Scratch { (vec![LosMemo::default(); memo_len], TerrainTrack::default()) },
-        |(memo, track), (gidx, chunk)| {
-            memo.fill(LosMemo::default());
-            track.clear();
-            for (m, item) in chunk.iter_mut().enumerate().rev() {
-                if !share {
-                    memo.fill(LosMemo::default());
-                    track.clear();
-                }
-                eval(gidx, m, item, &mut memo[..], track);
+    let members = |gidx: usize, chunk: &mut [T], memo: &mut [LosMemo], track: &mut TerrainTrack| {
+        for (m, item) in chunk.iter_mut().enumerate().rev() {
+            if !share {
+                memo.fill(LosMemo::default());
+                track.clear();
             }
-        },
-    );
+            eval(gidx, m, item, memo, track);
+        }
+    };
+    match kept {
+        Some(ws) => {
+            let n_groups = items.len().div_ceil(group);
+            assert!(
+                ws.tracks.len() >= n_groups && ws.memo.len() >= n_groups * memo_len,
+                "group workspace smaller than the call"
+            );
+            assert!(
+                memo_len == 0 || ws.memo_len == memo_len,
+                "group workspace memo length"
+            );
+            let mut memos: Vec<&mut [LosMemo]> = if memo_len == 0 {
+                (0..n_groups).map(|_| <&mut [LosMemo]>::default()).collect()
+            } else {
+                ws.memo.chunks_mut(memo_len).take(n_groups).collect()
+            };
+            items
+                .par_chunks_mut(group)
+                .zip(memos.par_iter_mut())
+                .zip(ws.tracks.par_iter_mut())
+                .enumerate()
+                .for_each(|(gidx, ((chunk, memo), track))| members(gidx, chunk, memo, track));
+        }
+        None => items.par_chunks_mut(group).enumerate().for_each_init(
+            || -> Scratch { (vec![LosMemo::default(); memo_len], TerrainTrack::default()) },
+            |(memo, track), (gidx, chunk)| {
+                memo.fill(LosMemo::default());
+                track.clear();
+                members(gidx, chunk, memo, track);
+            },
+        ),
+    }
 }
