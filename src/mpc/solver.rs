@@ -1271,12 +1271,12 @@ impl Mpc {
                         if safe(&key) {
                             cutoff = det(&key);
                         }
-                        for j in 0..n_evals {
-                            if ok[j]
+                        for (j, allow) in ok.iter_mut().enumerate() {
+                            if *allow
                                 && fallback_order(&lb(j), &key, h_min)
                                     == std::cmp::Ordering::Greater
                             {
-                                ok[j] = false;
+                                *allow = false;
                                 self.grouped[slot(j)] = lb(j);
                             }
                         }
