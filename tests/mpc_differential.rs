@@ -123,12 +123,23 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
                     y.min_agl_bound_m
                 );
             } else {
-                // A pruned rollout had more detection violations than the one flown.
+                // A pruned rollout had more detection violations than the one flown; what was
+                // counted of them (its first segment's, and a lower bound of the rest, or the
+                // checks counted before the cutoff) is at most the exhaustive count.
                 assert!(
                     y.violations - y.terrain_violations > 0,
                     "pruned rollout {}/{} without detections",
                     x.first,
                     x.second
+                );
+                assert!(
+                    x.violations - x.terrain_violations <= y.violations - y.terrain_violations,
+                    "pruned rollout {}/{} at t={}: {} detection violations counted, {} exist",
+                    x.first,
+                    x.second,
+                    s.t_s,
+                    x.violations - x.terrain_violations,
+                    y.violations - y.terrain_violations
                 );
             }
         }
@@ -178,10 +189,22 @@ fn mpc_fallback_is_identical_with_the_reference_los_and_many_radars() {
 /// The fallback's pruning (a counting pass with a violation cutoff, then exact evaluation of
 /// the rollouts that can still be chosen) against the exhaustive fallback, both on the fast
 /// path, with the paper's full candidate set (2025 rollouts) and 10 and 30 radars: the same
-/// command, status, prediction and verdicts in every update, and rollouts were pruned.
+/// command, status, prediction and verdicts in every update, and rollouts were pruned; under
+/// the strict model (terrain safety prunes) and under clip (where the floor bound of
+/// `UpdateCtx::floor_detections` prunes and orders the counting pass).
 #[test]
 fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
     let sc = Scenario::embedded_default().unwrap();
+    fallback_pruning_agrees(&sc, true);
+    let mut clip = sc.clone();
+    clip.sim.altitude_model = risk_guidance::kinematics::AltitudeModel::Clip;
+    fallback_pruning_agrees(&clip, false);
+}
+
+/// [`fallback_pruning_chooses_what_the_exhaustive_fallback_chooses`] on `sc`; `strict`: also
+/// requires rollouts left out as not terrain-safe.
+fn fallback_pruning_agrees(sc: &Scenario, strict: bool) {
+    let sc = sc.clone();
     let r = run_trial(&sc, 4, &|_| {}).unwrap();
     let truth = radar_truth(&sc, 4);
     let per_update = (sc.mpc.dt_s * sc.sim.sample_hz).round() as usize;
@@ -208,6 +231,18 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
                         (x.violations, x.terrain_violations),
                         (y.violations, y.terrain_violations)
                     );
+                } else if x.pruned && x.violations > 0 {
+                    // Counted up to the cutoff or bounded from below (the floor bound of
+                    // `UpdateCtx::floor_detections`): never more than there are.
+                    assert!(
+                        x.violations - x.terrain_violations <= y.violations - y.terrain_violations,
+                        "t={} extra={extra}: pruned rollout {}/{} counted {} detection violations, {} exist",
+                        s.t_s,
+                        x.first,
+                        x.second,
+                        x.violations - x.terrain_violations,
+                        y.violations - y.terrain_violations
+                    );
                 }
             }
             fallbacks += (!a.feasible) as usize;
@@ -230,7 +265,7 @@ fn fallback_pruning_chooses_what_the_exhaustive_fallback_chooses() {
         "{fallbacks} fallback updates, {pruned} rollouts pruned, {unsafe_left_out} left out as not terrain-safe"
     );
     assert!(
-        unsafe_left_out > 0,
+        !strict || unsafe_left_out > 0,
         "no rollout left out as not terrain-safe: that pruning is not exercised"
     );
     assert!(fallbacks >= 3, "only {fallbacks} fallback updates");

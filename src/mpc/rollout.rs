@@ -195,12 +195,29 @@ pub(crate) struct TerrainTrack {
     /// Terrain `Ẑ` at each piece's end [m] (the ceiling check).
     z_end: Vec<f64>,
     ready: bool,
+    /// Every check of the track (per step, its sub-steps in order), as every rollout of the
+    /// track computes it: the same horizontal propagation from the same start, so the same
+    /// bits whatever the climb law.
+    checks: Vec<CheckPos>,
+    checks_ready: bool,
+}
+
+/// One check's horizontal pose and terrain on a [`TerrainTrack`].
+#[derive(Debug, Clone, Copy)]
+struct CheckPos {
+    r: f64,
+    c: f64,
+    psi: f64,
+    /// `Ẑ(r, c)` [m].
+    z: f64,
+    inside: bool,
 }
 
 impl TerrainTrack {
     /// Forgets the track (a new group).
     pub fn clear(&mut self) {
         self.ready = false;
+        self.checks_ready = false;
     }
 }
 
@@ -392,6 +409,58 @@ impl UpdateCtx<'_> {
         (err / self.dt).clamp(-self.limits.omega_max_rad_s, self.limits.omega_max_rad_s)
     }
 
+    /// The pose and terrain of the check `tau` [s] into a step from `st` at heading rate
+    /// `omega` (`speed_px` in cells per second).
+    #[inline]
+    fn check_pos(&self, st: &UavState, omega: f64, speed_px: f64, tau: f64) -> CheckPos {
+        let (r, c, psi) = advance_horizontal(st, omega, speed_px, tau, self.integration);
+        CheckPos {
+            r,
+            c,
+            psi,
+            z: self.terrain.elevation(r, c),
+            inside: self.terrain.contains(r, c),
+        }
+    }
+
+    /// Fills `track.checks` with every check of `n_steps` steps of the horizontal law `h`
+    /// from `start` (steps `first_step+1 ..`), as [`UpdateCtx::propagate`] computes them (the
+    /// pursuit law's rates from `track`, filled first).
+    fn fill_checks(
+        &self,
+        start: &UavState,
+        h: Horizontal,
+        first_step: usize,
+        n_steps: usize,
+        track: &mut TerrainTrack,
+    ) {
+        let speed_px = self.limits.speed_mps / self.terrain.cell_size_m();
+        track.checks.clear();
+        let mut st = *start;
+        for k in 0..n_steps {
+            let step = first_step + k + 1;
+            let omega = match h {
+                Horizontal::Rate(w) => w,
+                Horizontal::Replay => self.replay[step - 1].0,
+                Horizontal::Pursuit => track.omega[k],
+            };
+            for sub in 1..=self.n_sub {
+                let tau = self.dt * sub as f64 / self.n_sub as f64;
+                let pos = self.check_pos(&st, omega, speed_px, tau);
+                track.checks.push(pos);
+                if sub == self.n_sub {
+                    st = UavState {
+                        r: pos.r,
+                        c: pos.c,
+                        psi_rad: pos.psi,
+                        h_asl_m: st.h_asl_m,
+                    };
+                }
+            }
+        }
+        track.checks_ready = true;
+    }
+
     /// Fills `track` with the heading rate of every step of `n_steps` steps of the horizontal
     /// law `h` from `start` (steps `first_step+1 ..`) and the terrain bounds of every piece,
     /// plus the look-ahead pieces (flown on at the last step's rate).
@@ -458,6 +527,70 @@ impl UpdateCtx<'_> {
         track.ready = true;
     }
 
+    /// A lower bound of the detection violations of every rollout that flies the horizontal
+    /// law `h` for `n_steps` steps from `start` (steps `first_step+1 ..`), whatever its climb
+    /// law: under `clip` (0 under `strict`) the checks inside the map where a radar whose
+    /// metric reaches the hard limit sees the band's floor `Ẑ + h_min`. Every rollout of the
+    /// track is at that check at the same position and heading (the same bits: the horizontal
+    /// propagation does not depend on altitude) and at or above the floor (its altitude is
+    /// `Ẑ + agl` with `agl ≥ h_min`, and rounding is monotone), the metric does not depend on
+    /// altitude and the sampled LOS is monotone in it, so the radar sees it too and the check
+    /// counts. The answers go to `memo` (a floor found visible answers every rollout of the
+    /// track for that radar); `track` as in [`UpdateCtx::propagate`].
+    pub fn floor_detections(
+        &self,
+        start: &UavState,
+        first_step: usize,
+        n_steps: usize,
+        h: Horizontal,
+        memo: &mut [LosMemo],
+        track: &mut TerrainTrack,
+    ) -> usize {
+        if self.strict() {
+            return 0;
+        }
+        if h == Horizontal::Pursuit && !track.ready {
+            self.fill_track(start, h, first_step, n_steps, track);
+        }
+        if !track.checks_ready {
+            self.fill_checks(start, h, first_step, n_steps, track);
+        }
+        let mut count = 0;
+        for (q, pos) in track.checks.iter().enumerate() {
+            if !pos.inside {
+                // Out of the map: a terrain violation, not a detection.
+                continue;
+            }
+            {
+                let check = first_step * self.n_sub + q;
+                let (r, c, psi) = (pos.r, pos.c, pos.psi);
+                let floor = GridPoint3 {
+                    r,
+                    c,
+                    h_asl_m: pos.z + self.limits.h_min_agl_m,
+                };
+                let mm = if memo.is_empty() {
+                    &mut [][..]
+                } else {
+                    &mut memo[check * self.memo_stride..(check + 1) * self.memo_stride]
+                };
+                let m = self.det.max_metric_of_largest(
+                    self.terrain,
+                    floor,
+                    Some(psi),
+                    &self.sites[check],
+                    mm,
+                    self.hard,
+                    // The largest radar only: a floor it cannot see is seldom seen by another,
+                    // and proving that would cost a LOS walk per radar.
+                    1,
+                );
+                count += (m >= self.hard) as usize;
+            }
+        }
+        count
+    }
+
     /// The second segment after the first segment `fa`: steps `n1+1 ..= n1+n2` of `u` from
     /// where `fa` ended, with `fa`'s last control as the previous one and the terminal cost.
     pub fn propagate_after(
@@ -511,15 +644,19 @@ impl UpdateCtx<'_> {
         let strict = self.strict();
         let mut local = TerrainTrack::default();
         let need_track = strict || !matches!(u.1, Vertical::Rate(_)) || u.0 == Horizontal::Pursuit;
-        let track: Option<&TerrainTrack> = if need_track {
-            let t = track.unwrap_or(&mut local);
-            if !t.ready {
-                self.fill_track(start, u.0, first_step, n_steps, t);
-            }
-            Some(&*t)
-        } else {
-            None
-        };
+        // A shared track also keeps the checks' poses and terrain for the rollouts after
+        // this one.
+        let shared_track = track.is_some();
+        let t = track.unwrap_or(&mut local);
+        if need_track && !t.ready {
+            self.fill_track(start, u.0, first_step, n_steps, t);
+        }
+        if shared_track && !t.checks_ready {
+            self.fill_checks(start, u.0, first_step, n_steps, t);
+        }
+        let t = &*t;
+        let track: Option<&TerrainTrack> = need_track.then_some(t);
+        let cached: Option<&[CheckPos]> = shared_track.then_some(&t.checks[..]);
         let band = if strict { track } else { None };
         let vz_max = self.limits.vz_max_mps;
         let (h_lo, h_hi) = (
@@ -619,12 +756,20 @@ impl UpdateCtx<'_> {
             let mut h_prev = st.h_asl_m;
             for sub in 1..=self.n_sub {
                 let tau = self.dt * sub as f64 / self.n_sub as f64;
-                let (r, c, psi) = advance_horizontal(&st, omega, speed_px, tau, self.integration);
+                let CheckPos {
+                    r,
+                    c,
+                    psi,
+                    z,
+                    inside,
+                } = match cached {
+                    Some(checks) => checks[k * self.n_sub + sub - 1],
+                    None => self.check_pos(&st, omega, speed_px, tau),
+                };
                 let mut violation = None;
-                if !self.terrain.contains(r, c) {
+                if !inside {
                     violation = Some(RejectReason::OutOfMap);
                 }
-                let z = self.terrain.elevation(r, c);
                 let (h, agl) = match self.altitude_model {
                     AltitudeModel::Clip => {
                         let agl = (h_seq + vz * self.dt / self.n_sub as f64 - z)
@@ -642,10 +787,22 @@ impl UpdateCtx<'_> {
                 let sites = &self.sites[check];
                 let p = GridPoint3 { r, c, h_asl_m: h };
                 let instant = sub == self.n_sub;
-                let mut mm = memo
-                    .as_deref_mut()
-                    .filter(|_| radar)
-                    .map(|m| &mut m[check * self.memo_stride..(check + 1) * self.memo_stride]);
+                let stride = self.memo_stride;
+                let mut mm = memo.as_deref_mut().filter(|_| radar).map(|m| {
+                    if check > 0 {
+                        // A radar's ray not yet probed at this check first tests the sample
+                        // that blocked its ray at the check before (the masking ridge seldom
+                        // moves far between checks; any probe gives the same answer).
+                        let (before, here) = m.split_at_mut(check * stride);
+                        let prev = &before[(check - 1) * stride..];
+                        for (e, q) in here[..stride].iter_mut().zip(prev) {
+                            if e.probe == 0 {
+                                e.probe = q.probe;
+                            }
+                        }
+                    }
+                    &mut m[check * stride..(check + 1) * stride]
+                });
                 if !radar {
                     // Geometry: no radar check (the metric's minimum, 0).
                 } else if full || instant {

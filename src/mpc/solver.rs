@@ -1073,10 +1073,16 @@ impl Mpc {
                 // segments `first_full`, in the fallback's per-group workspace `kept`; in the
                 // counting pass (`cutoff`: Some) a rollout stops once its detection violations
                 // exceed the cutoff.
+                // The group of rollout `i` (candidate order).
+                let group_of = |i: usize| (i / np / n_vz) * n_omega + (i % np) / n_vz;
+                // `floor`: per group, a lower bound of the second segments' detection
+                // violations (empty: none); a rollout whose first segment's count plus it
+                // exceeds the cutoff stops at once.
                 let second = |grouped: &mut [RolloutEval],
                               first_full: &[SegOut],
                               cutoff: Option<usize>,
                               keep: Option<&[bool]>,
+                              floor: &[usize],
                               kept: &mut GroupWorkspace| {
                     each_rollout(
                         grouped,
@@ -1091,9 +1097,11 @@ impl Mpc {
                                 None => Depth::Full,
                                 Some(cut) => {
                                     let first_det = fa.violations - fa.terrain_violations;
-                                    if first_det > cut {
+                                    let later = floor.get(group_of(a * np + b)).copied();
+                                    if first_det + later.unwrap_or(0) > cut {
                                         let stop = SegOut {
                                             pruned: true,
+                                            violations: later.unwrap_or(0),
                                             ..SegOut::placeholder(&fa.end)
                                         };
                                         ev.join(fa, &stop);
@@ -1219,6 +1227,27 @@ impl Mpc {
                 segments(&mut self.first_full, Depth::Count(usize::MAX), memo_len);
                 let ff = &self.first_full;
                 let seg_det = |x: &SegOut| x.violations - x.terrain_violations;
+                // Each group's floor bound of its second segments' detection violations
+                // (`UpdateCtx::floor_detections`; under `clip`, 0 under `strict`), its answers
+                // left in the group's memo.
+                let floor_det: Vec<usize> =
+                    if self.exhaustive_fallback || inp.altitude_model == AltitudeModel::Strict {
+                        vec![0; n_groups]
+                    } else {
+                        self.fallback_ws.per_group(n_groups, |g, memo, track| {
+                            let (ia, ib) = (g / n_omega, g % n_omega);
+                            ctx.floor_detections(
+                                &ff[ia * n_vz].end,
+                                p.n1,
+                                p.n2,
+                                controls[ib * n_vz].0,
+                                memo,
+                                track,
+                            )
+                        })
+                    };
+                // Detection violations of rollout `i` at least.
+                let det_lb = |i: usize| seg_det(&ff[i / np]) + floor_det[group_of(i)];
                 // Before any second segment is counted, the fallback's rank bounded: each
                 // terrain-safe rollout's terrain violations, AGL bound and cost at M = 0 are
                 // exact or lower bounds from the terrain pass, its first segment's detection
@@ -1235,7 +1264,7 @@ impl Mpc {
                         second: i % np,
                         min_agl_bound_m: bound,
                         terrain_violations: tv,
-                        violations: tv + seg_det(&ff[a]),
+                        violations: tv + det_lb(i),
                         peak_ratio: ff[a].peak_ratio,
                         cost,
                         skipped: true,
@@ -1293,10 +1322,21 @@ impl Mpc {
                 let mut order: Vec<usize> = (0..n_evals)
                     .filter(|&i| allowed.is_none_or(|ok| ok[i]))
                     .collect();
+                // The vertical candidates' indices of both segments summed (lowest climb first:
+                // lower flight is more often masked).
+                let climb = |i: usize| (i / np) % n_vz + (i % np) % n_vz;
                 if tb.is_empty() {
-                    order.sort_by_key(|&i| (seg_det(&ff[i / np]), i));
+                    order.sort_by_key(|&i| (det_lb(i), climb(i), i));
                 } else {
-                    order.sort_by(|&i, &j| fallback_order(&lb(i), &lb(j), h_min).then(i.cmp(&j)));
+                    order.sort_by(|&i, &j| {
+                        let (x, y) = (lb(i), lb(j));
+                        safe(&y)
+                            .cmp(&safe(&x))
+                            .then(det(&x).cmp(&det(&y)))
+                            .then(climb(i).cmp(&climb(j)))
+                            .then(fallback_order(&x, &y, h_min))
+                            .then(i.cmp(&j))
+                    });
                 }
                 let dynamic = !self.exhaustive_fallback;
                 let (mut next, mut batch) = (0, 64);
@@ -1316,6 +1356,7 @@ impl Mpc {
                         ff,
                         Some(cutoff),
                         Some(&mask),
+                        &floor_det,
                         &mut self.fallback_ws,
                     );
                     for &i in &order[next..end] {
@@ -1392,6 +1433,7 @@ impl Mpc {
                             &self.first_full,
                             None,
                             Some(&mask),
+                            &[],
                             &mut self.fallback_ws,
                         );
                         copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
@@ -1414,6 +1456,7 @@ impl Mpc {
                         &self.first_full,
                         None,
                         Some(&keep),
+                        &[],
                         &mut self.fallback_ws,
                     );
                     copy_back(&self.grouped[..n_evals], &mut self.evals[..n_evals]);
@@ -1619,6 +1662,45 @@ impl GroupWorkspace {
         self.tracks.resize_with(n_groups, TerrainTrack::default);
         self.tracks.iter_mut().for_each(TerrainTrack::clear);
     }
+
+    /// The memos (`memo_len` entries, or none when 0) and tracks of the first `n_groups`.
+    fn slots(
+        &mut self,
+        n_groups: usize,
+        memo_len: usize,
+    ) -> (Vec<&mut [LosMemo]>, &mut [TerrainTrack]) {
+        assert!(
+            self.tracks.len() >= n_groups && self.memo.len() >= n_groups * memo_len,
+            "group workspace smaller than the call"
+        );
+        assert!(
+            memo_len == 0 || self.memo_len == memo_len,
+            "group workspace memo length"
+        );
+        let memos = if memo_len == 0 {
+            (0..n_groups).map(|_| <&mut [LosMemo]>::default()).collect()
+        } else {
+            self.memo.chunks_mut(memo_len).take(n_groups).collect()
+        };
+        (memos, &mut self.tracks[..n_groups])
+    }
+
+    /// `f(group, memo, track)` for each of the first `n_groups` groups, in parallel; the
+    /// results in group order.
+    fn per_group<T: Send>(
+        &mut self,
+        n_groups: usize,
+        f: impl Fn(usize, &mut [LosMemo], &mut TerrainTrack) -> T + Sync,
+    ) -> Vec<T> {
+        let memo_len = self.memo_len;
+        let (mut memos, tracks) = self.slots(n_groups, memo_len);
+        memos
+            .par_iter_mut()
+            .zip(tracks.par_iter_mut())
+            .enumerate()
+            .map(|(g, (memo, track))| f(g, memo, track))
+            .collect()
+    }
 }
 
 /// Scores rollout `(a, b)` from its first segment into the evaluation, with the group's LOS memo
@@ -1674,23 +1756,11 @@ fn for_each_member<T: Send>(
     match kept {
         Some(ws) => {
             let n_groups = items.len().div_ceil(group);
-            assert!(
-                ws.tracks.len() >= n_groups && ws.memo.len() >= n_groups * memo_len,
-                "group workspace smaller than the call"
-            );
-            assert!(
-                memo_len == 0 || ws.memo_len == memo_len,
-                "group workspace memo length"
-            );
-            let mut memos: Vec<&mut [LosMemo]> = if memo_len == 0 {
-                (0..n_groups).map(|_| <&mut [LosMemo]>::default()).collect()
-            } else {
-                ws.memo.chunks_mut(memo_len).take(n_groups).collect()
-            };
+            let (mut memos, tracks) = ws.slots(n_groups, memo_len);
             items
                 .par_chunks_mut(group)
                 .zip(memos.par_iter_mut())
-                .zip(ws.tracks.par_iter_mut())
+                .zip(tracks.par_iter_mut())
                 .enumerate()
                 .for_each(|(gidx, ((chunk, memo), track))| members(gidx, chunk, memo, track));
         }

@@ -247,6 +247,24 @@ impl DetectionModel {
         memo: &mut [LosMemo],
         floor: f64,
     ) -> f64 {
+        self.max_metric_of_largest(terrain, uav, psi_rad, sites, memo, floor, usize::MAX)
+    }
+
+    /// [`DetectionModel::max_metric_from`] with the LOS tested for at most the `tests` radars
+    /// of largest metric (at least `floor`): their largest visible metric, else 0. A value of
+    /// at least `floor` is the metric of a radar that sees `uav`, so the fused metric is at
+    /// least it (the same value when `tests` covers every radar at or above `floor`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn max_metric_of_largest(
+        &self,
+        terrain: &Terrain,
+        uav: GridPoint3,
+        psi_rad: Option<f64>,
+        sites: &[RadarSite],
+        memo: &mut [LosMemo],
+        floor: f64,
+        tests: usize,
+    ) -> f64 {
         let s = terrain.cell_size_m();
         let sigma_max = self.rcs.sigma_max();
         // Bounds on the stack for up to 64 sites (no allocation per check), else on the heap.
@@ -305,7 +323,8 @@ impl DetectionModel {
         // The largest metric that is visible is the max: take them from the largest down (ties:
         // lowest index first), by selection — usually the first one or two are the answer.
         let mut live = n;
-        while live > 0 {
+        let stop = n.saturating_sub(tests);
+        while live > stop {
             let mut b = 0;
             for j in 1..live {
                 if cand[j].0 > cand[b].0 || (cand[j].0 == cand[b].0 && cand[j].1 < cand[b].1) {

@@ -284,11 +284,12 @@ impl Terrain {
             .is_none()
     }
 
-    /// [`Terrain::line_of_sight`] that first tests one sample named by `probe`: the distance
-    /// from the target, in samples, of the sample that blocked an earlier ray (0: none). When
-    /// that sample blocks this ray too the answer is `false` at once — a blocking sample is
-    /// one the reference finds blocking (same sample, same predicate) — else the fast walk
-    /// runs. `probe` becomes the distance of this ray's blocking sample (kept when the ray is
+    /// [`Terrain::line_of_sight`] that first tests the samples near one named by `probe`: the
+    /// distance from the target, in samples, of the sample that blocked an earlier ray (0:
+    /// none), then the [`PROBE_WIDTH`] on either side of it (nearer ones first). When one of
+    /// them blocks this ray the answer is `false` at once — a blocking sample is one the
+    /// reference finds blocking (same sample, same predicate) — else the fast walk runs.
+    /// `probe` becomes the distance of this ray's blocking sample (kept when the ray is
     /// visible). The same answer as [`Terrain::line_of_sight`] whatever `probe` holds; the
     /// reference mode ignores the probe.
     pub fn line_of_sight_probed(
@@ -304,10 +305,22 @@ impl Terrain {
         let samples = RaySamples::new(radar, target);
         let n = samples.n;
         let back = *probe as usize;
-        if (1..=n).contains(&back) {
-            let (r, c, ray) = samples.at(n + 1 - back);
-            if self.elevation(r, c) + clearance_m >= ray {
-                return false;
+        if back > 0 {
+            for d in 0..=2 * PROBE_WIDTH {
+                // back, back - 1, back + 1, back - 2, ...
+                let off = d.div_ceil(2);
+                let b = if d % 2 == 1 {
+                    back.wrapping_sub(off)
+                } else {
+                    back + off
+                };
+                if (1..=n).contains(&b) {
+                    let (r, c, ray) = samples.at(n + 1 - b);
+                    if self.elevation(r, c) + clearance_m >= ray {
+                        *probe = b as u32;
+                        return false;
+                    }
+                }
             }
         }
         match self.fast_walk(&samples, clearance_m) {
@@ -403,6 +416,10 @@ impl Terrain {
         .expect("decimated terrain of a valid terrain is valid")
     }
 }
+
+/// Samples tested on either side of a probe ([`Terrain::line_of_sight_probed`]): the ridge that
+/// masked the ray to a nearby target usually lies within a few samples of where it did.
+pub const PROBE_WIDTH: usize = 3;
 
 /// The LOS samples of MODEL §1 between a radar and a target: `n = max(1, ⌈horizontal
 /// distance in cells⌉)` interior points at fractions `l = i / (n + 1)`, `i = 1..=n`, each at
