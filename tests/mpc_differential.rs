@@ -132,15 +132,7 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
                     x.first,
                     x.second
                 );
-                assert!(
-                    x.violations - x.terrain_violations <= y.violations - y.terrain_violations,
-                    "pruned rollout {}/{} at t={}: {} detection violations counted, {} exist",
-                    x.first,
-                    x.second,
-                    s.t_s,
-                    x.violations - x.terrain_violations,
-                    y.violations - y.terrain_violations
-                );
+                assert_counted_at_most(x, y, &format!("t={}", s.t_s));
             }
         }
         prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
@@ -234,15 +226,7 @@ fn fallback_pruning_agrees(sc: &Scenario, strict: bool) {
                 } else if x.pruned && x.violations > 0 {
                     // Counted up to the cutoff or bounded from below (the floor bound of
                     // `UpdateCtx::floor_detections`): never more than there are.
-                    assert!(
-                        x.violations - x.terrain_violations <= y.violations - y.terrain_violations,
-                        "t={} extra={extra}: pruned rollout {}/{} counted {} detection violations, {} exist",
-                        s.t_s,
-                        x.first,
-                        x.second,
-                        x.violations - x.terrain_violations,
-                        y.violations - y.terrain_violations
-                    );
+                    assert_counted_at_most(x, y, &format!("t={} extra={extra}", s.t_s));
                 }
             }
             fallbacks += (!a.feasible) as usize;
@@ -285,6 +269,19 @@ fn fallback_pruning_agrees(sc: &Scenario, strict: bool) {
 /// The fallback's rank (the ranking `Mpc::update` documents, restated here from the exhaustive
 /// evaluation): terrain-safe first, then fewest detection violations, lowest peak M/η, fewest
 /// terrain violations, lowest cost.
+/// A pruned rollout's counted detection violations (up to a cutoff, or a lower bound of the
+/// rest) are at most what the exhaustive evaluation `full` counts for it.
+fn assert_counted_at_most(pruned: &RolloutEval, full: &RolloutEval, at: &str) {
+    let counted = pruned.violations - pruned.terrain_violations;
+    let exist = full.violations - full.terrain_violations;
+    assert!(
+        counted <= exist,
+        "{at}: pruned rollout {}/{} counted {counted} detection violations, {exist} exist",
+        pruned.first,
+        pruned.second
+    );
+}
+
 fn fallback_key(e: &RolloutEval, h_min: f64) -> (bool, usize, f64, usize, f64) {
     (
         e.min_agl_bound_m < h_min,

@@ -423,8 +423,11 @@ pub struct Mpc {
     last_replayed: bool,
     /// Evaluate every rollout exactly in a fallback (for reports), not only those that can win.
     exhaustive_fallback: bool,
-    /// The fallback's per-group LOS memos and terrain tracks.
+    /// Each rollout group's LOS memo and terrain track (one group per pair of horizontal laws).
     fallback_ws: GroupWorkspace,
+    /// The same for the first segments (one group per horizontal law). Both are reset at the
+    /// start of each update and kept through all its passes.
+    first_ws: GroupWorkspace,
 }
 
 impl Mpc {
@@ -455,6 +458,7 @@ impl Mpc {
             last_replayed: false,
             exhaustive_fallback: false,
             fallback_ws: GroupWorkspace::default(),
+            first_ws: GroupWorkspace::default(),
         }
     }
 
@@ -700,26 +704,38 @@ impl Mpc {
         // heading rate (the same horizontal track: terrain bounds shared).
         let (n_omega, n_vz) = (n_h, grid.n_vz);
         // Every first segment into `out`: stopping at the first violation, or (`full`) every
-        // check evaluated with a LOS memo of `memo_len` entries (the fallback ranking).
-        let segments_of =
-            |out: &mut Vec<SegOut>, depth: Depth, memo_len: usize, need: Option<&[bool]>| {
-                first_segments(
-                    out,
-                    &ctx,
-                    &state,
-                    controls,
-                    n_vz,
-                    (p.n1, u_prev),
-                    depth,
-                    memo_len,
-                    p.share_los,
-                    need,
-                )
-            };
-        let segments = |out: &mut Vec<SegOut>, depth: Depth, memo_len: usize| {
-            segments_of(out, depth, memo_len, None)
+        // check evaluated with a LOS memo of `memo_len` entries (the fallback ranking); with
+        // `kept`, each group's memo and track from the workspace.
+        let segments_of = |out: &mut Vec<SegOut>,
+                           depth: Depth,
+                           memo_len: usize,
+                           need: Option<&[bool]>,
+                           kept: Option<&mut GroupWorkspace>| {
+            first_segments(
+                out,
+                &ctx,
+                &state,
+                controls,
+                n_vz,
+                (p.n1, u_prev),
+                depth,
+                (memo_len, p.share_los),
+                need,
+                kept,
+            )
         };
-        segments(&mut self.first, Depth::FirstViolation, 0);
+        // Each horizontal track's LOS memo and terrain track, kept through every pass of the
+        // update (the first segments' and the rollouts'): what one pass learned of a track
+        // answers the next pass's questions there.
+        self.first_ws.reset(n_omega, memo_len);
+        self.fallback_ws.reset(n_omega * n_omega, memo_len);
+        segments_of(
+            &mut self.first,
+            Depth::FirstViolation,
+            memo_len,
+            None,
+            Some(&mut self.first_ws),
+        );
         let first = &self.first;
         let n_evals = np * np;
         // Rollouts with the same two heading rates fly the same horizontal track (the climb
@@ -743,14 +759,11 @@ impl Mpc {
                             eval: &RolloutFn<'_>| {
             for_each_member(
                 grouped,
-                group,
+                (group, mask),
                 memo_len,
                 p.share_los,
                 kept,
                 |gidx, m, ev, memo, track| {
-                    if mask.is_some_and(|k| !k[gidx]) {
-                        return;
-                    }
                     let (a, b) = member(gidx, m);
                     eval(a, b, &first[a], ev, memo, track)
                 },
@@ -788,22 +801,29 @@ impl Mpc {
             ev.feasible = sb.reject.is_none();
         };
         // Groups evaluated (`mask`) from their first segments, results in group order.
-        let evaluate_groups = |grouped: &mut [RolloutEval], mask: Option<&[bool]>| {
-            each_rollout(grouped, first, mask, None, &normal)
-        };
+        let evaluate_groups =
+            |grouped: &mut [RolloutEval], mask: Option<&[bool]>, ws: &mut GroupWorkspace| {
+                each_rollout(grouped, first, mask, Some(ws), &normal)
+            };
         let n_groups = n_evals / group;
         // Branch and bound: groups not evaluated (in bound order).
         let mut pending: Vec<usize> = Vec::new();
         // Without a feasible first segment no rollout is feasible: nothing to bound.
         if p.branch_and_bound && first.iter().any(|f| f.reject.is_none()) {
-            segments(&mut self.first_geo, Depth::Geometry, 0);
+            segments_of(
+                &mut self.first_geo,
+                Depth::Geometry,
+                0,
+                None,
+                Some(&mut self.first_ws),
+            );
             let fg = &self.first_geo;
             for_each_member(
                 &mut self.lower[..n_evals],
-                group,
+                (group, None),
                 0,
                 true,
-                None,
+                Some(&mut self.fallback_ws),
                 |gidx, m, lb, _memo, track| {
                     let (a, b) = member(gidx, m);
                     let fa = &fg[a];
@@ -864,7 +884,11 @@ impl Mpc {
                     mask[order[next]] = true;
                     next += 1;
                 }
-                evaluate_groups(&mut self.grouped[..n_evals], Some(&mask));
+                evaluate_groups(
+                    &mut self.grouped[..n_evals],
+                    Some(&mask),
+                    &mut self.fallback_ws,
+                );
                 for &g in &order[start..next] {
                     for e in &self.grouped[g * group..(g + 1) * group] {
                         if e.feasible {
@@ -878,7 +902,7 @@ impl Mpc {
             }
             pending.extend_from_slice(&order[next..]);
         } else {
-            evaluate_groups(&mut self.grouped[..n_evals], None);
+            evaluate_groups(&mut self.grouped[..n_evals], None, &mut self.fallback_ws);
         }
         for gidx in 0..n_groups {
             for m in 0..group {
@@ -1032,7 +1056,11 @@ impl Mpc {
                     for &g in &pending {
                         mask[g] = true;
                     }
-                    evaluate_groups(&mut self.grouped[..n_evals], Some(&mask));
+                    evaluate_groups(
+                        &mut self.grouped[..n_evals],
+                        Some(&mask),
+                        &mut self.fallback_ws,
+                    );
                     for gidx in pending.drain(..) {
                         for m in 0..group {
                             let (a, b) = member(gidx, m);
@@ -1150,8 +1178,6 @@ impl Mpc {
                 for g in &mut self.grouped[..n_evals] {
                     g.skipped = false;
                 }
-                // Each group's LOS memo and terrain track, kept through every pass below.
-                self.fallback_ws.reset(n_groups, memo_len);
                 let mut terrain_bounds: Vec<(f64, usize, CostBreakdown)> = Vec::new();
                 let det = |e: &RolloutEval| e.violations - e.terrain_violations;
                 // Terrain safety first, from radar-free propagation of every check
@@ -1161,7 +1187,13 @@ impl Mpc {
                 let allowed: Option<Vec<bool>> = if self.exhaustive_fallback {
                     None
                 } else {
-                    segments(&mut self.first_geo, Depth::Terrain, 0);
+                    segments_of(
+                        &mut self.first_geo,
+                        Depth::Terrain,
+                        0,
+                        None,
+                        Some(&mut self.first_ws),
+                    );
                     let fg = &self.first_geo;
                     // (not terrain-safe, terrain-safe, AGL bound, terrain violations, cost at
                     // M = 0), in group order.
@@ -1169,7 +1201,7 @@ impl Mpc {
                         vec![(false, false, f64::INFINITY, 0, CostBreakdown::default()); n_evals];
                     for_each_member(
                         &mut verdict,
-                        group,
+                        (group, None),
                         0,
                         true,
                         Some(&mut self.fallback_ws),
@@ -1224,7 +1256,13 @@ impl Mpc {
                     })
                 };
                 // Pass 1: every first segment counted exactly.
-                segments(&mut self.first_full, Depth::Count(usize::MAX), memo_len);
+                segments_of(
+                    &mut self.first_full,
+                    Depth::Count(usize::MAX),
+                    memo_len,
+                    None,
+                    Some(&mut self.first_ws),
+                );
                 let ff = &self.first_full;
                 let seg_det = |x: &SegOut| x.violations - x.terrain_violations;
                 // Each group's floor bound of its second segments' detection violations
@@ -1256,7 +1294,7 @@ impl Mpc {
                 // (`fallback_order`) cannot be chosen and is not counted (`skipped`). Its
                 // detection count is the counting pass's first cutoff.
                 let tb = &terrain_bounds;
-                let lb = |i: usize| {
+                let bound = |i: usize| {
                     let a = i / np;
                     let (bound, tv, cost) = tb[i];
                     RolloutEval {
@@ -1271,6 +1309,13 @@ impl Mpc {
                         ..RolloutEval::empty()
                     }
                 };
+                // Every rollout's bounds, built once (the sort below compares them often).
+                let lbs: Vec<RolloutEval> = if tb.is_empty() {
+                    Vec::new()
+                } else {
+                    (0..n_evals).map(bound).collect()
+                };
+                let lb = |i: usize| lbs[i];
                 let mut allowed = allowed;
                 let mut cutoff = usize::MAX;
                 if let Some(ok) = allowed.as_mut().filter(|_| p.branch_and_bound) {
@@ -1278,6 +1323,9 @@ impl Mpc {
                         .filter(|&i| ok[i])
                         .min_by(|&i, &j| fallback_order(&lb(i), &lb(j), h_min).then(i.cmp(&j)));
                     if let Some(i) = pilot {
+                        // With its groups' memos and tracks (the same answers, fewer walks;
+                        // none for the oracle, which shares nothing between rollouts).
+                        let io = |ws, g| group_io(ws, g, p.share_los);
                         let fa = ctx.propagate(
                             &state,
                             0,
@@ -1286,14 +1334,14 @@ impl Mpc {
                             u_prev,
                             false,
                             Depth::Full,
-                            PropagateIo::default(),
+                            io(&mut self.first_ws, (i / np) / n_vz),
                         );
                         let sb = ctx.propagate_after(
                             &fa,
                             (p.n1, p.n2),
                             controls[i % np],
                             Depth::Full,
-                            PropagateIo::default(),
+                            io(&mut self.fallback_ws, group_of(i)),
                         );
                         let mut key = RolloutEval::empty();
                         key.join(&fa, &sb);
@@ -1328,14 +1376,23 @@ impl Mpc {
                 if tb.is_empty() {
                     order.sort_by_key(|&i| (det_lb(i), climb(i), i));
                 } else {
-                    order.sort_by(|&i, &j| {
-                        let (x, y) = (lb(i), lb(j));
-                        safe(&y)
-                            .cmp(&safe(&x))
-                            .then(det(&x).cmp(&det(&y)))
-                            .then(climb(i).cmp(&climb(j)))
-                            .then(fallback_order(&x, &y, h_min))
-                            .then(i.cmp(&j))
+                    // Terrain-safe first, then fewest detections, lowest climb, then
+                    // `fallback_order` (between unsafe ones the most clearance; else peak,
+                    // terrain violations, cost), then the index: as integer keys, each value
+                    // mapped so that its order is `f64::total_cmp`'s.
+                    let ordered = |x: f64| {
+                        let b = x.to_bits() as i64;
+                        b ^ ((((b >> 63) as u64) >> 1) as i64)
+                    };
+                    order.sort_by_cached_key(|&i| {
+                        let x = &lbs[i];
+                        if safe(x) {
+                            let (peak, cost) = (ordered(x.peak_ratio), ordered(x.cost.total()));
+                            (false, det(x), climb(i), peak, x.terrain_violations, cost, i)
+                        } else {
+                            let agl = !ordered(x.min_agl_bound_m);
+                            (true, det(x), climb(i), agl, 0, 0, i)
+                        }
                     });
                 }
                 let dynamic = !self.exhaustive_fallback;
@@ -1392,7 +1449,13 @@ impl Mpc {
                 for (i, &k) in keep.iter().enumerate() {
                     starts[i / np] |= k;
                 }
-                segments_of(&mut self.first_full, Depth::Full, memo_len, Some(&starts));
+                segments_of(
+                    &mut self.first_full,
+                    Depth::Full,
+                    memo_len,
+                    Some(&starts),
+                    Some(&mut self.first_ws),
+                );
                 // Among terrain-safe rollouts with the fewest detection violations, branch and
                 // bound over the fallback's rank: pass 1 left each kept rollout's detection
                 // and terrain violation counts and AGL bound exact, and its peak M/η and cost
@@ -1594,7 +1657,8 @@ fn fallback_order(x: &RolloutEval, y: &RolloutEval, h_min: f64) -> std::cmp::Ord
 
 /// Evaluates every first segment into `out` (one per control pair), in groups of one horizontal
 /// law (`n_vz` pairs that fly the same track and share its LOS memo and terrain bounds), as deep
-/// as `depth` says; with `need`, only the segments it marks (the others are placeholders).
+/// as `depth` says; with `need`, only the segments it marks (the others are placeholders); with
+/// `kept`, each group's LOS memo and track from the workspace, as earlier passes left them.
 #[allow(clippy::too_many_arguments)]
 fn first_segments(
     out: &mut Vec<SegOut>,
@@ -1604,18 +1668,18 @@ fn first_segments(
     n_vz: usize,
     (n1, u_prev): (usize, (f64, f64)),
     depth: Depth,
-    memo_len: usize,
-    share: bool,
+    (memo_len, share): (usize, bool),
     need: Option<&[bool]>,
+    kept: Option<&mut GroupWorkspace>,
 ) {
     out.clear();
     out.resize(controls.len(), SegOut::placeholder(state));
     for_each_member(
         out,
-        n_vz,
+        (n_vz, None),
         memo_len,
         share,
-        None,
+        kept,
         |ia, m, seg, memo, track| {
             if need.is_some_and(|n| !n[ia * n_vz + m]) {
                 return;
@@ -1629,7 +1693,7 @@ fn first_segments(
                 false,
                 depth,
                 PropagateIo {
-                    memo: (depth != Depth::FirstViolation).then_some(memo),
+                    memo: (!memo.is_empty()).then_some(memo),
                     track: Some(track),
                     ..PropagateIo::default()
                 },
@@ -1651,16 +1715,30 @@ struct GroupWorkspace {
     memo: Vec<LosMemo>,
     memo_len: usize,
     tracks: Vec<TerrainTrack>,
+    /// Whether group `g`'s memo and track were cleared since the last reset (a group is
+    /// cleared when it is first used: groups never evaluated cost nothing).
+    ready: Vec<bool>,
+}
+
+/// Clears a group's memo and track on its first use since the reset.
+fn ready_group(ready: &mut bool, memo: &mut [LosMemo], track: &mut TerrainTrack) {
+    if !*ready {
+        memo.fill(LosMemo::default());
+        track.clear();
+        *ready = true;
+    }
 }
 
 impl GroupWorkspace {
     /// Forgets everything: `n_groups` groups of `memo_len` memo entries each.
     fn reset(&mut self, n_groups: usize, memo_len: usize) {
-        self.memo.clear();
-        self.memo.resize(n_groups * memo_len, LosMemo::default());
+        if self.memo.len() < n_groups * memo_len {
+            self.memo.resize(n_groups * memo_len, LosMemo::default());
+        }
         self.memo_len = memo_len;
         self.tracks.resize_with(n_groups, TerrainTrack::default);
-        self.tracks.iter_mut().for_each(TerrainTrack::clear);
+        self.ready.clear();
+        self.ready.resize(n_groups, false);
     }
 
     /// The memos (`memo_len` entries, or none when 0) and tracks of the first `n_groups`.
@@ -1668,7 +1746,7 @@ impl GroupWorkspace {
         &mut self,
         n_groups: usize,
         memo_len: usize,
-    ) -> (Vec<&mut [LosMemo]>, &mut [TerrainTrack]) {
+    ) -> (Vec<&mut [LosMemo]>, &mut [TerrainTrack], &mut [bool]) {
         assert!(
             self.tracks.len() >= n_groups && self.memo.len() >= n_groups * memo_len,
             "group workspace smaller than the call"
@@ -1677,12 +1755,26 @@ impl GroupWorkspace {
             memo_len == 0 || self.memo_len == memo_len,
             "group workspace memo length"
         );
-        let memos = if memo_len == 0 {
+        // A call without a memo (`memo_len` 0) still clears the group's memo on first use.
+        let m = self.memo_len;
+        let memos = if m == 0 {
             (0..n_groups).map(|_| <&mut [LosMemo]>::default()).collect()
         } else {
-            self.memo.chunks_mut(memo_len).take(n_groups).collect()
+            self.memo.chunks_mut(m).take(n_groups).collect()
         };
-        (memos, &mut self.tracks[..n_groups])
+        (
+            memos,
+            &mut self.tracks[..n_groups],
+            &mut self.ready[..n_groups],
+        )
+    }
+
+    /// Group `g`'s memo and track.
+    fn group(&mut self, g: usize) -> (&mut [LosMemo], &mut TerrainTrack) {
+        let m = self.memo_len;
+        let (memo, track) = (&mut self.memo[g * m..(g + 1) * m], &mut self.tracks[g]);
+        ready_group(&mut self.ready[g], memo, track);
+        (memo, track)
     }
 
     /// `f(group, memo, track)` for each of the first `n_groups` groups, in parallel; the
@@ -1693,12 +1785,16 @@ impl GroupWorkspace {
         f: impl Fn(usize, &mut [LosMemo], &mut TerrainTrack) -> T + Sync,
     ) -> Vec<T> {
         let memo_len = self.memo_len;
-        let (mut memos, tracks) = self.slots(n_groups, memo_len);
+        let (mut memos, tracks, ready) = self.slots(n_groups, memo_len);
         memos
             .par_iter_mut()
             .zip(tracks.par_iter_mut())
+            .zip(ready.par_iter_mut())
             .enumerate()
-            .map(|(g, (memo, track))| f(g, memo, track))
+            .map(|(g, ((memo, track), ready))| {
+                ready_group(ready, memo, track);
+                f(g, memo, track)
+            })
             .collect()
     }
 }
@@ -1714,6 +1810,16 @@ fn shared<'x>(memo: &'x mut [LosMemo], track: &'x mut TerrainTrack) -> Propagate
         memo: Some(memo),
         track: Some(track),
         ..PropagateIo::default()
+    }
+}
+
+/// Group `g`'s memo and track from `ws` when `share` (none for the oracle).
+fn group_io(ws: &mut GroupWorkspace, g: usize, share: bool) -> PropagateIo<'_> {
+    if share {
+        let (memo, track) = ws.group(g);
+        shared(memo, track)
+    } else {
+        PropagateIo::default()
     }
 }
 
@@ -1738,12 +1844,13 @@ fn recorded<'x>(
 /// scheduling.
 fn for_each_member<T: Send>(
     items: &mut [T],
-    group: usize,
+    (group, active): (usize, Option<&[bool]>),
     memo_len: usize,
     share: bool,
     kept: Option<&mut GroupWorkspace>,
     eval: impl Fn(usize, usize, &mut T, &mut [LosMemo], &mut TerrainTrack) + Sync,
 ) {
+    let skip = |gidx: usize| active.is_some_and(|a| !a[gidx]);
     let members = |gidx: usize, chunk: &mut [T], memo: &mut [LosMemo], track: &mut TerrainTrack| {
         for (m, item) in chunk.iter_mut().enumerate().rev() {
             if !share {
@@ -1756,17 +1863,29 @@ fn for_each_member<T: Send>(
     match kept {
         Some(ws) => {
             let n_groups = items.len().div_ceil(group);
-            let (mut memos, tracks) = ws.slots(n_groups, memo_len);
+            let (mut memos, tracks, ready) = ws.slots(n_groups, memo_len);
             items
                 .par_chunks_mut(group)
                 .zip(memos.par_iter_mut())
                 .zip(tracks.par_iter_mut())
+                .zip(ready.par_iter_mut())
                 .enumerate()
-                .for_each(|(gidx, ((chunk, memo), track))| members(gidx, chunk, memo, track));
+                .for_each(|(gidx, (((chunk, memo), track), ready))| {
+                    if !skip(gidx) {
+                        ready_group(ready, memo, track);
+                        // The group's memo as long as this call asks (none: 0).
+                        let len = memo_len.min(memo.len());
+                        let memo = &mut memo[..len];
+                        members(gidx, chunk, memo, track);
+                    }
+                });
         }
         None => items.par_chunks_mut(group).enumerate().for_each_init(
             || -> Scratch { (vec![LosMemo::default(); memo_len], TerrainTrack::default()) },
             |(memo, track), (gidx, chunk)| {
+                if skip(gidx) {
+                    return;
+                }
                 memo.fill(LosMemo::default());
                 track.clear();
                 members(gidx, chunk, memo, track);
