@@ -536,7 +536,9 @@ impl UpdateCtx<'_> {
     /// `Ẑ + agl` with `agl ≥ h_min`, and rounding is monotone), the metric does not depend on
     /// altitude and the sampled LOS is monotone in it, so the radar sees it too and the check
     /// counts. The answers go to `memo` (a floor found visible answers every rollout of the
-    /// track for that radar); `track` as in [`UpdateCtx::propagate`].
+    /// track for that radar); `track` as in [`UpdateCtx::propagate`]. The count stops once it
+    /// exceeds `cap` (`usize::MAX`: every check): still a lower bound.
+    #[allow(clippy::too_many_arguments)]
     pub fn floor_detections(
         &self,
         start: &UavState,
@@ -545,6 +547,7 @@ impl UpdateCtx<'_> {
         h: Horizontal,
         memo: &mut [LosMemo],
         track: &mut TerrainTrack,
+        cap: usize,
     ) -> usize {
         if self.strict() {
             return 0;
@@ -586,6 +589,9 @@ impl UpdateCtx<'_> {
                     1,
                 );
                 count += (m >= self.hard) as usize;
+                if count > cap {
+                    break;
+                }
             }
         }
         count

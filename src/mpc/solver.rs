@@ -1265,36 +1265,13 @@ impl Mpc {
                 );
                 let ff = &self.first_full;
                 let seg_det = |x: &SegOut| x.violations - x.terrain_violations;
-                // Each group's floor bound of its second segments' detection violations
-                // (`UpdateCtx::floor_detections`; under `clip`, 0 under `strict`), its answers
-                // left in the group's memo.
-                let floor_det: Vec<usize> =
-                    if self.exhaustive_fallback || inp.altitude_model == AltitudeModel::Strict {
-                        vec![0; n_groups]
-                    } else {
-                        self.fallback_ws.per_group(n_groups, |g, memo, track| {
-                            let (ia, ib) = (g / n_omega, g % n_omega);
-                            ctx.floor_detections(
-                                &ff[ia * n_vz].end,
-                                p.n1,
-                                p.n2,
-                                controls[ib * n_vz].0,
-                                memo,
-                                track,
-                            )
-                        })
-                    };
-                // Detection violations of rollout `i` at least.
-                let det_lb = |i: usize| seg_det(&ff[i / np]) + floor_det[group_of(i)];
-                // Before any second segment is counted, the fallback's rank bounded: each
-                // terrain-safe rollout's terrain violations, AGL bound and cost at M = 0 are
-                // exact or lower bounds from the terrain pass, its first segment's detection
-                // count (exact) and peak lower bounds of its own. One rollout, the best by
-                // those bounds, is evaluated exactly; a rollout whose bounds rank after it
-                // (`fallback_order`) cannot be chosen and is not counted (`skipped`). Its
-                // detection count is the counting pass's first cutoff.
                 let tb = &terrain_bounds;
-                let bound = |i: usize| {
+                // Rollout `i`'s bounds, with `floor` a lower bound of each group's second
+                // segments' detection violations: each terrain-safe rollout's terrain
+                // violations, AGL bound and cost at M = 0 are exact or lower bounds from the
+                // terrain pass, its first segment's detection count exact and its peak a lower
+                // bound of its own.
+                let bound = |i: usize, floor: &[usize]| {
                     let a = i / np;
                     let (bound, tv, cost) = tb[i];
                     RolloutEval {
@@ -1302,60 +1279,126 @@ impl Mpc {
                         second: i % np,
                         min_agl_bound_m: bound,
                         terrain_violations: tv,
-                        violations: tv + det_lb(i),
+                        violations: tv + seg_det(&ff[a]) + floor.get(group_of(i)).unwrap_or(&0),
                         peak_ratio: ff[a].peak_ratio,
                         cost,
                         skipped: true,
                         ..RolloutEval::empty()
                     }
                 };
+                // The best allowed rollout by those bounds.
+                let pilot_of = |ok: &[bool], floor: &[usize]| {
+                    (0..n_evals).filter(|&i| ok[i]).min_by(|&i, &j| {
+                        fallback_order(&bound(i, floor), &bound(j, floor), h_min).then(i.cmp(&j))
+                    })
+                };
+                // Rollout `i` evaluated exactly, with its groups' memos and tracks (the same
+                // answers, fewer walks; none for the oracle, which shares nothing between
+                // rollouts).
+                let exact = |i: usize, first_ws: &mut GroupWorkspace, ws: &mut GroupWorkspace| {
+                    let fa = ctx.propagate(
+                        &state,
+                        0,
+                        p.n1,
+                        controls[i / np],
+                        u_prev,
+                        false,
+                        Depth::Full,
+                        group_io(first_ws, (i / np) / n_vz, p.share_los),
+                    );
+                    let sb = ctx.propagate_after(
+                        &fa,
+                        (p.n1, p.n2),
+                        controls[i % np],
+                        Depth::Full,
+                        group_io(ws, group_of(i), p.share_los),
+                    );
+                    let mut key = RolloutEval::empty();
+                    key.join(&fa, &sb);
+                    key
+                };
+                // Before any second segment is counted, the fallback's rank bounded. Pilots,
+                // the best rollouts by those bounds, are evaluated exactly: one without the
+                // floor bound, then (under `clip`) one with it; the fewest detection violations
+                // of a terrain-safe pilot is the counting pass's first cutoff, and a rollout
+                // whose bounds rank after the best pilot (`fallback_order`) cannot be chosen
+                // and is not counted (`skipped`).
+                let pilots_on = allowed.is_some() && p.branch_and_bound;
+                let mut cutoff = usize::MAX;
+                let mut pilots: Vec<(usize, RolloutEval)> = Vec::new();
+                if let Some(i) = allowed
+                    .as_deref()
+                    .filter(|_| pilots_on)
+                    .and_then(|ok| pilot_of(ok, &[]))
+                {
+                    let key = exact(i, &mut self.first_ws, &mut self.fallback_ws);
+                    if safe(&key) {
+                        cutoff = det(&key);
+                    }
+                    pilots.push((i, key));
+                }
+                // Each group's floor bound of its second segments' detection violations
+                // (`UpdateCtx::floor_detections`; under `clip`, 0 under `strict`), its answers
+                // left in the group's memo; counted only as far as can matter: a group whose
+                // fewest first-segment violations `m` exceed the cutoff is pruned whatever its
+                // floor (0 kept), and a floor above `cutoff − m` prunes all of it.
+                let floor_det: Vec<usize> =
+                    if self.exhaustive_fallback || inp.altitude_model == AltitudeModel::Strict {
+                        vec![0; n_groups]
+                    } else {
+                        self.fallback_ws.per_group(n_groups, |g, memo, track| {
+                            let (ia, ib) = (g / n_omega, g % n_omega);
+                            let fewest = (0..n_vz)
+                                .map(|va| seg_det(&ff[ia * n_vz + va]))
+                                .min()
+                                .unwrap_or(0);
+                            if fewest > cutoff {
+                                return 0;
+                            }
+                            ctx.floor_detections(
+                                &ff[ia * n_vz].end,
+                                p.n1,
+                                p.n2,
+                                controls[ib * n_vz].0,
+                                memo,
+                                track,
+                                cutoff - fewest,
+                            )
+                        })
+                    };
+                // Detection violations of rollout `i` at least.
+                let det_lb = |i: usize| seg_det(&ff[i / np]) + floor_det[group_of(i)];
                 // Every rollout's bounds, built once (the sort below compares them often).
                 let lbs: Vec<RolloutEval> = if tb.is_empty() {
                     Vec::new()
                 } else {
-                    (0..n_evals).map(bound).collect()
+                    (0..n_evals).map(|i| bound(i, &floor_det)).collect()
                 };
                 let lb = |i: usize| lbs[i];
+                if let Some(i) = allowed
+                    .as_deref()
+                    .filter(|_| pilots_on && floor_det.iter().any(|&f| f > 0))
+                    .and_then(|ok| pilot_of(ok, &floor_det))
+                    .filter(|i| pilots.iter().all(|(j, _)| j != i))
+                {
+                    let key = exact(i, &mut self.first_ws, &mut self.fallback_ws);
+                    if safe(&key) {
+                        cutoff = cutoff.min(det(&key));
+                    }
+                    pilots.push((i, key));
+                }
                 let mut allowed = allowed;
-                let mut cutoff = usize::MAX;
-                if let Some(ok) = allowed.as_mut().filter(|_| p.branch_and_bound) {
-                    let pilot = (0..n_evals)
-                        .filter(|&i| ok[i])
-                        .min_by(|&i, &j| fallback_order(&lb(i), &lb(j), h_min).then(i.cmp(&j)));
-                    if let Some(i) = pilot {
-                        // With its groups' memos and tracks (the same answers, fewer walks;
-                        // none for the oracle, which shares nothing between rollouts).
-                        let io = |ws, g| group_io(ws, g, p.share_los);
-                        let fa = ctx.propagate(
-                            &state,
-                            0,
-                            p.n1,
-                            controls[i / np],
-                            u_prev,
-                            false,
-                            Depth::Full,
-                            io(&mut self.first_ws, (i / np) / n_vz),
-                        );
-                        let sb = ctx.propagate_after(
-                            &fa,
-                            (p.n1, p.n2),
-                            controls[i % np],
-                            Depth::Full,
-                            io(&mut self.fallback_ws, group_of(i)),
-                        );
-                        let mut key = RolloutEval::empty();
-                        key.join(&fa, &sb);
-                        if safe(&key) {
-                            cutoff = det(&key);
-                        }
-                        for (j, allow) in ok.iter_mut().enumerate() {
-                            if *allow
-                                && fallback_order(&lb(j), &key, h_min)
-                                    == std::cmp::Ordering::Greater
-                            {
-                                *allow = false;
-                                self.grouped[slot(j)] = lb(j);
-                            }
+                let best = pilots
+                    .iter()
+                    .min_by(|(i, x), (j, y)| fallback_order(x, y, h_min).then(i.cmp(j)))
+                    .map(|(_, key)| *key);
+                if let (Some(ok), Some(key)) = (allowed.as_mut(), best) {
+                    for (j, allow) in ok.iter_mut().enumerate() {
+                        if *allow
+                            && fallback_order(&lb(j), &key, h_min) == std::cmp::Ordering::Greater
+                        {
+                            *allow = false;
+                            self.grouped[slot(j)] = lb(j);
                         }
                     }
                 }
