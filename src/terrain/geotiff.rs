@@ -135,6 +135,14 @@ pub enum DemError {
         /// Plausible upper bound [m].
         hi: f64,
     },
+    /// A side longer than 2³² − 1 samples (the bilinear lookup indexes a side in 32 bits).
+    #[error("DEM too long: {rows} x {cols} (a side may have at most 4294967295 samples)")]
+    SideTooLong {
+        /// Rows.
+        rows: usize,
+        /// Columns.
+        cols: usize,
+    },
     /// Fewer than 2x2 samples.
     #[error("DEM too small: {rows} x {cols} (need at least 2 x 2)")]
     TooSmall {

@@ -73,7 +73,7 @@ pub enum LosMode {
 
 impl Terrain {
     /// Builds a terrain from row-major elevations [m]. `z.len()` must be `rows * cols`, with at
-    /// least 2 rows and 2 columns, all values finite, and `cell_size_m > 0`.
+    /// least 2 and at most 2³² − 1 rows and columns, all values finite, and `cell_size_m > 0`.
     pub fn new(
         rows: usize,
         cols: usize,
@@ -83,6 +83,9 @@ impl Terrain {
     ) -> Result<Self, DemError> {
         if rows < 2 || cols < 2 {
             return Err(DemError::TooSmall { rows, cols });
+        }
+        if rows.max(cols) > u32::MAX as usize {
+            return Err(DemError::SideTooLong { rows, cols });
         }
         if !(cell_size_m.is_finite() && cell_size_m > 0.0) {
             return Err(DemError::BadPixelSize { value: cell_size_m });
@@ -170,8 +173,9 @@ impl Terrain {
     fn block_of(&self, r: f64, c: f64) -> (usize, usize) {
         let rows = self.geometry.rows;
         let cols = self.geometry.cols;
-        let i = ((r.clamp(0.0, (rows - 1) as f64) as usize).min(rows - 2)) / BLOCK;
-        let j = ((c.clamp(0.0, (cols - 1) as f64) as usize).min(cols - 2)) / BLOCK;
+        // Through u32 as in `elevation` (the same cell).
+        let i = ((r.clamp(0.0, (rows - 1) as f64) as u32 as usize).min(rows - 2)) / BLOCK;
+        let j = ((c.clamp(0.0, (cols - 1) as f64) as u32 as usize).min(cols - 2)) / BLOCK;
         (i, j)
     }
 
@@ -224,16 +228,17 @@ impl Terrain {
         let cols = self.geometry.cols;
         let r = r.clamp(0.0, (rows - 1) as f64);
         let c = c.clamp(0.0, (cols - 1) as f64);
-        // r, c >= 0 here, so truncation is floor (and avoids a libm call).
-        let r0 = (r as usize).min(rows - 2);
-        let c0 = (c as usize).min(cols - 2);
+        // r, c >= 0 here, so truncation is floor (and avoids a libm call); both are below
+        // 2³² (the grid's sides are), so the cheaper conversion through u32 is the same (NaN
+        // gives 0 either way).
+        let r0 = (r as u32 as usize).min(rows - 2);
+        let c0 = (c as u32 as usize).min(cols - 2);
         let a = r - r0 as f64;
         let b = c - c0 as f64;
         let i = r0 * cols + c0;
-        let z00 = self.z[i] as f64;
-        let z01 = self.z[i + 1] as f64;
-        let z10 = self.z[i + cols] as f64;
-        let z11 = self.z[i + cols + 1] as f64;
+        let (top, bottom) = (&self.z[i..i + 2], &self.z[i + cols..i + cols + 2]);
+        let (z00, z01) = (top[0] as f64, top[1] as f64);
+        let (z10, z11) = (bottom[0] as f64, bottom[1] as f64);
         (1.0 - a) * (1.0 - b) * z00 + a * (1.0 - b) * z10 + (1.0 - a) * b * z01 + a * b * z11
     }
 
@@ -487,6 +492,23 @@ mod tests {
         let t2 = Terrain::new(2, 2, 1.0, vec![0.0, 0.0, 0.0, 4.0], Georef::synthetic()).unwrap();
         assert!((t2.elevation(0.5, 0.5) - 1.0).abs() < 1e-12);
         assert!((t2.elevation(0.25, 0.5) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_side_beyond_32_bits_is_rejected_before_the_samples_are_read() {
+        let long = u32::MAX as usize + 1;
+        for (rows, cols) in [(2, long), (long, 2)] {
+            match Terrain::new(rows, cols, 30.0, Vec::new(), Georef::synthetic()) {
+                Err(DemError::SideTooLong { rows: r, cols: c }) => assert_eq!((r, c), (rows, cols)),
+                other => panic!("{rows} x {cols}: {other:?}"),
+            }
+        }
+        // The longest side allowed passes that check (and fails on the missing samples).
+        let longest = u32::MAX as usize;
+        assert!(matches!(
+            Terrain::new(2, longest, 30.0, Vec::new(), Georef::synthetic()),
+            Err(DemError::Truncated { .. })
+        ));
     }
 
     #[test]
