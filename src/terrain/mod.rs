@@ -274,11 +274,12 @@ impl Terrain {
 
     /// The fast path: the same samples, marched from the target end (masking terrain is usually
     /// near a low-flying target). A sample whose ray is above its 8 x 8-cell block maximum +
-    /// clearance cannot block and is not interpolated; when the ray is above the enclosing
-    /// 64 x 64-cell block's maximum, the whole run of samples that stays in that block with the
-    /// ray above its bound is skipped at once (the block index is monotone and the ray linear
-    /// along the ray, so a run is contiguous; its end is estimated, then fixed by testing the
-    /// exact predicate). Every skipped sample is one the reference finds clear.
+    /// clearance cannot block and is not interpolated, and the whole run of samples that stays
+    /// in that block with the ray above its bound is skipped at once — or, when the ray is
+    /// above the enclosing 64 x 64-cell block's maximum, the run that stays in that one (the
+    /// block index is monotone and the ray linear along the ray, so a run is contiguous; its
+    /// end is estimated, then fixed by testing the exact predicate). Every skipped sample is
+    /// one the reference finds clear.
     pub fn line_of_sight_fast(
         &self,
         radar: GridPoint3,
@@ -340,55 +341,39 @@ impl Terrain {
     /// The fast path's walk: `Some(i)` for the first sample from the target end that blocks
     /// the ray, `None` when it is visible.
     fn fast_walk(&self, samples: &RaySamples, clearance_m: f64) -> Option<usize> {
-        let radar = samples.radar;
-        let (dr, dc, dh, n, inv) = (samples.dr, samples.dc, samples.dh, samples.n, samples.inv);
         let at = |i: usize| samples.at(i);
-        let mut i = n;
+        let mut i = samples.n;
         while i >= 1 {
             let (r, c, ray) = at(i);
             let (bi, bj) = self.block_of(r, c);
-            if ray > self.block_max[bi * self.block_cols + bj] + clearance_m {
+            let bound = self.block_max[bi * self.block_cols + bj] + clearance_m;
+            if ray > bound {
+                // Above the block's maximum: the sample cannot block. So can none of the run
+                // of samples before it that stay in the block with the ray above that bound,
+                // or, when the ray is above the enclosing coarse block's maximum, in the
+                // coarse block with the ray above its bound: the run is skipped at once.
                 let (ci, cj) = (bi / COARSE, bj / COARSE);
                 let coarse = self.coarse_max[ci * self.coarse_cols + cj] + clearance_m;
-                if ray <= coarse {
-                    i -= 1;
-                    continue;
-                }
-                // Above the coarse block's maximum: skip the run of samples that stay in this
-                // coarse block with the ray above it. Estimated from where the ray leaves the
-                // block or drops to its bound, then corrected with the exact predicate (true at
-                // i, and true on one contiguous run ending at i).
-                let skip = |k: usize| {
-                    let (r2, c2, ray2) = at(k);
-                    let (b2i, b2j) = self.block_of(r2, c2);
-                    (b2i / COARSE, b2j / COARSE) == (ci, cj) && ray2 > coarse
-                };
-                let size = (BLOCK * COARSE) as f64;
-                let (sr, sc, sh) = (inv * dr, inv * dc, inv * dh);
-                let lower = |x0: f64, step: f64, lo_edge: f64, hi_edge: f64| -> f64 {
-                    if step > 0.0 {
-                        (lo_edge - x0) / step + 1.0
-                    } else if step < 0.0 {
-                        (hi_edge - x0) / step + 1.0
-                    } else {
-                        1.0
-                    }
-                };
-                let kr = lower(radar.r, sr, ci as f64 * size, (ci + 1) as f64 * size);
-                let kc = lower(radar.c, sc, cj as f64 * size, (cj + 1) as f64 * size);
-                let kh = if sh > 0.0 {
-                    (coarse - radar.h_asl_m) / sh + 1.0
+                let lo = if ray <= coarse {
+                    let skip = |k: usize| {
+                        let (r2, c2, ray2) = at(k);
+                        self.block_of(r2, c2) == (bi, bj) && ray2 > bound
+                    };
+                    run_start(samples, i, ((bi, bj), BLOCK as f64), bound, skip)
                 } else {
-                    1.0
+                    let skip = |k: usize| {
+                        let (r2, c2, ray2) = at(k);
+                        let (b2i, b2j) = self.block_of(r2, c2);
+                        (b2i / COARSE, b2j / COARSE) == (ci, cj) && ray2 > coarse
+                    };
+                    run_start(
+                        samples,
+                        i,
+                        ((ci, cj), (BLOCK * COARSE) as f64),
+                        coarse,
+                        skip,
+                    )
                 };
-                let est = kr.max(kc).max(kh).max(1.0);
-                let mut lo = if est < i as f64 { est as usize } else { i };
-                while lo < i && !skip(lo) {
-                    lo += 1;
-                }
-                while lo > 1 && skip(lo - 1) {
-                    lo -= 1;
-                }
                 i = lo - 1;
                 continue;
             }
@@ -420,6 +405,49 @@ impl Terrain {
         )
         .expect("decimated terrain of a valid terrain is valid")
     }
+}
+
+/// The first sample of the run of samples ending at `i` (walking from the target end
+/// towards the radar) for which `skip` holds: the samples in one block `cell` (of `size`
+/// cells a side) with the ray above `bound`. Block indices are monotone along the ray and the
+/// ray altitude is monotone in the sample index, so such samples form one contiguous run;
+/// its start is estimated from where the ray enters the block or drops to the bound, then
+/// corrected with `skip` itself (true at `i`), so the estimate changes only the work.
+fn run_start(
+    samples: &RaySamples,
+    i: usize,
+    ((bi, bj), size): ((usize, usize), f64),
+    bound: f64,
+    skip: impl Fn(usize) -> bool,
+) -> usize {
+    let radar = samples.radar;
+    let inv = samples.inv;
+    let (sr, sc, sh) = (inv * samples.dr, inv * samples.dc, inv * samples.dh);
+    let lower = |x0: f64, step: f64, lo_edge: f64, hi_edge: f64| -> f64 {
+        if step > 0.0 {
+            (lo_edge - x0) / step + 1.0
+        } else if step < 0.0 {
+            (hi_edge - x0) / step + 1.0
+        } else {
+            1.0
+        }
+    };
+    let kr = lower(radar.r, sr, bi as f64 * size, (bi + 1) as f64 * size);
+    let kc = lower(radar.c, sc, bj as f64 * size, (bj + 1) as f64 * size);
+    let kh = if sh > 0.0 {
+        (bound - radar.h_asl_m) / sh + 1.0
+    } else {
+        1.0
+    };
+    let est = kr.max(kc).max(kh).max(1.0);
+    let mut lo = if est < i as f64 { est as usize } else { i };
+    while lo < i && !skip(lo) {
+        lo += 1;
+    }
+    while lo > 1 && skip(lo - 1) {
+        lo -= 1;
+    }
+    lo
 }
 
 /// Samples tested on either side of a probe ([`Terrain::line_of_sight_probed`]): the ridge that
