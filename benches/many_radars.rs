@@ -16,11 +16,13 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use risk_guidance::kinematics::{AltitudeModel, UavState};
+use risk_guidance::kinematics::AltitudeModel;
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
 use risk_guidance::planner::ReferencePath;
 use risk_guidance::radar::{RadarTrack, TrackForecast};
-use risk_guidance::sim::{Scenario, lattice_tracks, plan_from, radar_truth, tracks_at};
+use risk_guidance::sim::{
+    Scenario, lattice_tracks, plan_from, radar_truth, states_along, tracks_at,
+};
 
 const STATES: usize = 48;
 const PASSES: usize = 3;
@@ -28,26 +30,6 @@ const PASSES: usize = 3;
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
     sorted[k - 1]
-}
-
-/// States along `reference` (evenly spaced, heading along the path) with their ETAs.
-fn states_along(reference: &ReferencePath) -> Vec<(UavState, f64)> {
-    let n = reference.points.len();
-    (1..=STATES)
-        .map(|k| {
-            let i = (k * (n - 2) / (STATES + 1)).min(n - 2);
-            let (p, q) = (reference.points[i], reference.points[i + 1]);
-            (
-                UavState {
-                    r: p.r,
-                    c: p.c,
-                    psi_rad: (q.r - p.r).atan2(q.c - p.c),
-                    h_asl_m: p.h_asl_m,
-                },
-                p.eta_s,
-            )
-        })
-        .collect()
 }
 
 /// The scenario's radars at `t` plus `extra` lattice radars.
@@ -114,7 +96,7 @@ struct Figures {
 type Layout = fn(&Scenario, usize, f64) -> Vec<RadarTrack>;
 
 fn mpc_figures(sc: &Scenario, reference: &ReferencePath, layout: Layout, extra: usize) -> Figures {
-    let states = states_along(reference);
+    let states = states_along(reference, STATES);
     let mut mpc = Mpc::new(sc.mpc);
     let mut times = Vec::new();
     let mut fallbacks = 0;

@@ -16,7 +16,7 @@ pub use methods::{Method, ReferenceError, pure_pursuit, reference_for};
 pub use plant::{Plant, Sample};
 pub use runner::{
     SimError, TrialResult, evaluate, lattice_tracks, plan_from, radar_truth, run_method_trial,
-    run_trial, straight_line_metrics, tracks_at, truth_fingerprint,
+    run_trial, states_along, straight_line_metrics, tracks_at, truth_fingerprint,
 };
 pub use scenario::{
     DEFAULT_SCENARIO_YAML, OnInfeasible, RadarSpec, Scenario, SimParams, resolve_data_file,

@@ -117,6 +117,34 @@ pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<Rada
         .collect()
 }
 
+/// `n` states evenly spaced along `reference` (`n` ≥ 1 of its interior points, heading along
+/// the path, at the path's altitude), each with the point's ETA [s]: the update states of the
+/// many-radar benchmark and its probe. Empty for a reference of fewer than 3 points.
+pub fn states_along(
+    reference: &ReferencePath,
+    n: usize,
+) -> Vec<(crate::kinematics::UavState, f64)> {
+    let m = reference.points.len();
+    if m < 3 {
+        return Vec::new();
+    }
+    (1..=n)
+        .map(|k| {
+            let i = (k * (m - 2) / (n + 1)).min(m - 2);
+            let (p, q) = (reference.points[i], reference.points[i + 1]);
+            (
+                crate::kinematics::UavState {
+                    r: p.r,
+                    c: p.c,
+                    psi_rad: (q.r - p.r).atan2(q.c - p.c),
+                    h_asl_m: p.h_asl_m,
+                },
+                p.eta_s,
+            )
+        })
+        .collect()
+}
+
 /// `n` static radars (15 m antennas) observed at `t_s` on a deterministic lattice over the
 /// inner 90 % of the map: `x = 5 % + 90 % · (k + ½)/n`, `y = 5 % + 90 % · ((7k) mod n)/n` of
 /// the extent. For scaling studies and many-radar tests.
