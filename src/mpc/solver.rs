@@ -1286,10 +1286,10 @@ impl Mpc {
                         ..RolloutEval::empty()
                     }
                 };
-                // The best allowed rollout by those bounds.
-                let pilot_of = |ok: &[bool], floor: &[usize]| {
+                // The best allowed rollout by the bounds `lb_of` gives.
+                let pilot_of = |ok: &[bool], lb_of: &dyn Fn(usize) -> RolloutEval| {
                     (0..n_evals).filter(|&i| ok[i]).min_by(|&i, &j| {
-                        fallback_order(&bound(i, floor), &bound(j, floor), h_min).then(i.cmp(&j))
+                        fallback_order(&lb_of(i), &lb_of(j), h_min).then(i.cmp(&j))
                     })
                 };
                 // Rollout `i` evaluated exactly, with its groups' memos and tracks (the same
@@ -1329,7 +1329,7 @@ impl Mpc {
                 if let Some(i) = allowed
                     .as_deref()
                     .filter(|_| pilots_on)
-                    .and_then(|ok| pilot_of(ok, &[]))
+                    .and_then(|ok| pilot_of(ok, &|i| bound(i, &[])))
                 {
                     let key = exact(i, &mut self.first_ws, &mut self.fallback_ws);
                     if safe(&key) {
@@ -1378,7 +1378,7 @@ impl Mpc {
                 if let Some(i) = allowed
                     .as_deref()
                     .filter(|_| pilots_on && floor_det.iter().any(|&f| f > 0))
-                    .and_then(|ok| pilot_of(ok, &floor_det))
+                    .and_then(|ok| pilot_of(ok, &lb))
                     .filter(|i| pilots.iter().all(|(j, _)| j != i))
                 {
                     let key = exact(i, &mut self.first_ws, &mut self.fallback_ws);
@@ -1784,7 +1784,8 @@ impl GroupWorkspace {
         self.ready.resize(n_groups, false);
     }
 
-    /// The memos (`memo_len` entries, or none when 0) and tracks of the first `n_groups`.
+    /// The memos (whole: a caller wanting none, `memo_len` 0, uses none of it; each is cleared
+    /// on its group's first use), tracks and first-use flags of the first `n_groups`.
     fn slots(
         &mut self,
         n_groups: usize,
@@ -1882,8 +1883,9 @@ fn recorded<'x>(
 /// `group` consecutive items (rollouts that fly one horizontal track): groups in parallel, the
 /// members of a group from the last to the first, sharing one LOS memo of `memo_len` entries
 /// and one terrain track — cleared for each group, or with `kept` the group's own from the
-/// workspace, as earlier calls left them — and cleared for each member when `share` is false
-/// (the oracle). Each item is written by exactly one call, so the results do not depend on
+/// workspace, as earlier calls left them (cleared on its first use) — and cleared for each
+/// member when `share` is false (the oracle). Groups that `active` does not mark are not
+/// visited. Each item is written by exactly one call, so the results do not depend on
 /// scheduling.
 fn for_each_member<T: Send>(
     items: &mut [T],
