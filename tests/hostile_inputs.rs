@@ -93,6 +93,11 @@ fn out_of_range_scenario_values_are_refused_by_name() {
             "  sample_hz: 1.0e9",
             &["sim.sample_hz"],
         ),
+        (
+            "  sample_hz: 10.0",
+            "  sample_hz: 10.0\n  tracks: exact",
+            &["sim.tracks", "exact", "point", "aware"],
+        ),
     ];
     for (from, to, needles) in cases {
         assert_names(&scenario_error(from, to), needles);

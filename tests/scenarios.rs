@@ -10,6 +10,7 @@ mod common;
 use std::path::PathBuf;
 
 use risk_guidance::kinematics::AltitudeModel;
+use risk_guidance::sim::intel::IntelConstraint;
 use risk_guidance::sim::{Scenario, SimError, run_trial, straight_line_metrics};
 
 fn scenario_file(name: &str) -> PathBuf {
@@ -96,7 +97,8 @@ fn bigtujunga_strict_flights_keep_the_floor() {
     }
 }
 
-/// Soak seed 1015 on Big Tujunga (session 16): from t = 108 s the MPC finds no feasible
+/// Soak seed 1015 on Big Tujunga (session 16), with point tracks (`sim.tracks: point`, the
+/// default until session 22): from t = 108 s the MPC finds no feasible
 /// rollout (a radar moves across the reference) and the schedule-lag replan comes only at
 /// 165 s; the aircraft is seen at 123.5 s. Replanning at every infeasible update
 /// (`sim.replan_on_fallback_s` = 3 s) avoids it. Not every such trial: seed 1226 is still
@@ -106,6 +108,7 @@ fn bigtujunga_strict_flights_keep_the_floor() {
 fn bigtujunga_a_replan_at_the_first_infeasible_update_escapes_detection() {
     let Some(dir) = common::dem_dir() else { return };
     let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
+    sc.sim.tracks = IntelConstraint::Point;
     assert_eq!(
         sc.sim.replan_on_fallback_s, 0.0,
         "off by default (session 19)"
@@ -125,6 +128,32 @@ fn bigtujunga_a_replan_at_the_first_infeasible_update_escapes_detection() {
     assert!(w.reached_goal, "{w:?}");
     assert!(with.replans > without.replans);
     assert_terrain_safe(&sc, 1015, &with);
+}
+
+/// Big Tujunga seed 2 (sessions 12–19): with point tracks the route forecast misses a patrol
+/// turn, no rollout is feasible for eight updates and the aircraft is seen. With the radars'
+/// maximum speed known (`sim.tracks: aware`, the default) the MPC's checks see every position
+/// a radar may reach from its observation and the trial reaches the goal unseen, in the 10 Hz
+/// and the dense pass, without an update that fell back.
+#[test]
+fn bigtujunga_aware_tracks_escape_the_point_track_detection() {
+    let Some(dir) = common::dem_dir() else { return };
+    let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
+    assert_eq!(sc.sim.tracks, IntelConstraint::Aware, "the default");
+    let aware = run_trial(&sc, 2, &|_| {}).unwrap();
+    sc.sim.tracks = IntelConstraint::Point;
+    let point = run_trial(&sc, 2, &|_| {}).unwrap();
+    let (a, p) = (&aware.metrics, &point.metrics);
+    assert!(p.dense_exposure_time_s > 0.0, "point tracks: {p:?}");
+    assert!(point.infeasible_updates > 0);
+    assert_eq!(
+        (a.exposure_time_s, a.dense_exposure_time_s),
+        (0.0, 0.0),
+        "aware tracks: {a:?}"
+    );
+    assert!(a.success && a.reached_goal, "{a:?}");
+    assert_eq!(aware.infeasible_updates, 0);
+    assert_terrain_safe(&sc, 2, &aware);
 }
 
 #[test]

@@ -137,10 +137,15 @@ pub fn load_scenario(src: &ScenarioSource) -> Result<Scenario, AppError> {
     Ok(sc)
 }
 
-/// One line naming the scenario, its terrain, radars, threshold and altitude model.
+/// One line naming the scenario, its terrain, radars, threshold, altitude model and what the
+/// hard constraint knows of the tracks.
 pub fn scenario_line(sc: &Scenario) -> String {
+    let tracks = match &sc.sim.intel {
+        Some(d) => format!("reports every {} s, {}", d.interval_s, d.constraint.label()),
+        None => format!("exact tracks, {}", sc.sim.tracks.label()),
+    };
     format!(
-        "scenario {} | terrain {} ({} x {} @ {:.1} m) | {} radars | eta = {:.1} | altitude model {:?}",
+        "scenario {} | terrain {} ({} x {} @ {:.1} m) | {} radars | eta = {:.1} | altitude model {:?} | {tracks}",
         sc.name,
         sc.terrain_source,
         sc.terrain.rows(),

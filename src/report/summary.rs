@@ -92,6 +92,8 @@ pub struct SummaryJson {
     pub terrain: String,
     /// Altitude model.
     pub altitude_model: crate::kinematics::AltitudeModel,
+    /// What the hard constraint knew of the tracks (`sim.tracks`, or `sim.intel.constraint`).
+    pub tracks: crate::sim::intel::IntelConstraint,
     /// Threshold η.
     pub eta: f64,
     /// Trials.
@@ -130,6 +132,7 @@ impl SummaryJson {
             scenario: sc.name.clone(),
             terrain: sc.terrain_source.clone(),
             altitude_model: sc.sim.altitude_model,
+            tracks: sc.sim.intel.map_or(sc.sim.tracks, |d| d.constraint),
             eta: sc.detection.eta(),
             successes: results.iter().filter(|r| r.metrics.success).count(),
             failed_to_start: Vec::new(),

@@ -3,14 +3,14 @@
 use serde::Serialize;
 
 use super::dstar::{DStarReplanner, baseline_grid};
-use super::intel::IntelFeed;
+use super::intel::{IntelConstraint, IntelFeed};
 use super::methods::{Method, ReferenceError, pure_pursuit, reference_for};
 use super::{EvalSeries, Evaluator, OnInfeasible, Plant, Sample, Scenario, TrialMetrics};
 use crate::geo::MapPoint;
 use crate::kinematics::AltitudeModel;
 use crate::mpc::{Control, Mpc, MpcMode};
 use crate::planner::{PlanError, PlanOutcome, ReferencePath, plan_risk_astar};
-use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
+use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast, TrackUncertainty};
 
 /// Why a trial could not run.
 #[derive(Debug, thiserror::Error)]
@@ -96,7 +96,8 @@ pub fn radar_truth(sc: &Scenario, seed: u64) -> Vec<RadarTrajectory> {
         .collect()
 }
 
-/// What the planners know at `t_s`: each radar observed now, with its nominal route.
+/// What the planners know at `t_s`: each radar observed now, with its nominal route, and
+/// under `sim.tracks: aware` its maximum speed (an exact observation whose future is bounded).
 pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<RadarTrack> {
     sc.radars
         .iter()
@@ -111,7 +112,13 @@ pub fn tracks_at(sc: &Scenario, truth: &[RadarTrajectory], t_s: f64) -> Vec<Rada
                 route: Some((spec.path.clone(), spec.speed_mps)),
                 r_max_m: None,
                 sigma_ref_m2: None,
-                uncertainty: Default::default(),
+                uncertainty: match sc.sim.tracks {
+                    IntelConstraint::Aware => TrackUncertainty {
+                        max_speed_m_s: Some(spec.speed_mps),
+                        ..TrackUncertainty::default()
+                    },
+                    IntelConstraint::Point => TrackUncertainty::default(),
+                },
             }
         })
         .collect()

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::intel::IntelDelivery;
+use super::intel::{IntelConstraint, IntelDelivery};
 use crate::config::{
     ConfigError, count_in_range, finite, in_range, non_negative, positive, positive_at_most,
 };
@@ -241,6 +241,14 @@ pub struct SimParams {
     /// Radar reports every few seconds, late and noisy ([`IntelDelivery`]); absent: every radar
     /// observed exactly at every control update (the paper).
     pub intel: Option<IntelDelivery>,
+    /// Without `intel`: what the exact tracks tell the hard constraint. `aware` (default): each
+    /// track carries its radar's maximum speed (the nominal patrol speed, which the truth never
+    /// exceeds), so under `strict` the MPC covers every position the radar may reach from its
+    /// observation ([`crate::radar::UncertainCover`]) instead of trusting the route forecast
+    /// through jittered turns and dwells; `point`: the track is an exact point and its forecast
+    /// is believed (the paper, and every table before session 22). No effect under `clip`
+    /// (the cover runs with the continuous check only).
+    pub tracks: IntelConstraint,
 }
 
 impl Default for SimParams {
@@ -256,6 +264,7 @@ impl Default for SimParams {
             dstar_threat_penalty: 10.0,
             heatmap_agl_m: 80.0,
             intel: None,
+            tracks: IntelConstraint::Aware,
         }
     }
 }
