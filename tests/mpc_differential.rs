@@ -18,14 +18,21 @@ fn compare(sc: &Scenario, seed: u64, stride: usize) -> usize {
         .and_then(|v| v.parse().ok())
         .filter(|&v: &usize| v >= 1)
         .unwrap_or(stride);
-    let n = compare_with(sc, seed, stride, 0).0;
+    let n = compare_with(sc, seed, stride, 0, &|_| true).0;
     eprintln!("stride {stride}: {n} updates compared");
     n
 }
 
-/// Compares `(updates, fallback updates)` along the flight, with `extra` lattice radars added
+/// Compares `(updates, fallback updates, updates where the certificate refused a rollout)`
+/// along the flight (the updates at times `keep` accepts), with `extra` lattice radars added
 /// to the scenario's in every compared update.
-fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize, usize) {
+fn compare_with(
+    sc: &Scenario,
+    seed: u64,
+    stride: usize,
+    extra: usize,
+    keep: &dyn Fn(f64) -> bool,
+) -> (usize, usize, usize) {
     let r = run_trial(sc, seed, &|_| {}).unwrap();
     let reference_terrain = sc.terrain.clone().with_los_mode(LosMode::Reference);
     assert_eq!(sc.terrain.los_mode(), LosMode::Fast);
@@ -43,8 +50,13 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
     let mut compared = 0;
     let mut fallbacks = 0;
     let mut pruned_total = 0;
+    let mut uncertified = 0;
     let mut prev = Control::default();
     for (k, s) in r.samples.iter().enumerate().step_by(per_update * stride) {
+        if !keep(s.t_s) {
+            prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
+            continue;
+        }
         let mut tracks = tracks_at(sc, &truth, s.t_s);
         tracks.extend(lattice_tracks(sc, extra, s.t_s));
         let mut outs = Vec::new();
@@ -65,6 +77,12 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
             outs[1].status.min_agl_bound_m
         );
         assert_eq!(outs[0].predicted, outs[1].predicted);
+        assert_eq!(outs[0].status.uncertified, outs[1].status.uncertified);
+        assert_eq!(
+            outs[0].status.uncertainty_uncovered,
+            outs[1].status.uncertainty_uncovered
+        );
+        uncertified += (outs[0].status.uncertified > 0) as usize;
         let (a, b) = (fast.last_rollouts(), slow.last_rollouts());
         assert_eq!(a.len(), b.len());
         fallbacks += (!outs[0].feasible) as usize;
@@ -138,8 +156,11 @@ fn compare_with(sc: &Scenario, seed: u64, stride: usize, extra: usize) -> (usize
         prev = r.samples.get(k + 1).map(|n| n.control).unwrap_or(prev);
         compared += 1;
     }
-    eprintln!("{compared} updates, {fallbacks} fallbacks, {pruned_total} rollouts pruned");
-    (compared, fallbacks)
+    eprintln!(
+        "{compared} updates, {fallbacks} fallbacks, {pruned_total} rollouts pruned, \
+         {uncertified} with a rollout refused by the certificate"
+    );
+    (compared, fallbacks, uncertified)
 }
 
 #[test]
@@ -147,6 +168,20 @@ fn mpc_decisions_are_identical_with_the_reference_los_on_the_default_scenario() 
     let sc = Scenario::embedded_default().unwrap();
     let n = compare(&sc, 1, 3);
     assert!(n >= 20, "{n} updates compared");
+}
+
+/// Big Tujunga seed 7 with the radars' maximum speed known (the default): at t = 243 s the
+/// cover refuses the 64 cheapest rollouts' certificates. The fast path keeps each first
+/// segment's certificate for the rollouts that share it; the oracle certifies every piece of
+/// every attempt. Same refusals, same decisions.
+#[test]
+fn certificate_refusals_are_identical_with_the_oracle() {
+    let Some(sc) = common::real_scenario("bigtujunga.yaml") else {
+        return;
+    };
+    let (n, _, uncertified) = compare_with(&sc, 7, 1, 0, &|t| (225.0..=255.0).contains(&t));
+    assert!(n >= 10, "{n} updates compared");
+    assert!(uncertified >= 1, "no update refused a certificate");
 }
 
 #[test]
@@ -169,7 +204,7 @@ fn mpc_fallback_is_identical_with_the_reference_los_and_many_radars() {
         n_omega: 5,
         n_vz: 3,
     };
-    let (n, fallbacks) = compare_with(&sc, 1, 6, 17);
+    let (n, fallbacks, _) = compare_with(&sc, 1, 6, 17, &|_| true);
     assert!(n >= 8, "{n} updates compared");
     assert!(
         fallbacks >= 1,

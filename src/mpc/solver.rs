@@ -1,5 +1,7 @@
 //! The MPC update: candidates, parallel rollouts, deterministic argmin, fallback.
 
+use std::cell::RefCell;
+use std::collections::HashMap;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -533,11 +535,11 @@ impl Mpc {
     pub fn update(&mut self, inp: &MpcInput) -> MpcOutput {
         // The cover probes the forecast once: only when the continuous check runs.
         if !self.params.continuous_check_for(inp.altitude_model) {
-            return self.update_with(inp, inp.forecast);
+            return self.update_with(inp, inp.forecast, true);
         }
         let cover = UncertainCover::new(inp.forecast, inp.terrain, inp.time_s);
         if !cover.any_covered() {
-            return self.update_with(inp, inp.forecast);
+            return self.update_with(inp, inp.forecast, true);
         }
         let saved = (
             self.stall.clone(),
@@ -546,7 +548,9 @@ impl Mpc {
             self.last_plan_t,
             self.last_replayed,
         );
-        let covered = self.update_with(inp, &cover);
+        // Without a certified rollout the covered pass returns at once: its fallback would be
+        // discarded (the update below decides), so it is not ranked.
+        let covered = self.update_with(inp, &cover, false);
         if covered.feasible {
             return covered;
         }
@@ -558,7 +562,7 @@ impl Mpc {
             self.last_replayed,
         ) = saved;
         let point = PointForecast(inp.forecast);
-        let mut out = self.update_with(inp, &point);
+        let mut out = self.update_with(inp, &point, true);
         out.status.solve_time_s += covered.status.solve_time_s;
         out.status.uncertified += covered.status.uncertified;
         out.status.uncertainty_uncovered = true;
@@ -571,8 +575,16 @@ impl Mpc {
         out
     }
 
-    /// [`Mpc::update`] against `forecast`.
-    fn update_with(&mut self, inp: &MpcInput, forecast: &dyn Forecast) -> MpcOutput {
+    /// [`Mpc::update`] against `forecast`. With `fallback` false an update without a feasible
+    /// rollout returns at once (`feasible` false, no command ranked: `control` zero, no
+    /// prediction; the status has the counts, solve time and `uncertified`), its caller
+    /// deciding the update otherwise.
+    fn update_with(
+        &mut self,
+        inp: &MpcInput,
+        forecast: &dyn Forecast,
+        fallback: bool,
+    ) -> MpcOutput {
         let t0 = Instant::now();
         let p = self.params;
         let lim = inp.limits;
@@ -989,50 +1001,75 @@ impl Mpc {
                 ..cert
             };
             let split = Some((&far, inp.time_s + p.uncertain_horizon_s));
-            let certify = |ua: (Horizontal, Vertical), ub: (Horizontal, Vertical)| {
-                let mut pieces = Vec::new();
-                let fa = ctx.propagate(
-                    &state,
-                    0,
-                    p.n1,
-                    ua,
-                    u_prev,
-                    false,
-                    Depth::FirstViolation,
-                    PropagateIo {
-                        pieces: Some(&mut pieces),
-                        ..PropagateIo::default()
-                    },
-                );
-                if fa.reject.is_some() {
-                    return fa.reject;
-                }
-                let sb = ctx.propagate_after(
-                    &fa,
-                    (p.n1, p.n2),
-                    ub,
-                    Depth::FirstViolation,
-                    PropagateIo {
-                        pieces: Some(&mut pieces),
-                        ..PropagateIo::default()
-                    },
-                );
-                sb.reject
-                    .or_else(|| ctx.certify_pieces(&cert, split, &pieces))
-            };
+            // Certification of a first segment, kept per first control: the cheapest
+            // rollouts often share one, and its pieces' certificates do not depend on the
+            // second segment. The answer is the one certifying all pieces at once gives (the
+            // first failing piece: a first segment's before the second's), which the oracle
+            // (`share_los` false) still does.
+            let first_certs: RefCell<HashMap<usize, Option<super::Reject>>> = RefCell::default();
+            let certify =
+                |first: Option<usize>, ua: (Horizontal, Vertical), ub: (Horizontal, Vertical)| {
+                    let mut pieces = Vec::new();
+                    let fa = ctx.propagate(
+                        &state,
+                        0,
+                        p.n1,
+                        ua,
+                        u_prev,
+                        false,
+                        Depth::FirstViolation,
+                        PropagateIo {
+                            pieces: Some(&mut pieces),
+                            ..PropagateIo::default()
+                        },
+                    );
+                    if fa.reject.is_some() {
+                        return fa.reject;
+                    }
+                    let n_first = pieces.len();
+                    let sb = ctx.propagate_after(
+                        &fa,
+                        (p.n1, p.n2),
+                        ub,
+                        Depth::FirstViolation,
+                        PropagateIo {
+                            pieces: Some(&mut pieces),
+                            ..PropagateIo::default()
+                        },
+                    );
+                    if sb.reject.is_some() {
+                        return sb.reject;
+                    }
+                    if !p.share_los {
+                        // The oracle (`tests/mpc_differential.rs`): every piece at once.
+                        return ctx.certify_pieces(&cert, split, &pieces);
+                    }
+                    let known = first.and_then(|f| first_certs.borrow().get(&f).copied());
+                    let head = known.unwrap_or_else(|| {
+                        let r = ctx.certify_pieces(&cert, split, &pieces[..n_first]);
+                        if let Some(f) = first {
+                            first_certs.borrow_mut().insert(f, r);
+                        }
+                        r
+                    });
+                    head.or_else(|| ctx.certify_pieces(&cert, split, &pieces[n_first..]))
+                };
             const REPLAY_PAIR: (Horizontal, Vertical) = (Horizontal::Replay, Vertical::Replay);
             loop {
-                let pair = if replay_wins {
-                    (REPLAY_PAIR, REPLAY_PAIR)
+                let (first, pair) = if replay_wins {
+                    (None, (REPLAY_PAIR, REPLAY_PAIR))
                 } else if let Some(i) = best {
                     (
-                        controls[self.evals[i].first],
-                        controls[self.evals[i].second],
+                        Some(self.evals[i].first),
+                        (
+                            controls[self.evals[i].first],
+                            controls[self.evals[i].second],
+                        ),
                     )
                 } else {
                     break;
                 };
-                let Some(reject) = certify(pair.0, pair.1) else {
+                let Some(reject) = certify(first, pair.0, pair.1) else {
                     break;
                 };
                 uncertified += 1;
@@ -1073,6 +1110,27 @@ impl Mpc {
             }
         }
         let feasible_count = self.evals[..n_evals].iter().filter(|e| e.feasible).count();
+        if !fallback && best.is_none() && !replay_wins {
+            return MpcOutput {
+                control: Control::default(),
+                feasible: false,
+                status: MpcStatus {
+                    candidates: n_evals,
+                    feasible_count,
+                    best_cost: f64::INFINITY,
+                    min_margin: f64::NEG_INFINITY,
+                    mode: MpcMode::Fallback,
+                    solve_time_s: t0.elapsed().as_secs_f64(),
+                    reason: None,
+                    progress_m: s0,
+                    min_agl_bound_m: f64::NEG_INFINITY,
+                    terrain_safe: false,
+                    uncertified,
+                    uncertainty_uncovered: false,
+                },
+                predicted: Vec::new(),
+            };
+        }
         let h_min = lim.h_min_agl_m;
         let feasible_mode = if stalled {
             MpcMode::Stall

@@ -364,11 +364,17 @@ pub fn run_method_trial(
         }
         solve_ms.push(out.status.solve_time_s * 1e3);
         log::trace!(
-            "t={t:.1}s: MPC update {:?}, {:.2} ms, {} of {} rollouts feasible",
+            "t={t:.1}s: MPC update {:?}, {:.2} ms, {} of {} rollouts feasible, {} not certified{}",
             out.status.mode,
             out.status.solve_time_s * 1e3,
             out.status.feasible_count,
-            out.status.candidates
+            out.status.candidates,
+            out.status.uncertified,
+            if out.status.uncertainty_uncovered {
+                ", uncertainty not covered"
+            } else {
+                ""
+            }
         );
         uncovered += out.status.uncertainty_uncovered as usize;
         match out.status.mode {
