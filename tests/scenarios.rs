@@ -156,6 +156,20 @@ fn bigtujunga_aware_tracks_escape_the_point_track_detection() {
     assert_terrain_safe(&sc, 2, &aware);
 }
 
+/// Soak seed 1106 on Big Tujunga with the fallback replan (`sim.replan_on_fallback_s` = 3 s):
+/// the update solved again on the new reference used to lose the replay candidate (the
+/// previous plan, floor proven), found no rollout keeping `h_min` and climbed out too late
+/// (13 samples below `h_min`, lowest AGL 22.8 m). With the plan memory put back the floor holds.
+#[test]
+fn bigtujunga_a_fallback_replan_keeps_the_floor() {
+    let Some(dir) = common::dem_dir() else { return };
+    let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
+    sc.sim.replan_on_fallback_s = 3.0;
+    let r = run_trial(&sc, 1106, &|_| {}).unwrap();
+    assert!(r.replans > 1 && r.infeasible_updates > 0, "{:?}", r.metrics);
+    assert_terrain_safe(&sc, 1106, &r);
+}
+
 #[test]
 fn baja_scenario_succeeds_unexposed() {
     let Some(dir) = common::dem_dir() else { return };

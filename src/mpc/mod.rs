@@ -22,6 +22,6 @@ pub use rollout::{Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowPa
 pub use safe::{CLIMB_OUT_HORIZON_S, SafeKind, SafeManoeuvre, safe_manoeuvre};
 pub use solver::{
     AltitudeReference, Ceiling, ClimbLaw, Control, MAX_CERTIFY_ATTEMPTS, Mpc, MpcInput, MpcMode,
-    MpcOutput, MpcParams, MpcRcs, MpcStatus, PathFollowing, TrackingMode,
+    MpcOutput, MpcParams, MpcRcs, MpcStatus, PathFollowing, PlanMemory, TrackingMode,
 };
 pub use stall::StallParams;

@@ -302,6 +302,14 @@ impl Default for MpcParams {
     }
 }
 
+/// What an [`Mpc`] remembers of its last plan ([`Mpc::plan_memory`]).
+#[derive(Debug, Clone)]
+pub struct PlanMemory {
+    plan: Vec<(f64, f64)>,
+    t_s: f64,
+    replayed: bool,
+}
+
 /// A command.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Control {
@@ -486,6 +494,24 @@ impl Mpc {
     pub fn reset_tracking(&mut self) {
         self.last_s = None;
         self.stall.reset();
+    }
+
+    /// The last update's plan as the next update's replay candidate sees it.
+    pub fn plan_memory(&self) -> PlanMemory {
+        PlanMemory {
+            plan: self.last_plan.clone(),
+            t_s: self.last_plan_t,
+            replayed: self.last_replayed,
+        }
+    }
+
+    /// Puts back a [`Mpc::plan_memory`]: an update solved again at the same time (on a new
+    /// reference) then has the replay candidate the first solve had — the previous plan,
+    /// whose floor was proven — instead of the first solve's own choice.
+    pub fn restore_plan(&mut self, m: PlanMemory) {
+        self.last_plan = m.plan;
+        self.last_plan_t = m.t_s;
+        self.last_replayed = m.replayed;
     }
 
     /// Whether the last update flew the previous update's plan shifted by one step (the

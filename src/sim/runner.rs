@@ -342,8 +342,10 @@ pub fn run_method_trial(
             }
         }
         let fc = TrackForecast::new(&sc.terrain, &tracks);
+        let memory = (sc.sim.replan_on_fallback_s > 0.0).then(|| mpc.plan_memory());
         let mut out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
-        // No feasible rollout: replan from here, and solve the update again on the new path.
+        // No feasible rollout: replan from here, and solve the update again on the new path
+        // (with the previous plan as its replay candidate, as the first solve had).
         if out.status.mode == MpcMode::Fallback
             && sc.sim.replan_on_fallback_s > 0.0
             && method.radar_aware_reference()
@@ -355,6 +357,9 @@ pub fn run_method_trial(
             {
                 (reference, pp_s, replans) = (path, 0.0, replans + 1);
                 mpc.reset_tracking();
+                if let Some(m) = memory {
+                    mpc.restore_plan(m);
+                }
                 plan_tracks = tracks.clone();
                 let first_s = out.status.solve_time_s;
                 out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
