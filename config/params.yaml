@@ -30,6 +30,7 @@ global_planner_node:
     replan_deviation_m: 1000.0   # replan when a track is this far from its plan-time prediction [m]
     replan_lag_s: 30.0           # replan when the aircraft is this far behind the reference's schedule (now minus the planned ETA of its closest point) [s], at most once per this interval; 0 = never
     replan_on_fallback_s: 0.0    # replan when the MPC reports an update without a feasible rollout (mpc_status MODE_FALLBACK), at most once per this interval [s]; 0 = never (default: on Big Tujunga it led into view more often than out, docs/RESULTS.md session 19)
+    replan_on_uncovered_s: 6.0   # replan when the MPC certified no rollout for every position the uncertain radars may reach (mpc_status uncertainty_uncovered), at most once per this interval [s]; 0 = never (docs/RESULTS.md session 23)
     replan_min_interval_s: 1.0   # minimum time between two plan starts [s]
     goal_agl_m: 80.0             # goal height above ground [m] (goal pose z is ignored)
     state_timeout_s: 5.0         # do not plan from a state older than this [s]

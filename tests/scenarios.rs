@@ -165,9 +165,42 @@ fn bigtujunga_a_fallback_replan_keeps_the_floor() {
     let Some(dir) = common::dem_dir() else { return };
     let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
     sc.sim.replan_on_fallback_s = 3.0;
+    // Only the fallback replan (the uncertified-cover replan avoids these fallbacks).
+    sc.sim.replan_on_uncovered_s = 0.0;
     let r = run_trial(&sc, 1106, &|_| {}).unwrap();
     assert!(r.replans > 1 && r.infeasible_updates > 0, "{:?}", r.metrics);
     assert_terrain_safe(&sc, 1106, &r);
+}
+
+/// Soak seeds 1106 and 1198 on Big Tujunga with aware tracks (session 22): the MPC's feasible
+/// rollouts narrow for a minute (1106: 95 of 2500 at 126 s, 5 at 135 s, none certified for
+/// every position the radars may reach from 141 s), then none is left, and the aircraft is
+/// seen (14.5 s and 0.9 s). Replanning when the cover is first lost
+/// (`sim.replan_on_uncovered_s`, 6 s, the default) takes both to the goal unseen.
+#[test]
+fn bigtujunga_a_replan_when_the_cover_is_lost_escapes_detection() {
+    let Some(dir) = common::dem_dir() else { return };
+    let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
+    assert_eq!(sc.sim.replan_on_uncovered_s, 6.0, "the default");
+    for seed in [1106, 1198] {
+        sc.sim.replan_on_uncovered_s = 6.0;
+        let with = run_trial(&sc, seed, &|_| {}).unwrap();
+        sc.sim.replan_on_uncovered_s = 0.0;
+        let without = run_trial(&sc, seed, &|_| {}).unwrap();
+        let (w, wo) = (&with.metrics, &without.metrics);
+        assert!(
+            wo.dense_exposure_time_s > 0.0,
+            "seed {seed} without: {wo:?}"
+        );
+        assert_eq!(
+            (w.exposure_time_s, w.dense_exposure_time_s),
+            (0.0, 0.0),
+            "seed {seed} with: {w:?}"
+        );
+        assert!(w.success && w.reached_goal, "seed {seed}: {w:?}");
+        assert!(with.replans > without.replans, "seed {seed}");
+        assert_terrain_safe(&sc, seed, &with);
+    }
 }
 
 #[test]

@@ -16,3 +16,4 @@ string reason                          # why the update is degraded (empty when 
 TrackStatus[] tracks                   # every radar track the update assumed: age and uncertainty
 builtin_interfaces/Time state_stamp      # stamp of the odometry the update flew from (zero: none, or stamped at zero)
 builtin_interfaces/Time reference_stamp  # header stamp of the reference path it followed (zero: none, or stamped at zero)
+bool uncertainty_uncovered             # no rollout was certified for every position the uncertain radars may reach: the command holds for their predicted positions only (or is a fallback)

@@ -414,6 +414,7 @@ impl MpcCore {
             tracks: self.track_status(now_s),
             state_stamp: self.state_stamp().unwrap_or_default(),
             reference_stamp: self.reference_stamp().unwrap_or_default(),
+            uncertainty_uncovered: false,
         };
         self.output(now_s, command, status, predicted)
     }
@@ -625,6 +626,7 @@ impl MpcCore {
             tracks: self.track_status(now_s),
             state_stamp: self.state_stamp().unwrap_or_default(),
             reference_stamp: self.reference_stamp().unwrap_or_default(),
+            uncertainty_uncovered: out.status.uncertainty_uncovered,
         };
         let mut predicted = vec![(state.r, state.c, state.h_asl_m)];
         predicted.extend(out.predicted.iter().map(|p| (p.r, p.c, p.h_asl_m)));

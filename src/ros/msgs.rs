@@ -306,6 +306,9 @@ pub struct MpcStatus {
     /// Header stamp of the reference path the update followed (zero: none yet, or one
     /// stamped zero).
     pub reference_stamp: Time,
+    /// No rollout was certified for every position the uncertain radars may reach (the
+    /// command holds for their predicted positions only, or is a fallback).
+    pub uncertainty_uncovered: bool,
 }
 
 impl RosMessage for MpcStatus {
@@ -322,6 +325,7 @@ impl RosMessage for MpcStatus {
         ("TrackStatus[]", "tracks"),
         ("builtin_interfaces/Time", "state_stamp"),
         ("builtin_interfaces/Time", "reference_stamp"),
+        ("bool", "uncertainty_uncovered"),
     ];
 }
 

@@ -32,6 +32,12 @@ pub struct PlannerNodeParams {
     /// `MODE_FALLBACK`): the reference leads where a radar will see the aircraft. At most once
     /// per this interval [s]; 0 = never (the default, as `sim.replan_on_fallback_s`).
     pub replan_on_fallback_s: f64,
+    /// Replan when the MPC reports that no rollout was certified for every position the
+    /// uncertain radars may reach (`MpcStatus.uncertainty_uncovered`: its command holds for
+    /// their predicted positions only, or is a fallback): the reference is no longer robust to
+    /// where the radars may go. At most once per this interval [s]; 0 = never (default 6 s, as
+    /// `sim.replan_on_uncovered_s`).
+    pub replan_on_uncovered_s: f64,
     /// Goal height above ground [m] (the goal pose's z is ignored).
     pub goal_agl_m: f64,
     /// A UAV state older than this is not planned from [s].
@@ -81,6 +87,8 @@ impl PlannerNodeParams {
             replan_deviation_m: n.replan_deviation_m,
             replan_min_interval_s: n.replan_min_interval_s,
             replan_lag_s: n.replan_lag_s,
+            replan_on_fallback_s: n.replan_on_fallback_s,
+            replan_on_uncovered_s: n.replan_on_uncovered_s,
             state_timeout_s: n.state_timeout_s,
             tracks: dynamic_gate(self.tracks, n.tracks),
             ..self.clone()
@@ -95,6 +103,7 @@ impl PlannerNodeParams {
             replan_min_interval_s: p.in_range("replan_min_interval_s", 1.0, 0.0, 3600.0)?,
             replan_lag_s: p.in_range("replan_lag_s", 30.0, 0.0, 1e6)?,
             replan_on_fallback_s: p.in_range("replan_on_fallback_s", 0.0, 0.0, 1e6)?,
+            replan_on_uncovered_s: p.in_range("replan_on_uncovered_s", 6.0, 0.0, 1e6)?,
             goal_agl_m: p.positive_at_most("goal_agl_m", 80.0, 10_000.0)?,
             state_timeout_s: p.positive_at_most("state_timeout_s", 5.0, 3600.0)?,
             tracks: read_gate(p)?,
@@ -127,6 +136,7 @@ pub const PLANNER_DYNAMIC: &[&str] = &[
     "replan_min_interval_s",
     "replan_lag_s",
     "replan_on_fallback_s",
+    "replan_on_uncovered_s",
     "state_timeout_s",
     "id_churn_dwell_s",
     "track_future_tolerance_s",
@@ -195,6 +205,8 @@ pub enum ReplanReason {
     },
     /// The MPC found no feasible rollout on the reference in force.
     MpcInfeasible,
+    /// The MPC certified no rollout for every position the uncertain radars may reach.
+    MpcUncovered,
 }
 
 impl std::fmt::Display for ReplanReason {
@@ -215,6 +227,10 @@ impl std::fmt::Display for ReplanReason {
                 write!(f, "{lag_s:.0} s behind the reference's schedule")
             }
             ReplanReason::MpcInfeasible => write!(f, "the MPC found no feasible rollout"),
+            ReplanReason::MpcUncovered => write!(
+                f,
+                "the MPC certified no rollout for every position the radars may reach"
+            ),
         }
     }
 }
@@ -279,6 +295,7 @@ pub struct PlannerCore {
     done_seq: u64,
     /// Node time of the last replan requested for an MPC fallback [s].
     last_fallback_s: Option<f64>,
+    last_uncovered_s: Option<f64>,
 }
 
 impl PlannerCore {
@@ -298,6 +315,7 @@ impl PlannerCore {
             schedule: None,
             last_lag_s: None,
             last_fallback_s: None,
+            last_uncovered_s: None,
             done_seq: 0,
         }
     }
@@ -340,23 +358,28 @@ impl PlannerCore {
         }
     }
 
-    /// An MPC update's mode (`MpcStatus.mode`) at its stamp [s]: an update without a feasible
-    /// rollout (`MODE_FALLBACK`) requests a replan from the latest state, at most once per
-    /// `replan_on_fallback_s`, and not while a plan is pending or running (its reference may be
-    /// the way out).
-    pub fn on_mpc_status(&mut self, mode: u8, stamp_s: f64) {
-        let limit = self.params.replan_on_fallback_s;
+    /// An MPC update's mode (`MpcStatus.mode`) and `uncertainty_uncovered` flag at its stamp
+    /// [s]: an update without a feasible rollout (`MODE_FALLBACK`) requests a replan from the
+    /// latest state at most once per `replan_on_fallback_s`; an update that certified no
+    /// rollout for every position the uncertain radars may reach, at most once per
+    /// `replan_on_uncovered_s`. Neither while a plan is pending or running (its reference may
+    /// be the way out).
+    pub fn on_mpc_status(&mut self, mode: u8, uncovered: bool, stamp_s: f64) {
+        if self.pending.is_some() || self.schedule.is_none() || self.done_seq != self.seq {
+            return;
+        }
+        let due = |last: Option<f64>, limit: f64| {
+            limit > 0.0 && last.is_none_or(|t| stamp_s - t >= limit || stamp_s < t)
+        };
+        let p = &self.params;
         if mode == crate::ros::GuidanceCommand::MODE_FALLBACK
-            && limit > 0.0
-            && self.pending.is_none()
-            && self.schedule.is_some()
-            && self.done_seq == self.seq
-            && self
-                .last_fallback_s
-                .is_none_or(|t| stamp_s - t >= limit || stamp_s < t)
+            && due(self.last_fallback_s, p.replan_on_fallback_s)
         {
             self.last_fallback_s = Some(stamp_s);
             self.pending = Some(ReplanReason::MpcInfeasible);
+        } else if uncovered && due(self.last_uncovered_s, p.replan_on_uncovered_s) {
+            self.last_uncovered_s = Some(stamp_s);
+            self.pending = Some(ReplanReason::MpcUncovered);
         }
     }
 
@@ -602,7 +625,7 @@ mod tests {
         c.on_state(m.start, 0.0);
         // Before any reference is in force, a fallback asks for nothing more.
         let j = c.poll(0.0, &m).expect("the first plan");
-        c.on_mpc_status(G::MODE_FALLBACK, 0.5);
+        c.on_mpc_status(G::MODE_FALLBACK, false, 0.5);
         assert!(c.poll(1.0, &m).is_none(), "the first plan is still running");
         let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
         let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
@@ -610,21 +633,21 @@ mod tests {
         c.on_plan(j.seq, Some(std::sync::Arc::new(path)));
         // Normal updates: nothing; a fallback: a replan from the latest state.
         c.on_state(m.start, 3.0);
-        c.on_mpc_status(G::MODE_NORMAL, 3.0);
-        c.on_mpc_status(G::MODE_STALL, 3.0);
+        c.on_mpc_status(G::MODE_NORMAL, false, 3.0);
+        c.on_mpc_status(G::MODE_STALL, false, 3.0);
         assert!(c.poll(3.0, &m).is_none());
-        c.on_mpc_status(G::MODE_FALLBACK, 6.0);
+        c.on_mpc_status(G::MODE_FALLBACK, false, 6.0);
         c.on_state(m.start, 6.0);
         let j = c.poll(6.0, &m).expect("a replan on the fallback");
         assert_eq!(j.reason, ReplanReason::MpcInfeasible);
         assert!(j.reason.to_string().contains("no feasible rollout"));
         // While it runs, and within 3 s of the request, no other; then again.
-        c.on_mpc_status(G::MODE_FALLBACK, 7.0);
+        c.on_mpc_status(G::MODE_FALLBACK, false, 7.0);
         assert!(c.poll(7.5, &m).is_none());
         c.on_plan(j.seq, None);
-        c.on_mpc_status(G::MODE_FALLBACK, 8.0);
+        c.on_mpc_status(G::MODE_FALLBACK, false, 8.0);
         assert!(c.poll(8.5, &m).is_none(), "within replan_on_fallback_s");
-        c.on_mpc_status(G::MODE_FALLBACK, 9.0);
+        c.on_mpc_status(G::MODE_FALLBACK, false, 9.0);
         c.on_state(m.start, 9.0);
         assert!(c.poll(9.0, &m).is_some());
         // 0 = never.
@@ -645,9 +668,73 @@ mod tests {
                 |_, _, _, _| 0.0,
             ))),
         );
-        c.on_mpc_status(G::MODE_FALLBACK, 6.0);
+        c.on_mpc_status(G::MODE_FALLBACK, false, 6.0);
         c.on_state(m.start, 6.0);
         assert!(c.poll(6.0, &m).is_none());
+    }
+
+    #[test]
+    fn replans_once_per_interval_when_the_mpc_covers_no_radar_position() {
+        use crate::ros::GuidanceCommand as G;
+        let (mut c, m) = core();
+        assert_eq!(c.params().replan_on_uncovered_s, 6.0, "on by default");
+        c.on_tracks(Vec::new());
+        c.on_goal(m.goal);
+        c.on_state(m.start, 0.0);
+        let j = c.poll(0.0, &m).expect("the first plan");
+        // While the first plan runs, an uncovered update asks for nothing.
+        c.on_mpc_status(G::MODE_NORMAL, true, 0.5);
+        assert!(c.poll(1.0, &m).is_none());
+        let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
+        let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
+        let path = ReferencePath::from_polyline(&pts, 30.0, 100.0, 0.0, 25.0, |_, _, _, _| 0.0);
+        c.on_plan(j.seq, Some(std::sync::Arc::new(path)));
+        // Covered updates: nothing, whatever their mode.
+        c.on_state(m.start, 3.0);
+        c.on_mpc_status(G::MODE_NORMAL, false, 3.0);
+        assert!(c.poll(3.0, &m).is_none());
+        // Uncovered (a normal command on the predicted positions): a replan.
+        c.on_mpc_status(G::MODE_NORMAL, true, 4.0);
+        c.on_state(m.start, 4.0);
+        let j = c.poll(4.0, &m).expect("a replan on the uncovered update");
+        assert_eq!(j.reason, ReplanReason::MpcUncovered);
+        assert!(j.reason.to_string().contains("every position"));
+        c.on_plan(j.seq, None);
+        // Within 6 s of it, neither an uncovered update nor an uncovered fallback (the fallback
+        // replan is off by default) asks again; after, a fallback does, as uncovered.
+        c.on_mpc_status(G::MODE_FALLBACK, true, 9.5);
+        assert!(c.poll(9.5, &m).is_none(), "within replan_on_uncovered_s");
+        c.on_mpc_status(G::MODE_FALLBACK, true, 10.0);
+        c.on_state(m.start, 10.0);
+        let j = c.poll(10.0, &m).expect("again after the interval");
+        assert_eq!(j.reason, ReplanReason::MpcUncovered);
+        c.on_plan(j.seq, None);
+        // With both intervals set, a fallback is named as such; 0 turns the uncovered one off.
+        c.params.replan_on_fallback_s = 3.0;
+        c.on_mpc_status(G::MODE_FALLBACK, true, 11.0);
+        c.on_state(m.start, 11.0);
+        let j = c.poll(11.0, &m).expect("a fallback replan");
+        assert_eq!(j.reason, ReplanReason::MpcInfeasible);
+        c.on_plan(j.seq, None);
+        c.params.replan_on_uncovered_s = 0.0;
+        c.on_mpc_status(G::MODE_NORMAL, true, 30.0);
+        c.on_state(m.start, 30.0);
+        assert!(c.poll(30.0, &m).is_none(), "0 = never");
+    }
+
+    #[test]
+    fn the_replan_intervals_change_at_run_time() {
+        let p = ParamSet::from_texts("global_planner_node", "/", &[], &[]).unwrap();
+        let (params, _, table) = PlannerNodeParams::read_declared(p).unwrap();
+        let changes = [
+            ("replan_on_fallback_s".to_string(), ParamValue::Double(4.0)),
+            ("replan_on_uncovered_s".to_string(), ParamValue::Double(0.0)),
+        ];
+        let n = params.with_changes(&table, &changes).unwrap();
+        assert_eq!(
+            (n.replan_on_fallback_s, n.replan_on_uncovered_s),
+            (4.0, 0.0)
+        );
     }
 
     fn core() -> (PlannerCore, Scenario) {

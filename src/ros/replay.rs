@@ -334,7 +334,10 @@ impl PlannerSide {
                     self.core.on_goal(g);
                 }
             }
-            Decoded::Status(st) => self.core.on_mpc_status(st.mode, time_s(&st.header.stamp)),
+            Decoded::Status(st) => {
+                self.core
+                    .on_mpc_status(st.mode, st.uncertainty_uncovered, time_s(&st.header.stamp))
+            }
             Decoded::Rosout(l) if l.msg == "global_planner_node ready" => *self = Self::new(pp),
             _ => {}
         }

@@ -267,6 +267,7 @@ pub fn run_method_trial(
     let mut uncovered = 0;
     let mut last_lag_replan_s = f64::NEG_INFINITY;
     let mut last_fallback_replan_s = f64::NEG_INFINITY;
+    let mut last_uncovered_replan_s = f64::NEG_INFINITY;
     let mut reached = false;
     let mut stopped = false;
     let mut crashed = false;
@@ -342,30 +343,41 @@ pub fn run_method_trial(
             }
         }
         let fc = TrackForecast::new(&sc.terrain, &tracks);
-        let memory = (sc.sim.replan_on_fallback_s > 0.0).then(|| mpc.plan_memory());
+        let (on_fallback, on_uncovered) =
+            (sc.sim.replan_on_fallback_s, sc.sim.replan_on_uncovered_s);
+        let memory = (on_fallback > 0.0 || on_uncovered > 0.0).then(|| mpc.plan_memory());
         let mut out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
-        // No feasible rollout: replan from here, and solve the update again on the new path
-        // (with the previous plan as its replay candidate, as the first solve had).
-        if out.status.mode == MpcMode::Fallback
-            && sc.sim.replan_on_fallback_s > 0.0
-            && method.radar_aware_reference()
-            && t - last_fallback_replan_s >= sc.sim.replan_on_fallback_s
+        // No feasible rollout, or none certified for every position the radars may reach:
+        // replan from here, and solve the update again on the new path (with the previous
+        // plan as its replay candidate, as the first solve had).
+        let why = if out.status.mode == MpcMode::Fallback
+            && on_fallback > 0.0
+            && t - last_fallback_replan_s >= on_fallback
         {
             last_fallback_replan_s = t;
-            if let Some(path) =
-                replan_or_keep(sc, &tracks, plant.state, t, "no feasible MPC rollout")
-            {
-                (reference, pp_s, replans) = (path, 0.0, replans + 1);
-                mpc.reset_tracking();
-                if let Some(m) = memory {
-                    mpc.restore_plan(m);
-                }
-                plan_tracks = tracks.clone();
-                let first_s = out.status.solve_time_s;
-                out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
-                // The update's cost is both solves (the planner's is not the MPC's).
-                out.status.solve_time_s += first_s;
+            Some("no feasible MPC rollout")
+        } else if out.status.uncertainty_uncovered
+            && on_uncovered > 0.0
+            && t - last_uncovered_replan_s >= on_uncovered
+        {
+            last_uncovered_replan_s = t;
+            Some("no MPC rollout certified for every position the radars may reach")
+        } else {
+            None
+        };
+        if let Some(why) = why.filter(|_| method.radar_aware_reference())
+            && let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, why)
+        {
+            (reference, pp_s, replans) = (path, 0.0, replans + 1);
+            mpc.reset_tracking();
+            if let Some(m) = memory {
+                mpc.restore_plan(m);
             }
+            plan_tracks = tracks.clone();
+            let first_s = out.status.solve_time_s;
+            out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
+            // The update's cost is both solves (the planner's is not the MPC's).
+            out.status.solve_time_s += first_s;
         }
         solve_ms.push(out.status.solve_time_s * 1e3);
         log::trace!(

@@ -231,6 +231,15 @@ pub struct SimParams {
     /// references changing at every infeasible update led the aircraft into view more often
     /// than they led it out, 47/50 against 49/50; `docs/RESULTS.md`).
     pub replan_on_fallback_s: f64,
+    /// Replan from the current state when an MPC update could certify no rollout for every
+    /// position the uncertain radars may reach and flew one certified only for their
+    /// predicted positions, or none (`MpcStatus::uncertainty_uncovered`): the reference has
+    /// stopped being robust to where the radars may go, which is how the closed-loop
+    /// detections with exact tracks began (a funnel of feasible rollouts narrowing for a
+    /// minute before no rollout was left). The update is then solved again on the new
+    /// reference. At most one such replan per this many seconds; 0 = never. Point tracks never
+    /// trigger it.
+    pub replan_on_uncovered_s: f64,
     /// D* Lite-MPC's threat-zone penalty: an edge into or out of a node some radar would
     /// detect from where it is now (σ_max, MODEL §8) costs `1 + p/2` (both ends: `1 + p`) times
     /// its length; D* Lite repairs its search when the zones move. 0 = the radar-free D* Lite
@@ -261,6 +270,7 @@ impl Default for SimParams {
             replan_deviation_m: 1000.0,
             replan_lag_s: 30.0,
             replan_on_fallback_s: 0.0,
+            replan_on_uncovered_s: 6.0,
             dstar_threat_penalty: 10.0,
             heatmap_agl_m: 80.0,
             intel: None,
@@ -709,6 +719,12 @@ impl Scenario {
         in_range("sim.replan_deviation_m", s.replan_deviation_m, 0.0, 1e7)?;
         in_range("sim.replan_lag_s", s.replan_lag_s, 0.0, 1e6)?;
         in_range("sim.replan_on_fallback_s", s.replan_on_fallback_s, 0.0, 1e6)?;
+        in_range(
+            "sim.replan_on_uncovered_s",
+            s.replan_on_uncovered_s,
+            0.0,
+            1e6,
+        )?;
         in_range("sim.dstar_threat_penalty", s.dstar_threat_penalty, 0.0, 1e6)?;
         in_range("sim.heatmap_agl_m", s.heatmap_agl_m, 0.0, 20_000.0)?;
         if let Some(i) = &s.intel {

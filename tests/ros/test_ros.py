@@ -175,6 +175,11 @@ def case_e2e(args, world, out):
                               for t in ug),
           f"an uncertain track's radius in MpcStatus is 3 sigma + (v_max + |v|) * age ({len(ug)} reports, "
           f"radii {sorted({round(t.uncertainty_radius_m, 1) for t in ug})[:4]} m)")
+    # The uncovered flag (on which the planner replans) says what the reason says.
+    unc = [m for m in h.mstat if m.uncertainty_uncovered]
+    check(all(m.uncertainty_uncovered == ("constrained by their predicted positions" in m.reason) for m in h.mstat),
+          f"MpcStatus.uncertainty_uncovered set exactly when the reason says the cover failed "
+          f"({len(unc)} of {len(h.mstat)} statuses)")
     plan_ok = [p for p in st if p.error_code == PlanStatus.NONE]
     check(any({t.id for t in p.tracks} >= ids for p in plan_ok),
           "PlanStatus lists the tracks its plan assumed")
