@@ -129,6 +129,17 @@ pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
     r.map(|(v, _)| v).map_err(|e| e.to_string())
 }
 
+/// Decodes an `MpcStatus`, also as recorded before it had `uncertainty_uncovered` (session 23):
+/// such a message ends one byte short of the field (or a zero padding byte stands in for it),
+/// and reads as `false`.
+pub fn decode_status(data: &[u8]) -> Result<MpcStatus, String> {
+    decode(data).or_else(|e| {
+        let mut longer = data.to_vec();
+        longer.push(0);
+        decode(&longer).map_err(|_| e)
+    })
+}
+
 /// CDR bytes (little endian, no header) of a message: the form compared.
 fn bytes<T: Serialize>(m: &T) -> Vec<u8> {
     cdr_encoding::to_vec::<T, byteorder::LittleEndian>(m).unwrap_or_default()
@@ -284,7 +295,7 @@ fn decode_all(messages: &[BagMessage]) -> Result<Vec<Decoded>, ReplayError> {
                 "/rosout" => Decoded::Rosout(decode(&m.data).map_err(e)?),
                 "/reference_path" => Decoded::Reference(decode(&m.data).map_err(e)?),
                 "/guidance_command" => Decoded::Command(decode(&m.data).map_err(e)?),
-                "/mpc_status" => Decoded::Status(decode(&m.data).map_err(e)?),
+                "/mpc_status" => Decoded::Status(decode_status(&m.data).map_err(e)?),
                 _ => Decoded::Other,
             })
         })
@@ -695,4 +706,30 @@ pub fn replay(
         restarts,
         first_difference,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_status_recorded_before_the_uncovered_flag_still_decodes() {
+        let st = MpcStatus {
+            mode: 2,
+            reason: "fallback".into(),
+            uncertainty_uncovered: true,
+            ..MpcStatus::default()
+        };
+        let mut data = vec![0, 1, 0, 0];
+        data.extend(bytes(&st));
+        assert_eq!(decode_status(&data).unwrap(), st);
+        // The older layout: the same message without its last field.
+        data.pop();
+        let old = decode_status(&data).unwrap();
+        assert_eq!((old.mode, old.uncertainty_uncovered), (2, false));
+        assert_eq!(old.reason, "fallback");
+        // A message cut shorter still is an error, as before.
+        data.truncate(data.len() - 5);
+        assert!(decode_status(&data).is_err());
+    }
 }
