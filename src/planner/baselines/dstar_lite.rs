@@ -139,34 +139,92 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         None
     }
 
-    /// Computes (or repairs) the shortest path to the current start.
+    /// Computes (or repairs) the shortest path to the current start. The search then goes on
+    /// until every node of the greedy walk [`DStarLite::path`] reads is consistent: the start's
+    /// termination test leaves nodes whose key ties the start's unexpanded, and one of those
+    /// whose `g` is stale (underconsistent after a penalty rise) could lead the walk off the
+    /// shortest path (found by the property test: a path 1.66 m longer than the cost it
+    /// reports). With every walked node consistent, each step falls by exactly its edge cost
+    /// and the path costs what `cost` says. Searching on in key order is always safe.
     pub fn compute(&mut self) {
-        while let Some((k_old, u)) = self.top() {
-            let k_start = self.calc_key(self.start);
-            let start_consistent = self.rhs[self.start as usize] == self.g[self.start as usize];
-            if start_consistent && key_at_least(k_old, k_start) {
-                break;
+        loop {
+            while let Some((k_old, _)) = self.top() {
+                let k_start = self.calc_key(self.start);
+                let start_consistent = self.rhs[self.start as usize] == self.g[self.start as usize];
+                if start_consistent && key_at_least(k_old, k_start) {
+                    break;
+                }
+                self.expand_top();
             }
-            self.expansions += 1;
-            let k_new = self.calc_key(u);
-            let (gu, ru) = (self.g[u as usize], self.rhs[u as usize]);
-            if k_old < k_new {
-                self.push(u, k_new);
-            } else if gu > ru {
-                self.g[u as usize] = ru;
-                self.key[u as usize] = None;
-                self.heap.pop();
-                for (s, _) in self.neighbours(u) {
-                    self.update_vertex(s);
+            let Some(v) = self.first_inconsistent_on_walk() else {
+                return;
+            };
+            while self.g[v as usize] != self.rhs[v as usize] {
+                if !self.expand_top() {
+                    return;
                 }
-            } else {
-                self.g[u as usize] = f64::INFINITY;
-                for (s, _) in self.neighbours(u) {
-                    self.update_vertex(s);
-                }
-                self.update_vertex(u);
             }
         }
+    }
+
+    /// Expands the top of the queue (`false`: the queue is empty).
+    fn expand_top(&mut self) -> bool {
+        let Some((k_old, u)) = self.top() else {
+            return false;
+        };
+        self.expansions += 1;
+        let k_new = self.calc_key(u);
+        let (gu, ru) = (self.g[u as usize], self.rhs[u as usize]);
+        if k_old < k_new {
+            self.push(u, k_new);
+        } else if gu > ru {
+            self.g[u as usize] = ru;
+            self.key[u as usize] = None;
+            self.heap.pop();
+            for (s, _) in self.neighbours(u) {
+                self.update_vertex(s);
+            }
+        } else {
+            self.g[u as usize] = f64::INFINITY;
+            for (s, _) in self.neighbours(u) {
+                self.update_vertex(s);
+            }
+            self.update_vertex(u);
+        }
+        true
+    }
+
+    /// The greedy walk from the start to the goal (`c + g` smallest, lowest id on ties) as
+    /// nodes, ending early at a dead end or after more steps than nodes.
+    fn walk(&self) -> Vec<(NodeId, f64)> {
+        let mut out = vec![(self.start, 0.0)];
+        if !self.cost().is_finite() {
+            return out;
+        }
+        let mut cur = self.start;
+        while cur != self.goal && out.len() <= self.grid.node_count() {
+            let Some((next, c)) = self.neighbours(cur).into_iter().min_by(|a, b| {
+                (a.1 + self.g[a.0 as usize])
+                    .total_cmp(&(b.1 + self.g[b.0 as usize]))
+                    .then(a.0.cmp(&b.0))
+            }) else {
+                break;
+            };
+            if !self.g[next as usize].is_finite() {
+                break;
+            }
+            cur = next;
+            out.push((cur, c));
+        }
+        out
+    }
+
+    /// The first node of the greedy walk that is inconsistent (`g ≠ rhs`).
+    fn first_inconsistent_on_walk(&self) -> Option<NodeId> {
+        self.walk()
+            .into_iter()
+            .map(|(n, _)| n)
+            .find(|&n| self.g[n as usize] != self.rhs[n as usize])
     }
 
     /// Cost of the current shortest path from the start [m] (infinite when none).
@@ -290,30 +348,15 @@ impl<'g, 'a> DStarLite<'g, 'a> {
         if !self.cost().is_finite() {
             return None;
         }
-        let mut pts = vec![self.start];
-        let mut cur = self.start;
-        let mut cost = 0.0;
-        while cur != self.goal {
-            // A consistent search's `g` falls strictly along the path; a walk longer than the
-            // graph is a broken search, not a path.
-            if pts.len() > self.grid.node_count() {
-                return None;
-            }
-            let (next, c) = self.neighbours(cur).into_iter().min_by(|a, b| {
-                (a.1 + self.g[a.0 as usize])
-                    .total_cmp(&(b.1 + self.g[b.0 as usize]))
-                    .then(a.0.cmp(&b.0))
-            })?;
-            if !self.g[next as usize].is_finite() {
-                return None;
-            }
-            cost += c;
-            cur = next;
-            pts.push(cur);
+        let walk = self.walk();
+        // A consistent search's `g` falls strictly along the path; a walk that does not end at
+        // the goal is a broken search, not a path.
+        if walk.last().map(|w| w.0) != Some(self.goal) {
+            return None;
         }
         Some(GeoPath {
-            points: pts.iter().map(|&n| self.grid.position(n)).collect(),
-            cost_m: cost,
+            points: walk.iter().map(|&(n, _)| self.grid.position(n)).collect(),
+            cost_m: walk.iter().map(|w| w.1).sum(),
             effort: self.expansions,
         })
     }
