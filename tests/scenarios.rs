@@ -176,12 +176,21 @@ fn bigtujunga_a_fallback_replan_keeps_the_floor() {
 /// rollouts narrow for a minute (1106: 95 of 2500 at 126 s, 5 at 135 s, none certified for
 /// every position the radars may reach from 141 s), then none is left, and the aircraft is
 /// seen (14.5 s and 0.9 s). Replanning when the cover is first lost
-/// (`sim.replan_on_uncovered_s`, 6 s, the default) takes both to the goal unseen.
+/// (`sim.replan_on_uncovered_s`, 6 s, the default) takes both to the goal unseen. Not in a
+/// fallback: seed 38, whose first uncovered update is already one, was seen 0.3 s when every
+/// such update replanned too.
 #[test]
 fn bigtujunga_a_replan_when_the_cover_is_lost_escapes_detection() {
     let Some(dir) = common::dem_dir() else { return };
     let mut sc = Scenario::load(&scenario_file("bigtujunga.yaml"), Some(&dir), None).unwrap();
     assert_eq!(sc.sim.replan_on_uncovered_s, 6.0, "the default");
+    let r = run_trial(&sc, 38, &|_| {}).unwrap();
+    assert_eq!(
+        r.metrics.dense_exposure_time_s, 0.0,
+        "seed 38: {:?}",
+        r.metrics
+    );
+    assert!(r.metrics.success, "seed 38: {:?}", r.metrics);
     for seed in [1106, 1198] {
         sc.sim.replan_on_uncovered_s = 6.0;
         let with = run_trial(&sc, seed, &|_| {}).unwrap();

@@ -33,9 +33,9 @@ pub struct PlannerNodeParams {
     /// per this interval [s]; 0 = never (the default, as `sim.replan_on_fallback_s`).
     pub replan_on_fallback_s: f64,
     /// Replan when the MPC reports that no rollout was certified for every position the
-    /// uncertain radars may reach (`MpcStatus.uncertainty_uncovered`: its command holds for
-    /// their predicted positions only, or is a fallback): the reference is no longer robust to
-    /// where the radars may go. At most once per this interval [s]; 0 = never (default 6 s, as
+    /// uncertain radars may reach (`MpcStatus.uncertainty_uncovered`) and it flew one certified
+    /// for their predicted positions only (not `MODE_FALLBACK`): the reference is no longer
+    /// robust to where the radars may go, while the aircraft still has a way. At most once per this interval [s]; 0 = never (default 6 s, as
     /// `sim.replan_on_uncovered_s`).
     pub replan_on_uncovered_s: f64,
     /// Goal height above ground [m] (the goal pose's z is ignored).
@@ -361,9 +361,10 @@ impl PlannerCore {
     /// An MPC update's mode (`MpcStatus.mode`) and `uncertainty_uncovered` flag at its stamp
     /// [s]: an update without a feasible rollout (`MODE_FALLBACK`) requests a replan from the
     /// latest state at most once per `replan_on_fallback_s`; an update that certified no
-    /// rollout for every position the uncertain radars may reach, at most once per
-    /// `replan_on_uncovered_s`. Neither while a plan is pending or running (its reference may
-    /// be the way out).
+    /// rollout for every position the uncertain radars may reach but flew one certified for
+    /// their predicted positions (not a fallback: the warning while there are still options), at
+    /// most once per `replan_on_uncovered_s`. Neither while a plan is pending or running (its
+    /// reference may be the way out).
     pub fn on_mpc_status(&mut self, mode: u8, uncovered: bool, stamp_s: f64) {
         if self.pending.is_some() || self.schedule.is_none() || self.done_seq != self.seq {
             return;
@@ -377,7 +378,10 @@ impl PlannerCore {
         {
             self.last_fallback_s = Some(stamp_s);
             self.pending = Some(ReplanReason::MpcInfeasible);
-        } else if uncovered && due(self.last_uncovered_s, p.replan_on_uncovered_s) {
+        } else if uncovered
+            && mode != crate::ros::GuidanceCommand::MODE_FALLBACK
+            && due(self.last_uncovered_s, p.replan_on_uncovered_s)
+        {
             self.last_uncovered_s = Some(stamp_s);
             self.pending = Some(ReplanReason::MpcUncovered);
         }
@@ -700,20 +704,26 @@ mod tests {
         assert_eq!(j.reason, ReplanReason::MpcUncovered);
         assert!(j.reason.to_string().contains("every position"));
         c.on_plan(j.seq, None);
-        // Within 6 s of it, neither an uncovered update nor an uncovered fallback (the fallback
-        // replan is off by default) asks again; after, a fallback does, as uncovered.
-        c.on_mpc_status(G::MODE_FALLBACK, true, 9.5);
+        // Within 6 s of it no uncovered update asks again; after, one does. A fallback (always
+        // uncovered) does not: the fallback replan is off by default.
+        c.on_mpc_status(G::MODE_STALL, true, 9.5);
         assert!(c.poll(9.5, &m).is_none(), "within replan_on_uncovered_s");
         c.on_mpc_status(G::MODE_FALLBACK, true, 10.0);
         c.on_state(m.start, 10.0);
-        let j = c.poll(10.0, &m).expect("again after the interval");
+        assert!(
+            c.poll(10.0, &m).is_none(),
+            "a fallback is not the uncovered warning"
+        );
+        c.on_mpc_status(G::MODE_STALL, true, 10.5);
+        c.on_state(m.start, 10.5);
+        let j = c.poll(10.5, &m).expect("again after the interval");
         assert_eq!(j.reason, ReplanReason::MpcUncovered);
         c.on_plan(j.seq, None);
         // With both intervals set, a fallback is named as such; 0 turns the uncovered one off.
         c.params.replan_on_fallback_s = 3.0;
-        c.on_mpc_status(G::MODE_FALLBACK, true, 11.0);
-        c.on_state(m.start, 11.0);
-        let j = c.poll(11.0, &m).expect("a fallback replan");
+        c.on_mpc_status(G::MODE_FALLBACK, true, 12.0);
+        c.on_state(m.start, 12.0);
+        let j = c.poll(12.0, &m).expect("a fallback replan");
         assert_eq!(j.reason, ReplanReason::MpcInfeasible);
         c.on_plan(j.seq, None);
         c.params.replan_on_uncovered_s = 0.0;

@@ -347,8 +347,8 @@ pub fn run_method_trial(
             (sc.sim.replan_on_fallback_s, sc.sim.replan_on_uncovered_s);
         let memory = (on_fallback > 0.0 || on_uncovered > 0.0).then(|| mpc.plan_memory());
         let mut out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
-        // No feasible rollout, or none certified for every position the radars may reach:
-        // replan from here, and solve the update again on the new path (with the previous
+        // No feasible rollout, or (not in a fallback) none certified for every position the
+        // radars may reach: replan from here, and solve the update again on the new path (with the previous
         // plan as its replay candidate, as the first solve had).
         let why = if out.status.mode == MpcMode::Fallback
             && on_fallback > 0.0
@@ -357,6 +357,7 @@ pub fn run_method_trial(
             last_fallback_replan_s = t;
             Some("no feasible MPC rollout")
         } else if out.status.uncertainty_uncovered
+            && out.status.mode != MpcMode::Fallback
             && on_uncovered > 0.0
             && t - last_uncovered_replan_s >= on_uncovered
         {

@@ -233,12 +233,14 @@ pub struct SimParams {
     pub replan_on_fallback_s: f64,
     /// Replan from the current state when an MPC update could certify no rollout for every
     /// position the uncertain radars may reach and flew one certified only for their
-    /// predicted positions, or none (`MpcStatus::uncertainty_uncovered`): the reference has
-    /// stopped being robust to where the radars may go, which is how the closed-loop
-    /// detections with exact tracks began (a funnel of feasible rollouts narrowing for a
-    /// minute before no rollout was left). The update is then solved again on the new
-    /// reference. At most one such replan per this many seconds; 0 = never. Point tracks never
-    /// trigger it.
+    /// predicted positions (`MpcStatus::uncertainty_uncovered`, not a fallback): the reference
+    /// has stopped being robust to where the radars may go, which is how the closed-loop
+    /// detections with aware tracks began (a funnel of feasible rollouts narrowing for tens of
+    /// seconds before none was left), while the aircraft still has a way out. The update is
+    /// then solved again on the new reference. A fallback does not trigger it (the
+    /// references changing at every fallback update led into view: Big Tujunga seed 38,
+    /// session 23; that is `replan_on_fallback_s`). At most one such replan per this many
+    /// seconds; 0 = never. Point tracks never trigger it.
     pub replan_on_uncovered_s: f64,
     /// D* Lite-MPC's threat-zone penalty: an edge into or out of a node some radar would
     /// detect from where it is now (σ_max, MODEL §8) costs `1 + p/2` (both ends: `1 + p`) times
