@@ -631,10 +631,7 @@ mod tests {
         let j = c.poll(0.0, &m).expect("the first plan");
         c.on_mpc_status(G::MODE_FALLBACK, false, 0.5);
         assert!(c.poll(1.0, &m).is_none(), "the first plan is still running");
-        let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
-        let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
-        let path = ReferencePath::from_polyline(&pts, 30.0, 100.0, 0.0, 25.0, |_, _, _, _| 0.0);
-        c.on_plan(j.seq, Some(std::sync::Arc::new(path)));
+        let pts = put_reference(&mut c, &m, j.seq);
         // Normal updates: nothing; a fallback: a replan from the latest state.
         c.on_state(m.start, 3.0);
         c.on_mpc_status(G::MODE_NORMAL, false, 3.0);
@@ -689,10 +686,7 @@ mod tests {
         // While the first plan runs, an uncovered update asks for nothing.
         c.on_mpc_status(G::MODE_NORMAL, true, 0.5);
         assert!(c.poll(1.0, &m).is_none());
-        let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
-        let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
-        let path = ReferencePath::from_polyline(&pts, 30.0, 100.0, 0.0, 25.0, |_, _, _, _| 0.0);
-        c.on_plan(j.seq, Some(std::sync::Arc::new(path)));
+        put_reference(&mut c, &m, j.seq);
         // Covered updates: nothing, whatever their mode.
         c.on_state(m.start, 3.0);
         c.on_mpc_status(G::MODE_NORMAL, false, 3.0);
@@ -745,6 +739,15 @@ mod tests {
             (n.replan_on_fallback_s, n.replan_on_uncovered_s),
             (4.0, 0.0)
         );
+    }
+
+    /// Job `seq`'s outcome: a 100-cell reference eastwards from the start (its points).
+    fn put_reference(c: &mut PlannerCore, m: &Scenario, seq: u64) -> [(f64, f64, f64); 2] {
+        let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
+        let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
+        let path = ReferencePath::from_polyline(&pts, 30.0, 100.0, 0.0, 25.0, |_, _, _, _| 0.0);
+        c.on_plan(seq, Some(std::sync::Arc::new(path)));
+        pts
     }
 
     fn core() -> (PlannerCore, Scenario) {
