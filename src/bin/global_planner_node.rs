@@ -231,7 +231,10 @@ async fn run(
                 Err(e) => log::warn!("odom: undecodable message: {e:?}"),
             },
             Some(m) = mpc_status.next() => match m {
-                Ok((msg, _)) => core.on_mpc_status(msg.mode, msg.uncertainty_uncovered, time_s(&msg.header.stamp)),
+                Ok((msg, _)) => {
+                    let stamp_s = time_s(&msg.header.stamp);
+                    core.on_mpc_status(msg.mode, msg.uncertainty_uncovered, stamp_s)
+                }
                 Err(e) => log::warn!("mpc_status: undecodable message: {e:?}"),
             },
             Some(m) = goals.next() => match m {

@@ -348,8 +348,8 @@ pub fn run_method_trial(
         let memory = (on_fallback > 0.0 || on_uncovered > 0.0).then(|| mpc.plan_memory());
         let mut out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
         // No feasible rollout, or (not in a fallback) none certified for every position the
-        // radars may reach: replan from here, and solve the update again on the new path (with the previous
-        // plan as its replay candidate, as the first solve had).
+        // radars may reach: replan from here, and solve the update again on the new path
+        // (with the previous plan as its replay candidate, as the first solve had).
         let why = if out.status.mode == MpcMode::Fallback
             && on_fallback > 0.0
             && t - last_fallback_replan_s >= on_fallback
