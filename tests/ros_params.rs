@@ -24,6 +24,22 @@ fn shipped_params_file_is_read_completely_by_both_nodes() {
         assert_eq!(mp.control_period_s, 3.0);
         assert_eq!(mp.goal_radius_m, model.goal_radius_m);
         assert!(!mp.publish_twist);
+        assert_eq!(model.sim.replan_max_detour, 2.0);
+    }
+    // The model key is read from the mpc_node section (and checked: ≥ 1).
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("p.yaml");
+    for (v, ok) in [("3.5", true), ("0.5", false)] {
+        std::fs::write(
+            &f,
+            format!("mpc_node:\n  ros__parameters:\n    sim:\n      replan_max_detour: {v}\n"),
+        )
+        .unwrap();
+        let p = ParamSet::load("mpc_node", "/", &[config(), f.clone()], &[]).unwrap();
+        match MpcNodeParams::read(p) {
+            Ok((_, model)) => assert!(ok && model.sim.replan_max_detour == 3.5),
+            Err(e) => assert!(!ok && e.to_string().contains("replan_max_detour"), "{e}"),
+        }
     }
 }
 

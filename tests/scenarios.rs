@@ -211,6 +211,46 @@ fn bigtujunga_a_replan_when_the_cover_is_lost_escapes_detection() {
     }
 }
 
+/// On the RMNP DEM (terrain no scenario was designed on; `docs/RESULTS.md` session 23) a
+/// cover-lost replan of seed 4 returned a 100.6 km detour for a 28 km route, on which no
+/// rollout stayed feasible: seen 5.8 s. Such a replan is adopted only when the update on it is
+/// covered or it is at most `sim.replan_max_detour` (2) times as long as what is left of the
+/// current reference; seed 4 then reaches the goal unseen, with at least one replan discarded.
+#[test]
+fn rmnp_a_long_uncovered_detour_is_not_adopted() {
+    let Some(dir) = common::dem_dir() else { return };
+    let yaml = "name: rmnp-unseen
+terrain:
+  dem: rmnp-dem.tif
+mission:
+  start: { x_m: 2000.0, y_m: 20000.0, agl_m: 80.0 }
+  goal: { x_m: 32000.0, y_m: 22000.0, agl_m: 80.0 }
+radars:
+  - id: north
+    route: [[8000.0, 38000.0], [16000.0, 39000.0], [26000.0, 38000.0]]
+  - id: south
+    route: [[10000.0, 4000.0], [18000.0, 3000.0], [28000.0, 4500.0]]
+  - id: centre-east
+    route: [[24000.0, 30000.0], [28000.0, 32000.0], [31000.0, 30500.0]]
+";
+    let sc = Scenario::from_yaml(yaml, "rmnp", Some(&dir), None).unwrap();
+    assert_eq!(sc.sim.replan_max_detour, 2.0, "the default");
+    let r = run_trial(&sc, 4, &|_| {}).unwrap();
+    let m = &r.metrics;
+    assert_eq!(
+        (m.exposure_time_s, m.dense_exposure_time_s),
+        (0.0, 0.0),
+        "{m:?}"
+    );
+    assert!(m.success && m.reached_goal, "{m:?}");
+    assert!(
+        r.replans_discarded >= 1,
+        "{} discarded",
+        r.replans_discarded
+    );
+    assert_terrain_safe(&sc, 4, &r);
+}
+
 #[test]
 fn baja_scenario_succeeds_unexposed() {
     let Some(dir) = common::dem_dir() else { return };

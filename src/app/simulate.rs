@@ -97,7 +97,7 @@ impl SimulateOutcome {
             };
             let _ = writeln!(
                 s,
-                "- trial {} (seed {}): {verdict}; {:.1} s, {:.1} km, LOS-visible {:.1} s, lowest {:.1} m AGL; dense pass ({} points, <= {} m apart): peak M/eta {:.3}, exposed {:.2} s, lowest {:.1} m AGL; {} replans, {} updates without a feasible rollout",
+                "- trial {} (seed {}): {verdict}; {:.1} s, {:.1} km, LOS-visible {:.1} s, lowest {:.1} m AGL; dense pass ({} points, <= {} m apart): peak M/eta {:.3}, exposed {:.2} s, lowest {:.1} m AGL; {} replans ({} discarded), {} updates without a feasible rollout",
                 t.trial,
                 t.seed,
                 m.total_time_s,
@@ -110,6 +110,7 @@ impl SimulateOutcome {
                 m.dense_exposure_time_s,
                 m.dense_min_agl_m,
                 t.replans,
+                t.replans_discarded,
                 t.infeasible_updates
             );
         }

@@ -7,6 +7,7 @@
 //! step at sub-steps no more than `max_check_spacing_m` apart, scores the feasible ones with
 //! named cost terms and applies the first control of the cheapest (ties by candidate index).
 
+mod adoption;
 mod candidates;
 mod cost;
 mod rollout;
@@ -16,12 +17,13 @@ mod stall;
 
 /// Re-exported: the MPC's `continuous_check` parameter.
 pub use crate::certify::ContinuousCheck;
+pub use adoption::{Discarded, adopt_cover_replan};
 pub use candidates::CandidateGrid;
 pub use cost::{CostBreakdown, CostWeights};
 pub use rollout::{Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical};
 pub use safe::{CLIMB_OUT_HORIZON_S, SafeKind, SafeManoeuvre, safe_manoeuvre};
 pub use solver::{
-    AltitudeReference, Ceiling, ClimbLaw, Control, MAX_CERTIFY_ATTEMPTS, Mpc, MpcInput, MpcMode,
-    MpcOutput, MpcParams, MpcRcs, MpcStatus, PathFollowing, PlanMemory, TrackingMode,
+    AltitudeReference, Ceiling, ClimbLaw, Control, MAX_CERTIFY_ATTEMPTS, Mpc, MpcInput, MpcMemory,
+    MpcMode, MpcOutput, MpcParams, MpcRcs, MpcStatus, PathFollowing, PlanMemory, TrackingMode,
 };
 pub use stall::StallParams;

@@ -310,6 +310,16 @@ pub struct PlanMemory {
     replayed: bool,
 }
 
+/// Everything an [`Mpc`] carries from one update to the next ([`Mpc::memory`]): its last plan,
+/// its position along the reference and its stall history. The rest of an `Mpc` is per-update
+/// workspace.
+#[derive(Debug, Clone)]
+pub struct MpcMemory {
+    plan: PlanMemory,
+    stall: StallDetector,
+    last_s: Option<f64>,
+}
+
 /// A command.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Control {
@@ -514,6 +524,23 @@ impl Mpc {
         self.last_replayed = m.replayed;
     }
 
+    /// The state carried between updates: [`Mpc::restore`] puts it back, so that an update
+    /// tried and discarded (for example on a candidate reference) leaves no trace.
+    pub fn memory(&self) -> MpcMemory {
+        MpcMemory {
+            plan: self.plan_memory(),
+            stall: self.stall.clone(),
+            last_s: self.last_s,
+        }
+    }
+
+    /// Puts back a [`Mpc::memory`].
+    pub fn restore(&mut self, m: MpcMemory) {
+        self.restore_plan(m.plan);
+        self.stall = m.stall;
+        self.last_s = m.last_s;
+    }
+
     /// Whether the last update flew the previous update's plan shifted by one step (the
     /// replay candidate, offered when this update comes exactly `Δt` after the last one under
     /// `replay_previous`) instead of a grid rollout.
@@ -567,26 +594,14 @@ impl Mpc {
         if !cover.any_covered() {
             return self.update_with(inp, inp.forecast, true);
         }
-        let saved = (
-            self.stall.clone(),
-            self.last_s,
-            self.last_plan.clone(),
-            self.last_plan_t,
-            self.last_replayed,
-        );
+        let saved = self.memory();
         // Without a certified rollout the covered pass returns at once: its fallback would be
         // discarded (the update below decides), so it is not ranked.
         let covered = self.update_with(inp, &cover, false);
         if covered.feasible {
             return covered;
         }
-        (
-            self.stall,
-            self.last_s,
-            self.last_plan,
-            self.last_plan_t,
-            self.last_replayed,
-        ) = saved;
+        self.restore(saved);
         let point = PointForecast(inp.forecast);
         let mut out = self.update_with(inp, &point, true);
         out.status.solve_time_s += covered.status.solve_time_s;

@@ -62,8 +62,10 @@ pub struct TrialSummary {
     pub plan_time_s: f64,
     /// Initial plan expansions.
     pub plan_expansions: usize,
-    /// Replans.
+    /// Replans (references flown).
     pub replans: usize,
+    /// Cover-lost replans discarded (the update on them was not covered either).
+    pub replans_discarded: usize,
     /// MPC updates with no feasible rollout.
     pub infeasible_updates: usize,
     /// MPC updates in stall mode.
@@ -119,6 +121,7 @@ impl SummaryJson {
                 plan_time_s: r.plan_time_s,
                 plan_expansions: r.plan_expansions,
                 replans: r.replans,
+                replans_discarded: r.replans_discarded,
                 infeasible_updates: r.infeasible_updates,
                 stall_updates: r.stall_updates,
                 mpc_solve_ms: SolveStats::of(&r.mpc_solve_ms),

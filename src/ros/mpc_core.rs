@@ -174,6 +174,13 @@ pub struct MpcCore {
     last_odom_warning_s: f64,
     /// The (propagated) state the last update solved from; `None` after a safe behaviour.
     solved: Option<UavState>,
+    /// The last update flew a rollout certified for the radars' predicted positions only.
+    last_uncovered: bool,
+    /// A reference (and stamp) that arrived after such an update: the next update tries it
+    /// and adopts it by [`crate::mpc::adopt_cover_replan`].
+    candidate: Option<(RefPath, f64)>,
+    /// The last candidate not adopted (a re-delivery of it changes nothing).
+    discarded: Option<(RefPath, f64)>,
 }
 
 fn mode_code(m: MpcMode) -> u8 {
@@ -198,6 +205,9 @@ impl MpcCore {
             rejections: Vec::new(),
             last_odom_warning_s: f64::NEG_INFINITY,
             solved: None,
+            last_uncovered: false,
+            candidate: None,
+            discarded: None,
         }
     }
 
@@ -256,17 +266,25 @@ impl MpcCore {
     /// A reference path with its message's header stamp [s]: tracking restarts on a new one.
     /// The one in force delivered again (a latched sample after a DDS rediscovery, a planner
     /// republishing its plan) changes nothing, so a re-delivery cannot move the tracker.
-    /// Returns whether the path was new.
+    /// A path arriving after an update that flew a rollout certified for the radars' predicted
+    /// positions only (the planner's cover-lost replan, `replan_on_uncovered_s`) is a
+    /// candidate: the next update solves on both and adopts it when the solve on it is covered
+    /// or it is at most `sim.replan_max_detour` times as long as what is left of the current
+    /// one ([`crate::mpc::adopt_cover_replan`], as `simulate` does). Returns whether the path
+    /// was new.
     pub fn on_reference(&mut self, p: RefPath, stamp_s: f64) -> bool {
-        if self
-            .reference
-            .as_ref()
-            .is_some_and(|(q, t)| *t == stamp_s && *q == p)
-        {
+        let same =
+            |r: &Option<(RefPath, f64)>| r.as_ref().is_some_and(|(q, t)| *t == stamp_s && *q == p);
+        if same(&self.reference) || same(&self.candidate) || same(&self.discarded) {
             return false;
         }
-        self.reference = Some((p, stamp_s));
-        self.mpc.reset_tracking();
+        if self.last_uncovered && self.reference.is_some() {
+            self.candidate = Some((p, stamp_s));
+        } else {
+            self.candidate = None;
+            self.reference = Some((p, stamp_s));
+            self.mpc.reset_tracking();
+        }
         true
     }
 
@@ -503,6 +521,7 @@ impl MpcCore {
     /// One control update at node time `now_s`.
     pub fn step(&mut self, now_s: f64) -> StepOutput {
         self.solved = None;
+        self.last_uncovered = false;
         let mut notes: Vec<String> = std::mem::take(&mut self.rejections)
             .into_iter()
             .map(|r| format!("rejected input: {r}"))
@@ -597,11 +616,43 @@ impl MpcCore {
             }
         };
         let fc = TrackForecast::new(&self.model.terrain, &tracks);
-        let out = self.mpc.update(
+        let before = self.candidate.is_some().then(|| self.mpc.plan_memory());
+        let mut out = self.mpc.update(
             &self
                 .model
                 .mpc_input(state, now_s, self.prev, reference, &fc),
         );
+        if let (Some((path, stamp)), Some(memory)) = (self.candidate.take(), before) {
+            // Solve this update again on the candidate, from the memory the first solve had.
+            let after_first = self.mpc.memory();
+            self.mpc.reset_tracking();
+            self.mpc.restore_plan(memory);
+            let retry = self
+                .mpc
+                .update(&self.model.mpc_input(state, now_s, self.prev, &path, &fc));
+            let both_s = out.status.solve_time_s + retry.status.solve_time_s;
+            match crate::mpc::adopt_cover_replan(
+                &retry,
+                path.length_m(),
+                reference.length_m() - out.status.progress_m,
+                self.model.sim.replan_max_detour,
+            ) {
+                Ok(()) => {
+                    self.reference = Some((path, stamp));
+                    self.discarded = None;
+                    out = retry;
+                }
+                Err(d) => {
+                    log::info!("{d}; keeping the current reference");
+                    notes.push(format!("{d}; keeping the current reference"));
+                    self.mpc.restore(after_first);
+                    self.discarded = Some((path, stamp));
+                }
+            }
+            out.status.solve_time_s = both_s;
+        }
+        self.last_uncovered =
+            out.status.uncertainty_uncovered && out.status.mode != MpcMode::Fallback;
         self.prev = out.control;
         self.solved = Some(state);
         if let Some(r) = &out.status.reason {
@@ -786,5 +837,111 @@ mod tests {
             "{}",
             o.status.reason
         );
+    }
+
+    /// Flat ground and one static radar 6 km north of an eastbound route, its 5 km gate
+    /// binding; with a 3 km position σ no rollout is certified for every position it may hold
+    /// (every update flies the predicted-position rollout, flagged), with 10 m they are.
+    #[test]
+    fn a_path_after_an_uncovered_update_is_adopted_only_if_covered_or_short() {
+        use crate::geo::{Georef, MapPoint};
+        use crate::radar::{RadarTrack as Lib, TrackUncertainty};
+        let (node, _, mut model) = cores();
+        let n = 500;
+        let cell = 100.0;
+        model.terrain =
+            crate::terrain::Terrain::new(n, n, cell, vec![0.0; n * n], Georef::synthetic())
+                .unwrap();
+        let mut core = MpcCore::new(node.params.clone(), model.clone());
+        let track = |sigma: f64| {
+            vec![IdTrack {
+                id: "r".into(),
+                track: Lib {
+                    t_obs_s: 0.0,
+                    position: MapPoint {
+                        x_m: 250.0 * cell,
+                        y_m: (n as f64 - 1.0 - 340.0) * cell,
+                    },
+                    velocity_mps: (0.0, 0.0),
+                    antenna_agl_m: 15.0,
+                    route: None,
+                    r_max_m: Some(5000.0),
+                    sigma_ref_m2: Some(1e-3),
+                    uncertainty: TrackUncertainty {
+                        position_sigma_m: sigma,
+                        ..Default::default()
+                    },
+                },
+            }]
+        };
+        let lim = model.limits;
+        let path = |end_c: f64, detour_r: f64| {
+            RefPath::from_polyline(
+                &[
+                    (400.0, 190.0, 100.0),
+                    (400.0 + detour_r, 0.5 * (190.0 + end_c), 100.0),
+                    (400.0, end_c, 100.0),
+                ],
+                cell,
+                100.0,
+                0.0,
+                lim.speed_mps,
+                |_, _, _, _| f64::INFINITY,
+            )
+        };
+        let at = |c: f64| UavState {
+            r: 400.0,
+            c,
+            psi_rad: 0.0,
+            h_asl_m: 100.0,
+        };
+        let current = path(490.0, 0.0);
+        assert!(core.on_reference(current.clone(), 1.0));
+        core.on_tracks(track(3000.0));
+        core.on_state(at(200.0), 0.0);
+        let o = core.step(0.0);
+        assert!(
+            o.status.uncertainty_uncovered && o.command.feasible,
+            "{:?}",
+            o.status
+        );
+        // A detour 2.6 times as long as what is left of the current one: tried, and since the
+        // update on it is not covered either, not adopted.
+        let long = path(490.0, -350.0);
+        assert!(long.length_m() > 2.0 * (current.length_m() - 1000.0));
+        assert!(core.on_reference(long.clone(), 2.0));
+        core.on_state(at(200.0), 3.0);
+        let o = core.step(3.0);
+        assert_eq!(
+            o.status.reference_stamp,
+            to_time(1.0),
+            "{}",
+            o.status.reason
+        );
+        assert!(
+            o.status.reason.contains("was not adopted"),
+            "{}",
+            o.status.reason
+        );
+        // Delivered again: changes nothing.
+        assert!(!core.on_reference(long, 2.0));
+        // A path hardly longer: adopted though the update on it is not covered.
+        let near = path(480.0, 5.0);
+        assert!(core.on_reference(near, 3.0));
+        core.on_state(at(200.0), 6.0);
+        let o = core.step(6.0);
+        assert_eq!(
+            o.status.reference_stamp,
+            to_time(3.0),
+            "{}",
+            o.status.reason
+        );
+        assert!(o.status.uncertainty_uncovered);
+        // Covered again: the next path is adopted on arrival, whatever its length.
+        core.on_tracks(track(10.0));
+        core.on_state(at(200.0), 9.0);
+        assert!(!core.step(9.0).status.uncertainty_uncovered);
+        assert!(core.on_reference(path(490.0, -350.0), 4.0));
+        assert_eq!(core.reference_stamp(), Some(to_time(4.0)));
     }
 }

@@ -40,8 +40,11 @@ pub struct TrialResult {
     pub plan_time_s: f64,
     /// Expansions of the first plan.
     pub plan_expansions: usize,
-    /// Replans during the flight.
+    /// Replans during the flight (references flown).
     pub replans: usize,
+    /// Cover-lost replans whose reference was discarded: the MPC's update on it was not
+    /// certified for every position the radars may reach either, so the previous one was kept.
+    pub replans_discarded: usize,
     /// MPC solve times [ms].
     pub mpc_solve_ms: Vec<f64>,
     /// MPC updates without a feasible rollout.
@@ -198,6 +201,25 @@ fn replan_or_keep(
     }
 }
 
+/// Why the MPC loop replans from the current state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Replan {
+    /// The update had no feasible rollout (`sim.replan_on_fallback_s`).
+    NoFeasibleRollout,
+    /// The update flew a rollout certified for the radars' predicted positions only
+    /// (`sim.replan_on_uncovered_s`).
+    CoverLost,
+}
+
+impl Replan {
+    fn reason(self) -> &'static str {
+        match self {
+            Replan::NoFeasibleRollout => "no feasible MPC rollout",
+            Replan::CoverLost => "no MPC rollout certified for every position the radars may reach",
+        }
+    }
+}
+
 /// Risk-A* for scenario `sc` from `state` at time `t` [s], with radar knowledge `tracks`.
 pub fn plan_from(
     sc: &Scenario,
@@ -265,6 +287,7 @@ pub fn run_method_trial(
     let mut prev = Control::default();
     let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
     let mut uncovered = 0;
+    let mut replans_discarded = 0;
     let mut last_lag_replan_s = f64::NEG_INFINITY;
     let mut last_fallback_replan_s = f64::NEG_INFINITY;
     let mut last_uncovered_replan_s = f64::NEG_INFINITY;
@@ -355,30 +378,53 @@ pub fn run_method_trial(
             && t - last_fallback_replan_s >= on_fallback
         {
             last_fallback_replan_s = t;
-            Some("no feasible MPC rollout")
+            Some(Replan::NoFeasibleRollout)
         } else if out.status.uncertainty_uncovered
             && out.status.mode != MpcMode::Fallback
             && on_uncovered > 0.0
             && t - last_uncovered_replan_s >= on_uncovered
         {
             last_uncovered_replan_s = t;
-            Some("no MPC rollout certified for every position the radars may reach")
+            Some(Replan::CoverLost)
         } else {
             None
         };
         if let Some(why) = why.filter(|_| method.radar_aware_reference())
-            && let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, why)
+            && let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, why.reason())
         {
-            (reference, pp_s, replans) = (path, 0.0, replans + 1);
+            let after_first = mpc.memory();
             mpc.reset_tracking();
             if let Some(m) = memory {
                 mpc.restore_plan(m);
             }
-            plan_tracks = tracks.clone();
             let first_s = out.status.solve_time_s;
-            out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
+            let retry = mpc.update(&sc.mpc_input(plant.state, t, prev, &path, &fc));
+            let retry_s = retry.status.solve_time_s;
+            let verdict = match why {
+                Replan::NoFeasibleRollout => Ok(()),
+                Replan::CoverLost => crate::mpc::adopt_cover_replan(
+                    &retry,
+                    path.length_m(),
+                    reference.length_m() - out.status.progress_m,
+                    sc.sim.replan_max_detour,
+                ),
+            };
+            match verdict {
+                Ok(()) => {
+                    (reference, pp_s, replans) = (path, 0.0, replans + 1);
+                    plan_tracks = tracks.clone();
+                    out = retry;
+                }
+                Err(d) => {
+                    // Keep flying the previous reference and the first solve's command, as if
+                    // the replan had not happened.
+                    log::debug!("t={t:.1}s: {d}");
+                    mpc.restore(after_first);
+                    replans_discarded += 1;
+                }
+            }
             // The update's cost is both solves (the planner's is not the MPC's).
-            out.status.solve_time_s += first_s;
+            out.status.solve_time_s = first_s + retry_s;
         }
         solve_ms.push(out.status.solve_time_s * 1e3);
         log::trace!(
@@ -436,6 +482,7 @@ pub fn run_method_trial(
         plan_time_s: first_time,
         plan_expansions: first_effort,
         replans,
+        replans_discarded,
         mpc_solve_ms: solve_ms,
         infeasible_updates: infeasible,
         stall_updates: stalls,

@@ -242,6 +242,12 @@ pub struct SimParams {
     /// session 23; that is `replan_on_fallback_s`). At most one such replan per this many
     /// seconds; 0 = never. Point tracks never trigger it.
     pub replan_on_uncovered_s: f64,
+    /// A cover-lost replan (`replan_on_uncovered_s`) is adopted when the update solved again
+    /// on it is certified for every position the radars may reach, or when it is at most this
+    /// many times as long as what is left of the current reference; otherwise the current
+    /// reference and the first solve's command stay ([`crate::mpc::adopt_cover_replan`]).
+    /// ≥ 1; 1e6 = adopt every replan (session 23).
+    pub replan_max_detour: f64,
     /// D* Lite-MPC's threat-zone penalty: an edge into or out of a node some radar would
     /// detect from where it is now (σ_max, MODEL §8) costs `1 + p/2` (both ends: `1 + p`) times
     /// its length; D* Lite repairs its search when the zones move. 0 = the radar-free D* Lite
@@ -273,6 +279,7 @@ impl Default for SimParams {
             replan_lag_s: 30.0,
             replan_on_fallback_s: 0.0,
             replan_on_uncovered_s: 6.0,
+            replan_max_detour: 2.0,
             dstar_threat_penalty: 10.0,
             heatmap_agl_m: 80.0,
             intel: None,
@@ -727,6 +734,7 @@ impl Scenario {
             0.0,
             1e6,
         )?;
+        in_range("sim.replan_max_detour", s.replan_max_detour, 1.0, 1e6)?;
         in_range("sim.dstar_threat_penalty", s.dstar_threat_penalty, 0.0, 1e6)?;
         in_range("sim.heatmap_agl_m", s.heatmap_agl_m, 0.0, 20_000.0)?;
         if let Some(i) = &s.intel {
