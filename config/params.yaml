@@ -47,10 +47,10 @@ mpc_node:
     goal_radius_m: -1.0          # < 0: the scenario's goal radius [m]
     publish_twist: false         # also publish geometry_msgs/TwistStamped
     twist_topic: cmd_vel
-    # A reference_path arriving after an update that flew a rollout certified for the radars'
-    # predicted positions only is tried on the next update and adopted when the update on it
-    # is covered or it is at most this many times as long as what is left of the current one
-    # (docs/MODEL.md §8, the planner's replan_on_uncovered_s); 1e6 = adopt every path.
+    # A reference_path arriving while another is in force is tried on the next update and
+    # adopted when it is at most this many times as long as what is left of the current one,
+    # or when the update on it restores a cover the current one has lost (docs/MODEL.md §8);
+    # 1e6 = adopt every path.
     sim:
       replan_max_detour: 2.0
 

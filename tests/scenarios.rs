@@ -212,10 +212,11 @@ fn bigtujunga_a_replan_when_the_cover_is_lost_escapes_detection() {
 }
 
 /// On the RMNP DEM (terrain no scenario was designed on; `docs/RESULTS.md` session 23) a
-/// cover-lost replan of seed 4 returned a 100.6 km detour for a 28 km route, on which no
-/// rollout stayed feasible: seen 5.8 s. Such a replan is adopted only when the update on it is
-/// covered or it is at most `sim.replan_max_detour` (2) times as long as what is left of the
-/// current reference; seed 4 then reaches the goal unseen, with at least one replan discarded.
+/// cover-lost replan of seed 4 returned a 100.6 km detour for what was left of a 28 km route,
+/// on which no rollout stayed feasible: seen 5.8 s. A replan is adopted only when it is at most
+/// `sim.replan_max_detour` (2) times as long as what is left of the current reference or the
+/// update on it restores a lost cover; seed 4 then reaches the goal unseen, with at least one
+/// replan discarded.
 #[test]
 fn rmnp_a_long_uncovered_detour_is_not_adopted() {
     let Some(dir) = common::dem_dir() else { return };

@@ -1,17 +1,21 @@
-//! Whether a reference planned because the MPC lost its cover is worth flying (MODEL §8).
+//! Whether a reference replanned from the current state is worth flying (MODEL §8).
 //!
-//! When an update certifies no rollout for every position the uncertain radars may reach and
-//! flies one certified for their predicted positions only, the planner replans from the
-//! current state. The update is then solved again on the new reference. The new reference is
-//! adopted when that second solve is covered, or when it is not much longer than what was left
-//! of the previous one; otherwise the previous reference and the first solve's command stay.
-//! Without the length bound, a replan on the unseen RMNP terrain (session 23, seed 4) turned a
-//! 28 km route into a 100.6 km detour on which no rollout stayed feasible; without the
-//! covered-or-short rule, Big Tujunga soak seed 1106 kept a reference that led into view.
+//! The MPC loop replans when a radar deviates from what the reference assumed, when the
+//! aircraft falls behind the reference's schedule, and when an update certifies no rollout for
+//! every position the uncertain radars may reach ("the cover is lost"). The update is then
+//! solved again on the new reference. It is adopted when it is at most `max_detour` times as
+//! long as what is left of the current one, or when it restores a lost cover (the update on
+//! the current reference not covered, the one on the new reference covered); otherwise the
+//! current reference and the first solve's command stay.
+//! On the unseen RMNP terrain (session 23 and 24) replans turned what was left of a route into
+//! detours 3.6 and 12 times as long (a 100.6 km one from 28 km after a lost cover, a 137.4 km
+//! one from 11.4 km after a schedule lag), on which the aircraft was seen or ran out of time;
+//! without the "restores a cover" clause, Big Tujunga soak seed 1106 kept a reference that led
+//! into view.
 
 use super::{MpcMode, MpcOutput};
 
-/// Why a cover-lost replan's reference was not adopted.
+/// Why a replanned reference was not adopted ([`adopt_replan`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Discarded {
     /// The new reference's length [m].
@@ -22,6 +26,9 @@ pub struct Discarded {
     pub retry_mode: MpcMode,
     /// Whether that update was certified for the radars' predicted positions only.
     pub retry_uncovered: bool,
+    /// Whether the update on the current reference was covered (then no longer reference is
+    /// adopted).
+    pub first_covered: bool,
 }
 
 impl std::fmt::Display for Discarded {
@@ -29,29 +36,39 @@ impl std::fmt::Display for Discarded {
         write!(
             f,
             "the replanned reference ({:.0} m, against {:.0} m left of the current one) was not \
-             adopted: the update on it was {}",
+             adopted: {}",
             self.new_length_m,
             self.remaining_m,
-            if self.retry_mode == MpcMode::Fallback {
-                "without a feasible rollout"
+            if self.first_covered {
+                "the current one is covered"
+            } else if self.retry_mode == MpcMode::Fallback {
+                "the update on it was without a feasible rollout"
             } else {
-                "not certified for every position the radars may reach either"
+                "the update on it was not certified for every position the radars may reach either"
             }
         )
     }
 }
 
-/// Decides a cover-lost replan: `retry` is the update solved again on the new reference of
-/// `new_length_m`, `remaining_m` what was left of the previous reference, `max_detour` the
-/// largest ratio of the two adopted without a covered `retry` (≥ 1).
-pub fn adopt_cover_replan(
+fn covered(o: &MpcOutput) -> bool {
+    o.status.mode != MpcMode::Fallback && !o.status.uncertainty_uncovered
+}
+
+/// Decides a replan from the current state: `first` is the update solved on the current
+/// reference, `retry` the same update solved again on the new reference of `new_length_m`,
+/// `remaining_m` what is left of the current reference, `max_detour` the largest ratio of the
+/// two adopted unconditionally (≥ 1). A longer reference is adopted only when it restores a
+/// cover the current one has lost: `first` not covered (uncovered or a fallback), `retry`
+/// covered.
+pub fn adopt_replan(
+    first: &MpcOutput,
     retry: &MpcOutput,
     new_length_m: f64,
     remaining_m: f64,
     max_detour: f64,
 ) -> Result<(), Discarded> {
-    let covered = retry.status.mode != MpcMode::Fallback && !retry.status.uncertainty_uncovered;
-    if covered || new_length_m <= max_detour * remaining_m.max(0.0) {
+    let restores = !covered(first) && covered(retry);
+    if restores || new_length_m <= max_detour * remaining_m.max(0.0) {
         Ok(())
     } else {
         Err(Discarded {
@@ -59,6 +76,7 @@ pub fn adopt_cover_replan(
             remaining_m,
             retry_mode: retry.status.mode,
             retry_uncovered: retry.status.uncertainty_uncovered,
+            first_covered: covered(first),
         })
     }
 }
@@ -91,23 +109,31 @@ mod tests {
     }
 
     #[test]
-    fn covered_retries_and_short_detours_are_adopted_long_uncovered_ones_are_not() {
+    fn short_replans_and_restored_covers_are_adopted_long_detours_otherwise_not() {
         let covered = output(MpcMode::Normal, false);
         let stall = output(MpcMode::Stall, false);
         let uncovered = output(MpcMode::Normal, true);
         let fallback = output(MpcMode::Fallback, true);
-        // Covered: adopted whatever the length.
-        assert!(adopt_cover_replan(&covered, 100_000.0, 10_000.0, 2.0).is_ok());
-        assert!(adopt_cover_replan(&stall, 100_000.0, 10_000.0, 2.0).is_ok());
-        // Not covered: adopted up to the bound, inclusive.
-        assert!(adopt_cover_replan(&uncovered, 20_000.0, 10_000.0, 2.0).is_ok());
-        assert!(adopt_cover_replan(&fallback, 15_000.0, 10_000.0, 2.0).is_ok());
-        let d = adopt_cover_replan(&uncovered, 20_001.0, 10_000.0, 2.0).unwrap_err();
+        // Within the bound (inclusive): adopted whatever the two updates were.
+        for first in [&covered, &uncovered, &fallback] {
+            for retry in [&covered, &stall, &uncovered, &fallback] {
+                assert!(adopt_replan(first, retry, 20_000.0, 10_000.0, 2.0).is_ok());
+            }
+        }
+        // Longer: only when it restores a lost cover.
+        for first in [&uncovered, &fallback] {
+            assert!(adopt_replan(first, &covered, 100_000.0, 10_000.0, 2.0).is_ok());
+            assert!(adopt_replan(first, &stall, 100_000.0, 10_000.0, 2.0).is_ok());
+        }
+        let d = adopt_replan(&covered, &covered, 20_001.0, 10_000.0, 2.0).unwrap_err();
         assert_eq!((d.new_length_m, d.remaining_m), (20_001.0, 10_000.0));
+        assert!(d.to_string().contains("current one is covered"), "{d}");
+        let d = adopt_replan(&uncovered, &uncovered, 30_000.0, 10_000.0, 2.0).unwrap_err();
         assert!(d.to_string().contains("not certified"), "{d}");
-        let d = adopt_cover_replan(&fallback, 30_000.0, 10_000.0, 2.0).unwrap_err();
+        let d = adopt_replan(&uncovered, &fallback, 30_000.0, 10_000.0, 2.0).unwrap_err();
         assert!(d.to_string().contains("without a feasible rollout"), "{d}");
-        // Past the previous reference's end: only a covered retry is adopted.
-        assert!(adopt_cover_replan(&uncovered, 1.0, -5.0, 2.0).is_err());
+        // Past the current reference's end: only a restored cover is adopted.
+        assert!(adopt_replan(&uncovered, &uncovered, 1.0, -5.0, 2.0).is_err());
+        assert!(adopt_replan(&uncovered, &covered, 1.0, -5.0, 2.0).is_ok());
     }
 }

@@ -174,10 +174,8 @@ pub struct MpcCore {
     last_odom_warning_s: f64,
     /// The (propagated) state the last update solved from; `None` after a safe behaviour.
     solved: Option<UavState>,
-    /// The last update flew a rollout certified for the radars' predicted positions only.
-    last_uncovered: bool,
-    /// A reference (and stamp) that arrived after such an update: the next update tries it
-    /// and adopts it by [`crate::mpc::adopt_cover_replan`].
+    /// A reference (and stamp) that arrived while another was in force: the next update tries
+    /// it and adopts it by [`crate::mpc::adopt_replan`].
     candidate: Option<(RefPath, f64)>,
     /// The last candidate not adopted (a re-delivery of it changes nothing).
     discarded: Option<(RefPath, f64)>,
@@ -205,7 +203,6 @@ impl MpcCore {
             rejections: Vec::new(),
             last_odom_warning_s: f64::NEG_INFINITY,
             solved: None,
-            last_uncovered: false,
             candidate: None,
             discarded: None,
         }
@@ -266,19 +263,19 @@ impl MpcCore {
     /// A reference path with its message's header stamp [s]: tracking restarts on a new one.
     /// The one in force delivered again (a latched sample after a DDS rediscovery, a planner
     /// republishing its plan) changes nothing, so a re-delivery cannot move the tracker.
-    /// A path arriving after an update that flew a rollout certified for the radars' predicted
-    /// positions only (the planner's cover-lost replan, `replan_on_uncovered_s`) is a
-    /// candidate: the next update solves on both and adopts it when the solve on it is covered
-    /// or it is at most `sim.replan_max_detour` times as long as what is left of the current
-    /// one ([`crate::mpc::adopt_cover_replan`], as `simulate` does). Returns whether the path
-    /// was new.
+    /// A new path arriving while another is in force (a planner's replan) is a candidate: the
+    /// next update solves on both and adopts it when it is at most `sim.replan_max_detour`
+    /// times as long as what is left of the current one, or when the solve on it restores a
+    /// cover the current one has lost ([`crate::mpc::adopt_replan`], as `simulate` does);
+    /// otherwise the current one stays and the status says so. Returns whether the path was
+    /// new.
     pub fn on_reference(&mut self, p: RefPath, stamp_s: f64) -> bool {
         let same =
             |r: &Option<(RefPath, f64)>| r.as_ref().is_some_and(|(q, t)| *t == stamp_s && *q == p);
         if same(&self.reference) || same(&self.candidate) || same(&self.discarded) {
             return false;
         }
-        if self.last_uncovered && self.reference.is_some() {
+        if self.reference.is_some() {
             self.candidate = Some((p, stamp_s));
         } else {
             self.candidate = None;
@@ -521,7 +518,6 @@ impl MpcCore {
     /// One control update at node time `now_s`.
     pub fn step(&mut self, now_s: f64) -> StepOutput {
         self.solved = None;
-        self.last_uncovered = false;
         let mut notes: Vec<String> = std::mem::take(&mut self.rejections)
             .into_iter()
             .map(|r| format!("rejected input: {r}"))
@@ -631,7 +627,8 @@ impl MpcCore {
                 .mpc
                 .update(&self.model.mpc_input(state, now_s, self.prev, &path, &fc));
             let both_s = out.status.solve_time_s + retry.status.solve_time_s;
-            match crate::mpc::adopt_cover_replan(
+            match crate::mpc::adopt_replan(
+                &out,
                 &retry,
                 path.length_m(),
                 reference.length_m() - out.status.progress_m,
@@ -651,8 +648,6 @@ impl MpcCore {
             }
             out.status.solve_time_s = both_s;
         }
-        self.last_uncovered =
-            out.status.uncertainty_uncovered && out.status.mode != MpcMode::Fallback;
         self.prev = out.control;
         self.solved = Some(state);
         if let Some(r) = &out.status.reason {
@@ -802,14 +797,17 @@ mod tests {
         let plan = job.run(&model, &|| false).unwrap();
         let end = *plan.path.points.last().unwrap();
         assert!(mpc.on_reference(plan.path.clone(), 0.0));
-        // The same path delivered again keeps the tracker; a new stamp is a new path.
+        // The same path delivered again keeps the tracker; a new stamp is a new path (a
+        // candidate while another is in force, adopted by the next update: no longer).
         assert!(!mpc.on_reference(plan.path.clone(), 0.0));
         assert!(mpc.on_reference(plan.path.clone(), 1.0));
-        assert!(mpc.on_reference(plan.path, 0.0));
+        assert!(!mpc.on_reference(plan.path.clone(), 1.0));
+        assert_eq!(mpc.reference_stamp(), Some(to_time(0.0)));
         mpc.on_tracks(Vec::new());
         mpc.on_state(model.start, 0.0);
         mpc.note_rejection("radar_tracks: tracks[0].position.x = NaN: must be finite".into());
         let o = mpc.step(0.0);
+        assert_eq!(o.status.reference_stamp, to_time(1.0));
         assert!(o.command.feasible, "{:?}", o.status);
         assert_eq!(o.command.mode, GuidanceCommand::MODE_NORMAL);
         assert!(
@@ -843,7 +841,7 @@ mod tests {
     /// binding; with a 3 km position σ no rollout is certified for every position it may hold
     /// (every update flies the predicted-position rollout, flagged), with 10 m they are.
     #[test]
-    fn a_path_after_an_uncovered_update_is_adopted_only_if_covered_or_short() {
+    fn a_new_path_is_adopted_if_short_or_if_it_restores_a_lost_cover() {
         use crate::geo::{Georef, MapPoint};
         use crate::radar::{RadarTrack as Lib, TrackUncertainty};
         let (node, _, mut model) = cores();
@@ -937,11 +935,26 @@ mod tests {
             o.status.reason
         );
         assert!(o.status.uncertainty_uncovered);
-        // Covered again: the next path is adopted on arrival, whatever its length.
+        // Covered again: a long detour is not adopted (it restores nothing), a short path is.
         core.on_tracks(track(10.0));
         core.on_state(at(200.0), 9.0);
         assert!(!core.step(9.0).status.uncertainty_uncovered);
         assert!(core.on_reference(path(490.0, -350.0), 4.0));
-        assert_eq!(core.reference_stamp(), Some(to_time(4.0)));
+        core.on_state(at(200.0), 12.0);
+        let o = core.step(12.0);
+        assert_eq!(
+            o.status.reference_stamp,
+            to_time(3.0),
+            "{}",
+            o.status.reason
+        );
+        assert!(
+            o.status.reason.contains("current one is covered"),
+            "{}",
+            o.status.reason
+        );
+        assert!(core.on_reference(path(490.0, 0.0), 5.0));
+        core.on_state(at(200.0), 15.0);
+        assert_eq!(core.step(15.0).status.reference_stamp, to_time(5.0));
     }
 }

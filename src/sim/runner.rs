@@ -42,8 +42,9 @@ pub struct TrialResult {
     pub plan_expansions: usize,
     /// Replans during the flight (references flown).
     pub replans: usize,
-    /// Cover-lost replans whose reference was discarded: the MPC's update on it was not
-    /// certified for every position the radars may reach either, so the previous one was kept.
+    /// Replans whose reference was not adopted ([`crate::mpc::adopt_replan`]): longer than
+    /// `sim.replan_max_detour` times what was left of the current one without restoring a
+    /// cover the current one had lost, so the current one was kept.
     pub replans_discarded: usize,
     /// MPC solve times [ms].
     pub mpc_solve_ms: Vec<f64>,
@@ -204,6 +205,10 @@ fn replan_or_keep(
 /// Why the MPC loop replans from the current state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Replan {
+    /// A radar deviated from what the reference assumed (`sim.replan_deviation_m`).
+    Deviation,
+    /// The aircraft fell behind the reference's schedule (`sim.replan_lag_s`).
+    Lag,
     /// The update had no feasible rollout (`sim.replan_on_fallback_s`).
     NoFeasibleRollout,
     /// The update flew a rollout certified for the radars' predicted positions only
@@ -214,6 +219,8 @@ enum Replan {
 impl Replan {
     fn reason(self) -> &'static str {
         match self {
+            Replan::Deviation => "a radar deviated",
+            Replan::Lag => "behind the reference's schedule",
             Replan::NoFeasibleRollout => "no feasible MPC rollout",
             Replan::CoverLost => "no MPC rollout certified for every position the radars may reach",
         }
@@ -300,6 +307,8 @@ pub fn run_method_trial(
     while plant.t_s < t_max && !reached {
         let t = plant.t_s;
         let tracks = known(t);
+        // A reference replanned from here, tried on this update (MPC methods).
+        let mut candidate: Option<(ReferencePath, Replan)> = None;
         // Replan when a radar has drifted from what the current reference assumed.
         if sc.sim.replan_deviation_m > 0.0 && method.radar_aware_reference() {
             let dev = plan_tracks.iter().zip(&tracks).map(|(pt, now)| {
@@ -309,8 +318,11 @@ pub fn run_method_trial(
             if dev.fold(0.0f64, f64::max) > sc.sim.replan_deviation_m {
                 if let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, "a radar deviated")
                 {
-                    (reference, pp_s, replans) = (path, 0.0, replans + 1);
-                    mpc.reset_tracking();
+                    if method.uses_mpc() {
+                        candidate = Some((path, Replan::Deviation));
+                    } else {
+                        (reference, pp_s, replans) = (path, 0.0, replans + 1);
+                    }
                 }
                 plan_tracks = tracks.clone();
             }
@@ -349,9 +361,11 @@ pub fn run_method_trial(
             progress((plant.t_s / t_max).min(1.0));
             continue;
         }
-        // Replan when the aircraft has fallen behind the reference's schedule.
+        // Replan when the aircraft has fallen behind the reference's schedule (not again when
+        // a radar's deviation has just replanned from the same state).
         if sc.sim.replan_lag_s > 0.0
             && method.radar_aware_reference()
+            && candidate.is_none()
             && t - last_lag_replan_s >= sc.sim.replan_lag_s
         {
             let lag = reference.schedule_lag_s(plant.state.r, plant.state.c, t);
@@ -359,21 +373,20 @@ pub fn run_method_trial(
                 last_lag_replan_s = t;
                 let why = format!("{lag:.0} s behind the reference's schedule");
                 if let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, &why) {
-                    (reference, pp_s, replans) = (path, 0.0, replans + 1);
-                    mpc.reset_tracking();
-                    plan_tracks = tracks.clone();
+                    candidate = Some((path, Replan::Lag));
                 }
             }
         }
         let fc = TrackForecast::new(&sc.terrain, &tracks);
         let (on_fallback, on_uncovered) =
             (sc.sim.replan_on_fallback_s, sc.sim.replan_on_uncovered_s);
-        let memory = (on_fallback > 0.0 || on_uncovered > 0.0).then(|| mpc.plan_memory());
+        let memory = mpc.plan_memory();
         let mut out = mpc.update(&sc.mpc_input(plant.state, t, prev, &reference, &fc));
         // No feasible rollout, or (not in a fallback) none certified for every position the
-        // radars may reach: replan from here, and solve the update again on the new path
-        // (with the previous plan as its replay candidate, as the first solve had).
-        let why = if out.status.mode == MpcMode::Fallback
+        // radars may reach: replan from here (unless this update has replanned already).
+        let why = if candidate.is_some() {
+            None
+        } else if out.status.mode == MpcMode::Fallback
             && on_fallback > 0.0
             && t - last_fallback_replan_s >= on_fallback
         {
@@ -392,17 +405,21 @@ pub fn run_method_trial(
         if let Some(why) = why.filter(|_| method.radar_aware_reference())
             && let Some(path) = replan_or_keep(sc, &tracks, plant.state, t, why.reason())
         {
+            candidate = Some((path, why));
+        }
+        // Solve the update again on the replanned reference (with the previous plan as its
+        // replay candidate, as the first solve had) and adopt it or keep the current one.
+        if let Some((path, why)) = candidate {
             let after_first = mpc.memory();
             mpc.reset_tracking();
-            if let Some(m) = memory {
-                mpc.restore_plan(m);
-            }
+            mpc.restore_plan(memory);
             let first_s = out.status.solve_time_s;
             let retry = mpc.update(&sc.mpc_input(plant.state, t, prev, &path, &fc));
             let retry_s = retry.status.solve_time_s;
             let verdict = match why {
                 Replan::NoFeasibleRollout => Ok(()),
-                Replan::CoverLost => crate::mpc::adopt_cover_replan(
+                _ => crate::mpc::adopt_replan(
+                    &out,
                     &retry,
                     path.length_m(),
                     reference.length_m() - out.status.progress_m,
@@ -416,9 +433,9 @@ pub fn run_method_trial(
                     out = retry;
                 }
                 Err(d) => {
-                    // Keep flying the previous reference and the first solve's command, as if
+                    // Keep flying the current reference and the first solve's command, as if
                     // the replan had not happened.
-                    log::debug!("t={t:.1}s: {d}");
+                    log::debug!("t={t:.1}s: {d} ({})", why.reason());
                     mpc.restore(after_first);
                     replans_discarded += 1;
                 }

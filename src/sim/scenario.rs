@@ -242,11 +242,11 @@ pub struct SimParams {
     /// session 23; that is `replan_on_fallback_s`). At most one such replan per this many
     /// seconds; 0 = never. Point tracks never trigger it.
     pub replan_on_uncovered_s: f64,
-    /// A cover-lost replan (`replan_on_uncovered_s`) is adopted when the update solved again
-    /// on it is certified for every position the radars may reach, or when it is at most this
-    /// many times as long as what is left of the current reference; otherwise the current
-    /// reference and the first solve's command stay ([`crate::mpc::adopt_cover_replan`]).
-    /// ≥ 1; 1e6 = adopt every replan (session 23).
+    /// A replan from the current state (a radar's deviation, a schedule lag, a lost cover; not
+    /// `replan_on_fallback_s`) is adopted when it is at most this many times as long as what
+    /// is left of the current reference, or when the update solved again on it restores a
+    /// cover the current one had lost; otherwise the current reference and the first solve's
+    /// command stay ([`crate::mpc::adopt_replan`]). ≥ 1; 1e6 = adopt every replan (session 23).
     pub replan_max_detour: f64,
     /// D* Lite-MPC's threat-zone penalty: an edge into or out of a node some radar would
     /// detect from where it is now (σ_max, MODEL §8) costs `1 + p/2` (both ends: `1 + p`) times
