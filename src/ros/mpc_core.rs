@@ -267,15 +267,23 @@ impl MpcCore {
     /// next update solves on both and adopts it when it is at most `sim.replan_max_detour`
     /// times as long as what is left of the current one, or when the solve on it restores a
     /// cover the current one has lost ([`crate::mpc::adopt_replan`], as `simulate` does);
-    /// otherwise the current one stays and the status says so. Returns whether the path was
-    /// new.
+    /// otherwise the current one stays and the status says so. A path to another goal (its
+    /// end farther than `goal_radius_m`, at least one cell, from the current one's) is adopted
+    /// at once. Returns whether the path was new.
     pub fn on_reference(&mut self, p: RefPath, stamp_s: f64) -> bool {
         let same =
             |r: &Option<(RefPath, f64)>| r.as_ref().is_some_and(|(q, t)| *t == stamp_s && *q == p);
         if same(&self.reference) || same(&self.candidate) || same(&self.discarded) {
             return false;
         }
-        if self.reference.is_some() {
+        // A path to another goal (a new goal pose) is the mission changing: adopted at once.
+        let same_goal = self.reference.as_ref().is_some_and(|(q, _)| {
+            let (a, b) = (q.points.last().unwrap(), p.points.last().unwrap());
+            let cell = self.model.terrain.cell_size_m();
+            ((a.r - b.r).powi(2) + (a.c - b.c).powi(2)).sqrt() * cell
+                <= self.params.goal_radius_m.max(cell)
+        });
+        if same_goal {
             self.candidate = Some((p, stamp_s));
         } else {
             self.candidate = None;
@@ -924,7 +932,7 @@ mod tests {
         // Delivered again: changes nothing.
         assert!(!core.on_reference(long, 2.0));
         // A path hardly longer: adopted though the update on it is not covered.
-        let near = path(480.0, 5.0);
+        let near = path(490.0, 5.0);
         assert!(core.on_reference(near, 3.0));
         core.on_state(at(200.0), 6.0);
         let o = core.step(6.0);
@@ -956,5 +964,20 @@ mod tests {
         assert!(core.on_reference(path(490.0, 0.0), 5.0));
         core.on_state(at(200.0), 15.0);
         assert_eq!(core.step(15.0).status.reference_stamp, to_time(5.0));
+        // A path to another goal is adopted on arrival, however long.
+        let elsewhere = RefPath::from_polyline(
+            &[
+                (400.0, 190.0, 100.0),
+                (50.0, 340.0, 100.0),
+                (60.0, 480.0, 100.0),
+            ],
+            cell,
+            100.0,
+            0.0,
+            lim.speed_mps,
+            |_, _, _, _| f64::INFINITY,
+        );
+        assert!(core.on_reference(elsewhere, 6.0));
+        assert_eq!(core.reference_stamp(), Some(to_time(6.0)));
     }
 }
