@@ -7,9 +7,9 @@
 //! long as what is left of the current one, or when it restores a lost cover (the update on
 //! the current reference not covered, the one on the new reference covered); otherwise the
 //! current reference and the first solve's command stay.
-//! On the unseen RMNP terrain (session 23 and 24) replans turned what was left of a route into
-//! detours 3.6 and 12 times as long (a 100.6 km one from 28 km after a lost cover, a 137.4 km
-//! one from 11.4 km after a schedule lag), on which the aircraft was seen or ran out of time;
+//! On the unseen RMNP terrain (sessions 23 and 24) replans turned what was left of a route into
+//! long detours (100.6 km where about 27 km were left, after a lost cover; 137.4 km where
+//! 17.6 km were left, after a schedule lag), on which the aircraft was seen or ran out of time;
 //! without the "restores a cover" clause, Big Tujunga soak seed 1106 kept a reference that led
 //! into view.
 
