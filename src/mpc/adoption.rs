@@ -13,7 +13,7 @@
 //! without the "restores a cover" clause, Big Tujunga soak seed 1106 kept a reference that led
 //! into view.
 
-use super::{MpcMode, MpcOutput};
+use super::{Mpc, MpcInput, MpcMode, MpcOutput, PlanMemory};
 
 /// Why a replanned reference was not adopted ([`adopt_replan`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,6 +79,47 @@ pub fn adopt_replan(
             first_covered: covered(first),
         })
     }
+}
+
+/// Solves the update that gave `first` again on a replanned reference (`input.reference`),
+/// from the plan memory `before` the first solve had (tracking reset), and decides it by
+/// [`adopt_replan`] (`remaining_m`: what is left of the current reference), or takes it
+/// without condition when `unconditional`. Returns the output to fly (the second solve's if
+/// adopted, else `first`, with `mpc` put back to its memory after `first`), its solve time
+/// both solves', and the verdict.
+pub fn retry_replan(
+    mpc: &mut Mpc,
+    before: PlanMemory,
+    first: MpcOutput,
+    input: &MpcInput,
+    remaining_m: f64,
+    max_detour: f64,
+    unconditional: bool,
+) -> (MpcOutput, Result<(), Discarded>) {
+    let after_first = mpc.memory();
+    mpc.reset_tracking();
+    mpc.restore_plan(before);
+    let retry = mpc.update(input);
+    let both_s = first.status.solve_time_s + retry.status.solve_time_s;
+    let verdict = if unconditional {
+        Ok(())
+    } else {
+        adopt_replan(
+            &first,
+            &retry,
+            input.reference.length_m(),
+            remaining_m,
+            max_detour,
+        )
+    };
+    let mut out = if verdict.is_ok() {
+        retry
+    } else {
+        mpc.restore(after_first);
+        first
+    };
+    out.status.solve_time_s = both_s;
+    (out, verdict)
 }
 
 #[cfg(test)]

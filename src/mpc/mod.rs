@@ -17,7 +17,7 @@ mod stall;
 
 /// Re-exported: the MPC's `continuous_check` parameter.
 pub use crate::certify::ContinuousCheck;
-pub use adoption::{Discarded, adopt_replan};
+pub use adoption::{Discarded, adopt_replan, retry_replan};
 pub use candidates::CandidateGrid;
 pub use cost::{CostBreakdown, CostWeights};
 pub use rollout::{Horizontal, Reject, RejectReason, RolloutEval, TerrainFollowParams, Vertical};

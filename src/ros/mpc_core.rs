@@ -628,33 +628,29 @@ impl MpcCore {
         );
         if let (Some((path, stamp)), Some(memory)) = (self.candidate.take(), before) {
             // Solve this update again on the candidate, from the memory the first solve had.
-            let after_first = self.mpc.memory();
-            self.mpc.reset_tracking();
-            self.mpc.restore_plan(memory);
-            let retry = self
-                .mpc
-                .update(&self.model.mpc_input(state, now_s, self.prev, &path, &fc));
-            let both_s = out.status.solve_time_s + retry.status.solve_time_s;
-            match crate::mpc::adopt_replan(
-                &out,
-                &retry,
-                path.length_m(),
-                reference.length_m() - out.status.progress_m,
+            let remaining_m = reference.length_m() - out.status.progress_m;
+            let input = self.model.mpc_input(state, now_s, self.prev, &path, &fc);
+            let verdict;
+            (out, verdict) = crate::mpc::retry_replan(
+                &mut self.mpc,
+                memory,
+                out,
+                &input,
+                remaining_m,
                 self.model.sim.replan_max_detour,
-            ) {
+                false,
+            );
+            match verdict {
                 Ok(()) => {
                     self.reference = Some((path, stamp));
                     self.discarded = None;
-                    out = retry;
                 }
                 Err(d) => {
                     log::info!("{d}; keeping the current reference");
                     notes.push(format!("{d}; keeping the current reference"));
-                    self.mpc.restore(after_first);
                     self.discarded = Some((path, stamp));
                 }
             }
-            out.status.solve_time_s = both_s;
         }
         self.prev = out.control;
         self.solved = Some(state);

@@ -410,38 +410,29 @@ pub fn run_method_trial(
         // Solve the update again on the replanned reference (with the previous plan as its
         // replay candidate, as the first solve had) and adopt it or keep the current one.
         if let Some((path, why)) = candidate {
-            let after_first = mpc.memory();
-            mpc.reset_tracking();
-            mpc.restore_plan(memory);
-            let first_s = out.status.solve_time_s;
-            let retry = mpc.update(&sc.mpc_input(plant.state, t, prev, &path, &fc));
-            let retry_s = retry.status.solve_time_s;
-            let verdict = match why {
-                Replan::NoFeasibleRollout => Ok(()),
-                _ => crate::mpc::adopt_replan(
-                    &out,
-                    &retry,
-                    path.length_m(),
-                    reference.length_m() - out.status.progress_m,
-                    sc.sim.replan_max_detour,
-                ),
-            };
+            let remaining_m = reference.length_m() - out.status.progress_m;
+            let verdict;
+            (out, verdict) = crate::mpc::retry_replan(
+                &mut mpc,
+                memory,
+                out,
+                &sc.mpc_input(plant.state, t, prev, &path, &fc),
+                remaining_m,
+                sc.sim.replan_max_detour,
+                why == Replan::NoFeasibleRollout,
+            );
             match verdict {
                 Ok(()) => {
                     (reference, pp_s, replans) = (path, 0.0, replans + 1);
                     plan_tracks = tracks.clone();
-                    out = retry;
                 }
                 Err(d) => {
-                    // Keep flying the current reference and the first solve's command, as if
-                    // the replan had not happened.
+                    // The current reference and the first solve's command stay, as if the
+                    // replan had not happened.
                     log::debug!("t={t:.1}s: {d} ({})", why.reason());
-                    mpc.restore(after_first);
                     replans_discarded += 1;
                 }
             }
-            // The update's cost is both solves (the planner's is not the MPC's).
-            out.status.solve_time_s = first_s + retry_s;
         }
         solve_ms.push(out.status.solve_time_s * 1e3);
         log::trace!(
