@@ -406,9 +406,9 @@ fn risk_astar_with_radars_matches_dijkstra() {
     );
 }
 
-/// The lazy search and the eager oracle (`lazy: false`) return the same path node for node,
-/// with a moving radar (time-dependent pruning), edge checks and the start escape zone: on the
-/// paper's graph (clip) and on the flyable heading-aware search (strict).
+/// The lazy search and the eager oracle (`lazy: false`, no edge-bounds memo) return the same
+/// path node for node, with a moving radar (time-dependent pruning), edge checks and the start
+/// escape zone: on the paper's graph (clip) and on the flyable heading-aware search (strict).
 #[test]
 fn lazy_risk_astar_matches_the_eager_oracle() {
     lazy_matches_eager(AltitudeModel::Clip, 2, 16);
@@ -450,8 +450,10 @@ fn lazy_matches_eager(model: AltitudeModel, downsample: usize, min_planned: usiz
                     prune_fraction: if soft { 2.0 } else { 1.0 },
                     ..Default::default()
                 };
+                // The oracle also recomputes every edge's terrain bounds (no memo).
                 let eager = RiskAstarParams {
                     lazy: false,
+                    memo_max_pieces: 0,
                     ..lazy
                 };
                 match (plan_risk_astar(&req, &lazy), plan_risk_astar(&req, &eager)) {

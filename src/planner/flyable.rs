@@ -91,6 +91,72 @@ pub fn piece_bounds(terrain: &Terrain, a: (f64, f64), b: (f64, f64), out: &mut V
     }
 }
 
+/// Memo of [`piece_bounds`] for one search: the bounds of a straight piece depend only on the
+/// terrain and the piece's ends, and a search expands a planning cell at many layers, incoming
+/// directions and time labels with the same few outgoing pieces. Keyed by planning cell and
+/// move slot (`0..slots_per_cell`, chosen by the caller); the stored bounds are the values
+/// [`piece_bounds`] returns, so a search with the memo makes the same decisions as one
+/// without (`capacity_pieces = 0`: no memo, every piece recomputed; the exact reference path).
+/// Past `capacity_pieces` stored pieces new keys are computed into a scratch buffer.
+#[derive(Debug)]
+pub struct PieceMemo {
+    slots_per_cell: usize,
+    /// Per key: `(offset, len)` into `arena`, `u32::MAX` offset = not stored.
+    index: Vec<(u32, u32)>,
+    arena: Vec<PieceBounds>,
+    scratch: Vec<PieceBounds>,
+    capacity_pieces: usize,
+}
+
+impl PieceMemo {
+    /// A memo over `cells` planning cells with `slots_per_cell` move slots each, storing at
+    /// most `capacity_pieces` pieces (`0`: no memo).
+    pub fn new(cells: usize, slots_per_cell: usize, capacity_pieces: usize) -> Self {
+        let capacity_pieces = capacity_pieces.min(u32::MAX as usize - 1);
+        let index = if capacity_pieces > 0 {
+            vec![(u32::MAX, 0); cells * slots_per_cell]
+        } else {
+            Vec::new()
+        };
+        PieceMemo {
+            slots_per_cell,
+            index,
+            arena: Vec::new(),
+            scratch: Vec::new(),
+            capacity_pieces,
+        }
+    }
+
+    /// The [`piece_bounds`] of `a → b`, the piece of move slot `slot` out of planning cell
+    /// `cell` (the caller guarantees that a key always names the same piece).
+    pub fn get(
+        &mut self,
+        terrain: &Terrain,
+        cell: usize,
+        slot: usize,
+        a: (f64, f64),
+        b: (f64, f64),
+    ) -> &[PieceBounds] {
+        debug_assert!(slot < self.slots_per_cell);
+        let key = cell * self.slots_per_cell + slot;
+        if let Some(&(off, len)) = self.index.get(key) {
+            if off != u32::MAX {
+                return &self.arena[off as usize..(off + len) as usize];
+            }
+            piece_bounds(terrain, a, b, &mut self.scratch);
+            if self.arena.len() + self.scratch.len() <= self.capacity_pieces {
+                let off = self.arena.len();
+                self.arena.extend_from_slice(&self.scratch);
+                self.index[key] = (off as u32, self.scratch.len() as u32);
+                return &self.arena[off..];
+            }
+            return &self.scratch;
+        }
+        piece_bounds(terrain, a, b, &mut self.scratch);
+        &self.scratch
+    }
+}
+
 /// The band test of [`band_ok_straight`] on pre-computed piece bounds, for the altitude
 /// linear from `ha` to `hb` along the segment: the floor `h_min` over the whole continuous
 /// segment (terrain upper bounds), the ceiling `h_max` at every piece end (`Ẑ` there: the

@@ -8,8 +8,8 @@ mod risk_astar;
 mod split;
 
 pub use flyable::{
-    DIRS, FlightLeg, PieceBounds, TurnGeometry, band_ok_straight, band_ok_turn, band_ok_with,
-    fillet_legs, piece_bounds, sample_legs,
+    DIRS, FlightLeg, PieceBounds, PieceMemo, TurnGeometry, band_ok_straight, band_ok_turn,
+    band_ok_with, fillet_legs, piece_bounds, sample_legs,
 };
 pub use grid::{LayeredGrid, NodeId};
 pub use reference::{RefPoint, ReferencePath};

@@ -19,8 +19,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::flyable::{
-    DIRS, FlightLeg, TurnGeometry, band_ok_turn, band_ok_with, fillet_legs, piece_bounds,
-    sample_legs,
+    DIRS, FlightLeg, PieceMemo, TurnGeometry, band_ok_turn, band_ok_with, fillet_legs, sample_legs,
 };
 use super::{LayeredGrid, NodeId, ReferencePath, split};
 use crate::certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
@@ -123,6 +122,12 @@ pub struct RiskAstarParams {
     pub fallback_time_labels: usize,
     /// Width of a time bucket of the time labels [s].
     pub time_label_s: f64,
+    /// Flyable search: the terrain bounds of each outgoing piece of a planning cell are
+    /// computed once per search and reused at every layer, direction and time label
+    /// ([`super::PieceMemo`], at most `memo_max_pieces` pieces, 16 bytes each).
+    /// `0` recomputes every piece: the exact reference path the memo is tested against
+    /// (same plans).
+    pub memo_max_pieces: usize,
 }
 
 impl Default for RiskAstarParams {
@@ -153,6 +158,7 @@ impl Default for RiskAstarParams {
             time_labels: 1,
             fallback_time_labels: 4,
             time_label_s: 15.0,
+            memo_max_pieces: 8 << 20,
         }
     }
 }
@@ -885,7 +891,11 @@ fn search(
             Some(p.risk_weight * (-(eta - metric) / kappa).min(50.0).exp())
         };
 
-    let mut bounds_buf = Vec::new();
+    let mut memo = PieceMemo::new(
+        if flyable { grid.rows * grid.cols } else { 0 },
+        16,
+        if flyable { p.memo_max_pieces } else { 0 },
+    );
     let mut expansions = 0usize;
     let mut goal_node = None;
     // Closest planning cell to the goal's reached so far: (distance [cells], i, j).
@@ -1023,7 +1033,7 @@ fn search(
                 &macro_len,
                 base_of(n),
                 from,
-                &mut bounds_buf,
+                &mut memo,
                 &mut relax,
             );
         } else {
@@ -1128,7 +1138,7 @@ fn flyable_successors(
     macro_len: &dyn Fn(usize) -> usize,
     n: NodeId,
     from: Option<(f64, f64, f64)>,
-    bounds: &mut Vec<super::flyable::PieceBounds>,
+    memo: &mut PieceMemo,
     visit: &mut dyn FnMut(NodeId, f64, f64),
 ) {
     let node = n / 9;
@@ -1164,7 +1174,9 @@ fn flyable_successors(
         let k = (max_dh / grid.layer_spacing_m + 1e-9).floor() as i32;
         let (lo, hi) = grid.layer_range(ni, nj);
         let to_rc = (ni as f64 * f, nj as f64 * f);
-        piece_bounds(terrain, (here.0, here.1), to_rc, bounds);
+        // Move slot: direction × (straight edge | turn macro); a key is always the same piece.
+        let slot = nd * 2 + turning as usize;
+        let bounds = memo.get(terrain, i * grid.cols + j, slot, (here.0, here.1), to_rc);
         for nl in (l - k).max(lo)..=(l + k).min(hi) {
             let Some(next) = grid.node(ni, nj, nl) else {
                 continue;
