@@ -233,6 +233,12 @@ async fn run(
             Some(m) = mpc_status.next() => match m {
                 Ok((msg, _)) => {
                     let stamp_s = time_s(&msg.header.stamp);
+                    if core.on_flown_reference(msg.reference_stamp) {
+                        log::info!(
+                            "the MPC node flies the reference stamped {:.3} s: the schedule lag is read against it",
+                            time_s(&msg.reference_stamp)
+                        );
+                    }
                     core.on_mpc_status(msg.mode, msg.uncertainty_uncovered, stamp_s)
                 }
                 Err(e) => log::warn!("mpc_status: undecodable message: {e:?}"),
@@ -317,7 +323,7 @@ async fn run(
                         );
                         let msg = reference_to_msg(&o.path, &model.terrain, job.start_time_s, &frame);
                         last_ref = Some(msg.clone());
-                        core.on_plan(job.seq, Some(std::sync::Arc::new(o.path.clone())));
+                        core.on_plan(job.seq, Some((std::sync::Arc::new(o.path.clone()), msg.header.stamp)));
                         send(&ref_pub, "reference_path", msg).await;
                         let pts: Vec<(f64, f64, f64)> = o.path.points.iter().map(|q| (q.r, q.c, q.h_asl_m)).collect();
                         send(&path_pub, "plan", nav_path(&pts, &model.terrain, job.start_time_s, &frame)).await;

@@ -11,6 +11,7 @@ use crate::planner::{PlanError, PlanOutcome, ReferencePath, plan_risk_astar};
 use crate::radar::{RadarTrack, TrackForecast};
 use crate::sim::Scenario;
 
+use super::Time;
 use super::convert::{IdTrack, TrackGateParams};
 use super::node_params::{ParamTable, ParamValue, reread};
 use super::params::{CommonParams, ParamError, ParamSet, read_node_and_model};
@@ -288,7 +289,13 @@ pub struct PlannerCore {
     tracks_known: bool,
     blind_ok: bool,
     /// The reference in force (its ETAs are the schedule) and when the last lag replan was asked.
+    /// It is the one the MPC node says it flies ([`PlannerCore::on_flown_reference`]) when that
+    /// is one of `published`, else the latest published.
     schedule: Option<std::sync::Arc<ReferencePath>>,
+    /// The references published, oldest first, with their header stamps (at most
+    /// [`PUBLISHED_KEPT`]): the MPC node may keep flying an earlier one (a replan it did not
+    /// adopt).
+    published: std::collections::VecDeque<(Time, std::sync::Arc<ReferencePath>)>,
     last_lag_s: Option<f64>,
     /// The latest job whose outcome is known ([`PlannerCore::on_plan`]): no lag replan while a
     /// later one runs (its reference will replace the schedule).
@@ -297,6 +304,9 @@ pub struct PlannerCore {
     last_fallback_s: Option<f64>,
     last_uncovered_s: Option<f64>,
 }
+
+/// Published references remembered for [`PlannerCore::on_flown_reference`].
+pub const PUBLISHED_KEPT: usize = 8;
 
 impl PlannerCore {
     /// A planner with no knowledge yet.
@@ -313,6 +323,7 @@ impl PlannerCore {
             tracks_known: false,
             blind_ok: false,
             schedule: None,
+            published: std::collections::VecDeque::new(),
             last_lag_s: None,
             last_fallback_s: None,
             last_uncovered_s: None,
@@ -387,16 +398,45 @@ impl PlannerCore {
         }
     }
 
-    /// The outcome of job `seq`: `Some` = its reference is now in force (published; its ETAs
-    /// are the schedule the lag is read against), `None` = it failed or was superseded (the
-    /// schedule stays). Lag replans wait until the latest job's outcome is known.
-    pub fn on_plan(&mut self, seq: u64, path: Option<std::sync::Arc<ReferencePath>>) {
-        if let Some(p) = path {
-            self.schedule = Some(p);
+    /// The outcome of job `seq`: `Some((path, stamp))` = its reference was published with
+    /// header stamp `stamp` and is now in force (its ETAs are the schedule the lag is read
+    /// against, until the MPC node says it flies another), `None` = it failed or was superseded
+    /// (the schedule stays). Lag replans wait until the latest job's outcome is known.
+    pub fn on_plan(&mut self, seq: u64, path: Option<(std::sync::Arc<ReferencePath>, Time)>) {
+        if let Some((p, stamp)) = path {
+            self.schedule = Some(p.clone());
+            self.published.retain(|(t, _)| *t != stamp);
+            self.published.push_back((stamp, p));
+            while self.published.len() > PUBLISHED_KEPT {
+                self.published.pop_front();
+            }
         }
         if seq <= self.seq {
             self.done_seq = self.done_seq.max(seq);
         }
+    }
+
+    /// The header stamp of the reference the MPC node flies (`MpcStatus.reference_stamp`): when
+    /// it names a reference this node published (one of the last [`PUBLISHED_KEPT`]), that one
+    /// becomes the schedule the lag is read against — the MPC node does not adopt every replan
+    /// (`sim.replan_max_detour`), and the lag against a reference nobody flies means nothing.
+    /// A zero or unknown stamp changes nothing. Returns whether the schedule changed.
+    pub fn on_flown_reference(&mut self, stamp: Time) -> bool {
+        if stamp == Time::default() {
+            return false;
+        }
+        let Some((_, p)) = self.published.iter().find(|(t, _)| *t == stamp) else {
+            return false;
+        };
+        if self
+            .schedule
+            .as_ref()
+            .is_some_and(|s| std::sync::Arc::ptr_eq(s, p))
+        {
+            return false;
+        }
+        self.schedule = Some(p.clone());
+        true
     }
 
     /// A new goal `(r, c)`.
@@ -587,7 +627,7 @@ mod tests {
         let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
         let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
         let path = ReferencePath::from_polyline(&pts, s, 100.0, 0.0, v, |_, _, _, _| 0.0);
-        c.on_plan(1, Some(std::sync::Arc::new(path)));
+        c.on_plan(1, Some((std::sync::Arc::new(path), Time::default())));
         let at = |d_m: f64| UavState {
             c: c0 + d_m / s,
             ..m.start
@@ -616,6 +656,67 @@ mod tests {
         c.on_plan(j.seq, None);
         c.on_state(at(1000.0), 102.0);
         assert!(c.poll(102.0, &m).is_some());
+    }
+
+    #[test]
+    fn the_lag_is_read_against_the_reference_the_mpc_flies() {
+        use crate::ros::convert::to_time;
+        let (mut c, m) = core();
+        c.on_tracks(Vec::new());
+        c.on_goal(m.goal);
+        c.on_state(m.start, 0.0);
+        let j = c.poll(0.0, &m).expect("the first plan");
+        let s = m.terrain.cell_size_m();
+        let v = m.limits.speed_mps;
+        let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
+        let east = |t0: f64| {
+            let pts = [(r0, c0, h0), (r0, c0 + 200.0, h0)];
+            std::sync::Arc::new(ReferencePath::from_polyline(
+                &pts,
+                s,
+                100.0,
+                t0,
+                v,
+                |_, _, _, _| 0.0,
+            ))
+        };
+        // Reference A from t = 0 (stamp 1 s); B, a replan, leaves the start at t = -60 s: on B
+        // the aircraft is a minute behind, on A on time.
+        c.on_plan(j.seq, Some((east(0.0), to_time(1.0))));
+        let at = |d_m: f64| UavState {
+            c: c0 + d_m / s,
+            ..m.start
+        };
+        c.on_state(at(0.0), 2.0);
+        c.on_mpc_status(crate::ros::GuidanceCommand::MODE_NORMAL, true, 2.0);
+        let j = c.poll(2.0, &m).expect("a replan (uncovered)");
+        c.on_plan(j.seq, Some((east(-60.0), to_time(2.0))));
+        // The MPC node kept A: the lag is read on A (on time), no replan.
+        assert!(c.on_flown_reference(to_time(1.0)));
+        assert!(!c.on_flown_reference(to_time(1.0)), "already the schedule");
+        assert!(
+            !c.on_flown_reference(to_time(7.0)),
+            "an unknown stamp changes nothing"
+        );
+        assert!(!c.on_flown_reference(Time::default()));
+        let d = 10.0 * v;
+        c.on_state(at(d), 10.0);
+        assert!(c.poll(10.0, &m).is_none(), "on time on the reference flown");
+        // It adopts B: 60 s behind on B, a replan.
+        assert!(c.on_flown_reference(to_time(2.0)));
+        c.on_state(at(d), 10.5);
+        match c.poll(10.5, &m).map(|j| j.reason) {
+            Some(ReplanReason::BehindSchedule { lag_s }) => {
+                assert!((lag_s - 60.5).abs() < 1.0, "{lag_s}")
+            }
+            other => panic!("{other:?}"),
+        }
+        // Only the last PUBLISHED_KEPT references are remembered.
+        for k in 0..PUBLISHED_KEPT {
+            c.on_plan(c.latest_seq(), Some((east(0.0), to_time(100.0 + k as f64))));
+        }
+        assert!(!c.on_flown_reference(to_time(1.0)), "A was forgotten");
+        assert!(c.on_flown_reference(to_time(100.0)));
     }
 
     #[test]
@@ -660,14 +761,17 @@ mod tests {
         let j = c.poll(0.0, &m).unwrap();
         c.on_plan(
             j.seq,
-            Some(std::sync::Arc::new(ReferencePath::from_polyline(
-                &pts,
-                30.0,
-                100.0,
-                0.0,
-                25.0,
-                |_, _, _, _| 0.0,
-            ))),
+            Some((
+                std::sync::Arc::new(ReferencePath::from_polyline(
+                    &pts,
+                    30.0,
+                    100.0,
+                    0.0,
+                    25.0,
+                    |_, _, _, _| 0.0,
+                )),
+                Time::default(),
+            )),
         );
         c.on_mpc_status(G::MODE_FALLBACK, false, 6.0);
         c.on_state(m.start, 6.0);
@@ -746,7 +850,7 @@ mod tests {
         let (r0, c0, h0) = (m.start.r, m.start.c, m.start.h_asl_m);
         let pts = [(r0, c0, h0), (r0, c0 + 100.0, h0)];
         let path = ReferencePath::from_polyline(&pts, 30.0, 100.0, 0.0, 25.0, |_, _, _, _| 0.0);
-        c.on_plan(seq, Some(std::sync::Arc::new(path)));
+        c.on_plan(seq, Some((std::sync::Arc::new(path), Time::default())));
         pts
     }
 
