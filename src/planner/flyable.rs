@@ -101,8 +101,9 @@ pub fn piece_bounds(terrain: &Terrain, a: (f64, f64), b: (f64, f64), out: &mut V
 #[derive(Debug)]
 pub struct PieceMemo {
     slots_per_cell: usize,
-    /// Per key: `(offset, len)` into `arena`, `u32::MAX` offset = not stored.
-    index: Vec<(u32, u32)>,
+    /// Per key: `(offset + 1) << 32 | len` into `arena`, `0` = not stored (a zeroed
+    /// allocation: the pages of keys never asked for are never touched).
+    index: Vec<u64>,
     arena: Vec<PieceBounds>,
     scratch: Vec<PieceBounds>,
     capacity_pieces: usize,
@@ -112,9 +113,9 @@ impl PieceMemo {
     /// A memo over `cells` planning cells with `slots_per_cell` move slots each, storing at
     /// most `capacity_pieces` pieces (`0`: no memo).
     pub fn new(cells: usize, slots_per_cell: usize, capacity_pieces: usize) -> Self {
-        let capacity_pieces = capacity_pieces.min(u32::MAX as usize - 1);
+        let capacity_pieces = capacity_pieces.min(u32::MAX as usize - 2);
         let index = if capacity_pieces > 0 {
-            vec![(u32::MAX, 0); cells * slots_per_cell]
+            vec![0u64; cells * slots_per_cell]
         } else {
             Vec::new()
         };
@@ -139,15 +140,16 @@ impl PieceMemo {
     ) -> &[PieceBounds] {
         debug_assert!(slot < self.slots_per_cell);
         let key = cell * self.slots_per_cell + slot;
-        if let Some(&(off, len)) = self.index.get(key) {
-            if off != u32::MAX {
-                return &self.arena[off as usize..(off + len) as usize];
+        if let Some(&packed) = self.index.get(key) {
+            if packed != 0 {
+                let off = (packed >> 32) as usize - 1;
+                return &self.arena[off..off + (packed & 0xffff_ffff) as usize];
             }
             piece_bounds(terrain, a, b, &mut self.scratch);
             if self.arena.len() + self.scratch.len() <= self.capacity_pieces {
                 let off = self.arena.len();
                 self.arena.extend_from_slice(&self.scratch);
-                self.index[key] = (off as u32, self.scratch.len() as u32);
+                self.index[key] = ((off as u64 + 1) << 32) | self.scratch.len() as u64;
                 return &self.arena[off..];
             }
             return &self.scratch;
