@@ -86,6 +86,7 @@ fn tables_report_paper_sr_and_goal_reaching_means() {
             crashed: false,
             dense_exposure_time_s: 0.0,
             dense_peak_metric_ratio: 0.0,
+            exposed_at_start: false,
             solve_ms: vec![1.0],
             truth_fingerprint: 0,
             error: None,

@@ -63,6 +63,7 @@ fn trials_csv_keeps_every_character_of_an_error() {
         crashed: false,
         dense_exposure_time_s: 0.0,
         dense_peak_metric_ratio: 0.031,
+        exposed_at_start: true,
         solve_ms: vec![1.0, 2.0],
         truth_fingerprint: u64::MAX,
         error: Some("no path, \"really\"\nsecond line; third, part".into()),

@@ -284,6 +284,25 @@ fn impossible_scenario_reports_failure() {
 }
 
 #[test]
+fn a_start_in_view_of_a_radar_is_reported_as_detected_at_the_start() {
+    use risk_guidance::sim::straight_line_metrics;
+    // The default scenario's straight line: the start is hidden (the line may be seen later).
+    let sc = Scenario::embedded_default().unwrap();
+    let m = straight_line_metrics(&sc, 1, 80.0);
+    assert!(!m.exposed_at_start, "the default start is masked");
+    // A radar parked 3 km from the start: detected at the first sample, before any command.
+    let yaml = risk_guidance::sim::DEFAULT_SCENARIO_YAML.replace(
+        "route: [[6000.0, 33500.0], [16000.0, 34000.0], [24000.0, 33000.0]]",
+        "route: [[5000.0, 22138.0], [5100.0, 22138.0]]",
+    );
+    assert_ne!(yaml, risk_guidance::sim::DEFAULT_SCENARIO_YAML);
+    let sc = Scenario::from_yaml(&yaml, "start-in-view", None, None).unwrap();
+    let m = straight_line_metrics(&sc, 1, 80.0);
+    assert!(m.exposed_at_start, "peak M/eta {}", m.peak_metric_ratio);
+    assert!(m.exposure_time_s > 0.0 && !m.success);
+}
+
+#[test]
 fn strict_altitude_model_scores_violations() {
     // Under strict, a level flight into rising ground is an AGL violation and not a success.
     use risk_guidance::geo::Georef;

@@ -81,6 +81,9 @@ impl SimulateOutcome {
                 if m.exposure_time_s > 0.0 {
                     why.push(format!("detected for {:.1} s", m.exposure_time_s));
                 }
+                if m.exposed_at_start {
+                    why.push("already detected at the start, before any command".into());
+                }
                 if m.below_min_samples > 0 {
                     why.push(format!("{:.1} s below h_min", m.below_min_time_s));
                 }

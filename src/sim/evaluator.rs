@@ -62,6 +62,10 @@ pub struct TrialMetrics {
     pub dense_min_agl_m: f64,
     /// Dense pass: points evaluated.
     pub dense_points: usize,
+    /// The first sample (the start, before any command) is already detected by the true
+    /// radars: no flight from there is detection-free (a property of the realization, not of
+    /// the guidance; the trial still counts as detected).
+    pub exposed_at_start: bool,
 }
 
 /// Largest spacing of the evaluator's dense pass along the executed path [m].
@@ -295,6 +299,7 @@ impl<'a> Evaluator<'a> {
             dense_exposure_time_s: 0.0,
             dense_min_agl_m: f64::INFINITY,
             dense_points: 0,
+            exposed_at_start: false,
         };
         for (k, s) in samples.iter().enumerate() {
             let dt = if k == 0 {
@@ -343,6 +348,7 @@ impl<'a> Evaluator<'a> {
             m.min_margin = m.min_margin.min(eta - best);
             m.peak_metric_ratio = m.peak_metric_ratio.max(best / eta);
             if k == 0 {
+                m.exposed_at_start = best >= eta;
                 // The dense pass starts at the first sample (weight 0).
                 m.dense_points += 1;
                 m.dense_peak_metric_ratio = best / eta;

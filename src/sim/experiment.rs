@@ -176,6 +176,10 @@ pub struct ExperimentRow {
     /// Largest `M/η` of the dense pass.
     #[serde(default)]
     pub dense_peak_metric_ratio: f64,
+    /// Detected at the first sample, before any command (no flight could be detection-free;
+    /// [`crate::sim::TrialMetrics::exposed_at_start`]).
+    #[serde(default)]
+    pub exposed_at_start: bool,
     /// MPC solve times [ms].
     #[serde(skip)]
     pub solve_ms: Vec<f64>,
@@ -312,6 +316,7 @@ pub fn run_experiment_trials(
                                 crashed: r.crashed,
                                 dense_exposure_time_s: r.metrics.dense_exposure_time_s,
                                 dense_peak_metric_ratio: r.metrics.dense_peak_metric_ratio,
+                                exposed_at_start: r.metrics.exposed_at_start,
                                 solve_ms: r.mpc_solve_ms,
                                 truth_fingerprint: r.truth_fingerprint,
                                 error: None,
@@ -336,6 +341,7 @@ pub fn run_experiment_trials(
                                 crashed: false,
                                 dense_exposure_time_s: f64::NAN,
                                 dense_peak_metric_ratio: f64::NAN,
+                                exposed_at_start: false,
                                 solve_ms: Vec::new(),
                                 truth_fingerprint: super::runner::truth_fingerprint(
                                     &super::radar_truth(vsc, s),
@@ -479,7 +485,7 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 ));
             }
         }
-        md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout | updates not covering uncertain radars | dense pass: exposed trials, peak M/η |\n|---|---|---|---|---|---|---|---|---|\n");
+        md.push_str("\nAltitude band and fallbacks (flown trials):\n\n| Method | trials below h_min | time below h_min [s] | terrain contact | min AGL [m] | time above h_max [s] | updates without a feasible rollout | updates not covering uncertain radars | dense pass: exposed trials, peak M/η | detected at the start (t = 0) |\n|---|---|---|---|---|---|---|---|---|---|\n");
         for &m in &methods {
             let flown: Vec<&&ExperimentRow> = vr
                 .iter()
@@ -501,8 +507,9 @@ pub fn tables_markdown(rows: &[ExperimentRow], title: &str) -> String {
                 .iter()
                 .map(|r| r.dense_peak_metric_ratio)
                 .fold(0.0f64, f64::max);
+            let at_start = flown.iter().filter(|r| r.exposed_at_start).count();
             md.push_str(&format!(
-                "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} | {uncovered} | {dense_exposed}, {dense_peak:.3} |\n",
+                "| {m} | {below}/{} | {} | {crashes} | {} | {} | {infeasible} | {uncovered} | {dense_exposed}, {dense_peak:.3} | {at_start} |\n",
                 flown.len(),
                 fmt_stat(&col(m, &|r| r.below_min_time_s), 1),
                 if min_agl.is_finite() {
