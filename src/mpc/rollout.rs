@@ -118,7 +118,8 @@ pub struct RolloutEval {
     /// (with its exact violation counts) rank it after a rollout that was; its counts and AGL
     /// bound are exact, its peak, margin and cost are those lower bounds.
     pub skipped: bool,
-    /// Lower bound of the AGL over the evaluated path [m] (strict; `+∞` under clip).
+    /// Lower bound of the AGL over the evaluated path [m] (strict; `+∞` under clip; at most
+    /// 0 when the path leaves the map, where the terrain is unknown).
     pub min_agl_bound_m: f64,
     /// Climb rate of the first step [m/s] (the command when this rollout is chosen).
     pub first_climb_m_s: f64,
@@ -775,6 +776,12 @@ impl UpdateCtx<'_> {
                 let mut violation = None;
                 if !inside {
                     violation = Some(RejectReason::OutOfMap);
+                    // Off the map the terrain is unknown: it may reach the aircraft, so the
+                    // bound is at most 0 m there. A rollout that leaves the map is never
+                    // terrain-safe (under either model); the fallback ranks it after every
+                    // rollout that stays on the map above the terrain, before any that does
+                    // not (leaving the map is as bad as touching the ground, no worse).
+                    out.min_agl_bound_m = out.min_agl_bound_m.min(0.0);
                 }
                 let (h, agl) = match self.altitude_model {
                     AltitudeModel::Clip => {

@@ -10,7 +10,11 @@
 //! 3. a **climb-out** at `v_z,max` on the heading with the most clearance.
 //!
 //! The checks use the conservative terrain bounds of [`Terrain::bounds_along`]: a circle
-//! called clear keeps `h_min` at every point of its continuous path.
+//! called clear keeps `h_min` at every point of its continuous path. Off the map the terrain is
+//! unknown and may reach the aircraft: a path that leaves the map has a clearance bound of at
+//! most 0 m (as bad as touching the ground, no worse), so a circle that leaves it is never
+//! clear, and a climb-out heading that leaves it ranks after every heading that stays on the
+//! map above the terrain (between two such, the one that stays on the map longer).
 
 use serde::Serialize;
 
@@ -54,8 +58,12 @@ pub struct SafeManoeuvre {
     /// What it is.
     pub kind: SafeKind,
     /// Lower bound of the AGL along the checked path [m] (the circle, including the descent or
-    /// climb this command starts, or the climb-out's first [`CLIMB_OUT_HORIZON_S`]).
+    /// climb this command starts, or the climb-out's first [`CLIMB_OUT_HORIZON_S`] — up to
+    /// where it leaves the map, when it does).
     pub min_agl_bound_m: f64,
+    /// The checked path stays on the map (always, for a hold: a circle that leaves the map is
+    /// never chosen; a climb-out from near the edge of a small map may leave it).
+    pub on_map: bool,
 }
 
 /// Seconds of climb-out path checked per candidate heading.
@@ -67,15 +75,16 @@ const CLIMB_OUT_HEADINGS: usize = 16;
 pub const HOLD_DESCENT_MARGIN_FRACTION: f64 = 0.25;
 
 /// Lower bound of the AGL along `duration_s` of heading rate `omega` and climb rate `vz`
-/// from `s` [m] (pieces of at most one DEM cell).
-fn clearance(
+/// from `s` [m] (pieces of at most one DEM cell), and the time the path stays on the map [s]
+/// (`duration_s` when it never leaves). Off the map the bound is at most 0 m.
+fn clearance_on_map(
     terrain: &Terrain,
     lim: &UavLimits,
     s: &UavState,
     omega: f64,
     vz: f64,
     duration_s: f64,
-) -> f64 {
+) -> (f64, f64) {
     let cell = terrain.cell_size_m();
     let speed_px = lim.speed_mps / cell;
     let n = ((lim.speed_mps * duration_s / cell).ceil() as usize).max(1);
@@ -91,13 +100,32 @@ fn clearance(
     for k in 1..=n {
         let tau = dtau * k as f64;
         let (r, c, _) = advance_horizontal(s, omega, speed_px, tau, Integration::Arc);
+        if !terrain.contains(r, c) {
+            return (worst.min(0.0), tau - dtau);
+        }
         let hi = terrain.max_on_segment(prev.0, prev.1, r, c, pad);
         // Climbing (vz ≥ 0): the piece's lowest altitude is at its start.
         let h = s.h_asl_m + vz.min(0.0) * tau + vz.max(0.0) * (tau - dtau);
         worst = worst.min(h - hi);
         prev = (r, c);
     }
-    worst
+    (worst, duration_s)
+}
+
+/// [`clearance_on_map`] for a circle: `−∞` for one that leaves the map (never clear, and no
+/// climb makes it clear).
+fn clearance(
+    terrain: &Terrain,
+    lim: &UavLimits,
+    s: &UavState,
+    omega: f64,
+    vz: f64,
+    duration_s: f64,
+) -> f64 {
+    match clearance_on_map(terrain, lim, s, omega, vz, duration_s) {
+        (worst, on_s) if on_s >= duration_s => worst,
+        _ => f64::NEG_INFINITY,
+    }
 }
 
 /// The holding-circle turn rates tried, gentlest first [rad/s, magnitude].
@@ -163,6 +191,7 @@ pub fn safe_manoeuvre(
                     radius_m: radius_m(w),
                 },
                 min_agl_bound_m: cl + vz * dt,
+                on_map: true,
             };
         }
     }
@@ -197,6 +226,7 @@ pub fn safe_manoeuvre(
                         target_h_asl_m: target,
                     },
                     min_agl_bound_m: on_way.min(lim.h_min_agl_m),
+                    on_map: true,
                 });
             }
         }
@@ -206,17 +236,20 @@ pub fn safe_manoeuvre(
     }
     // 3. Climb-out: turn at ω_max onto each candidate heading, then straight, climbing.
     let vz = lim.vz_max_mps;
-    let mut best = (f64::NEG_INFINITY, 0.0f64, s.psi_rad);
+    // (clearance, time on the map, turn, heading).
+    let mut best = (f64::NEG_INFINITY, f64::NEG_INFINITY, 0.0f64, s.psi_rad);
     for k in 0..CLIMB_OUT_HEADINGS {
         let target =
             wrap_angle(s.psi_rad + std::f64::consts::TAU * k as f64 / CLIMB_OUT_HEADINGS as f64);
         let d = wrap_angle(target - s.psi_rad);
         let turn_s = (d.abs() / lim.omega_max_rad_s).min(CLIMB_OUT_HORIZON_S);
         let w = d.signum() * lim.omega_max_rad_s;
-        let c1 = if turn_s > 1e-9 {
-            clearance(terrain, lim, s, w, vz, turn_s)
+        let (c1, on1) = if turn_s > 1e-9 {
+            clearance_on_map(terrain, lim, s, w, vz, turn_s)
+        } else if terrain.contains(s.r, s.c) {
+            (f64::INFINITY, 0.0)
         } else {
-            f64::INFINITY
+            (0.0, 0.0)
         };
         let speed_px = lim.speed_mps / terrain.cell_size_m();
         let (r, c, psi) = advance_horizontal(s, w, speed_px, turn_s, Integration::Arc);
@@ -226,21 +259,30 @@ pub fn safe_manoeuvre(
             psi_rad: psi,
             h_asl_m: s.h_asl_m + vz * turn_s,
         };
-        let c2 = clearance(
-            terrain,
-            lim,
-            &mid,
-            0.0,
-            vz,
-            (CLIMB_OUT_HORIZON_S - turn_s).max(1e-3),
-        );
-        let cl = c1.min(c2);
-        // Most clearance; ties to the smaller turn.
-        if cl > best.0 + 1e-9 || ((cl - best.0).abs() <= 1e-9 && d.abs() < best.1.abs()) {
-            best = (cl, d, target);
+        let (c2, on2) = if on1 >= turn_s - 1e-9 {
+            clearance_on_map(
+                terrain,
+                lim,
+                &mid,
+                0.0,
+                vz,
+                (CLIMB_OUT_HORIZON_S - turn_s).max(1e-3),
+            )
+        } else {
+            (f64::INFINITY, 0.0)
+        };
+        let (cl, on_s) = (c1.min(c2), on1 + on2);
+        // The most clearance; then the longest on the map; ties to the smaller turn.
+        let better = cl > best.0 + 1e-9
+            || ((cl - best.0).abs() <= 1e-9
+                && (on_s > best.1 + 1e-9
+                    || ((on_s - best.1).abs() <= 1e-9 && d.abs() < best.2.abs())));
+        if better {
+            best = (cl, on_s, d, target);
         }
     }
-    let (cl, d, target) = best;
+    let (cl, on_s, d, target) = best;
+    let on = on_s >= CLIMB_OUT_HORIZON_S - 1e-6;
     SafeManoeuvre {
         control: Control {
             heading_rate_rad_s: (d / dt).clamp(-lim.omega_max_rad_s, lim.omega_max_rad_s),
@@ -250,6 +292,7 @@ pub fn safe_manoeuvre(
             heading_rad: target,
         },
         min_agl_bound_m: cl,
+        on_map: on,
     }
 }
 
@@ -317,15 +360,26 @@ mod tests {
         assert!((m.control.heading_rate_rad_s - 0.5 * lim.omega_max_rad_s).abs() < 1e-12);
         // A canyon 480 m wide running north-south with walls 500 m high: no circle fits, not
         // even a climbing one (the walls are reached a quarter turn in); the climb-out goes
-        // straight on along the canyon and keeps h_min along its checked path.
-        let canyon = terrain(|_, c| {
-            if (c as i32 - 150).abs() > 8 {
-                600.0
-            } else {
-                100.0
-            }
-        });
+        // straight on along the canyon and keeps h_min along its checked path (the canyon runs
+        // 30 km, so the 60 s climb-out stays on the map).
+        let canyon = Terrain::new(
+            1000,
+            300,
+            30.0,
+            (0..1000 * 300usize)
+                .map(|k| {
+                    if (k % 300).abs_diff(150) > 8 {
+                        600.0
+                    } else {
+                        100.0
+                    }
+                })
+                .collect(),
+            Georef::synthetic(),
+        )
+        .unwrap();
         let north = UavState {
+            r: 900.0,
             psi_rad: -std::f64::consts::FRAC_PI_2,
             ..s
         };
@@ -339,6 +393,87 @@ mod tests {
             k => panic!("expected a climb-out, got {k:?}"),
         }
         assert_eq!(m.control.climb_rate_m_s, lim.vz_max_mps);
+    }
+
+    #[test]
+    fn a_hold_near_the_edge_of_the_map_circles_on_the_map() {
+        let lim = UavLimits::default();
+        let flat = terrain(|_, _| 100.0);
+        // 300 m from the eastern edge, heading north: the gentle circle turning east (radius
+        // ~1020 m) would leave the map; turning west it stays on it.
+        let s = UavState {
+            r: 150.0,
+            c: 290.0,
+            psi_rad: -std::f64::consts::FRAC_PI_2,
+            h_asl_m: 200.0,
+        };
+        let m = safe_manoeuvre(&flat, &lim, &s, 0.5, 3.0);
+        assert!(
+            matches!(m.kind, SafeKind::Hold { direction: -1, .. }) && m.on_map,
+            "{m:?}"
+        );
+        let mut st = s;
+        let speed_px = lim.speed_mps / flat.cell_size_m();
+        for _ in 0..600 {
+            let (r, c, psi) = advance_horizontal(
+                &st,
+                m.control.heading_rate_rad_s,
+                speed_px,
+                0.1,
+                Integration::Arc,
+            );
+            assert!(flat.contains(r, c), "left the map at ({r:.1}, {c:.1})");
+            st = UavState {
+                r,
+                c,
+                psi_rad: psi,
+                ..st
+            };
+        }
+    }
+
+    #[test]
+    fn a_climb_out_prefers_a_heading_that_stays_on_the_map() {
+        let lim = UavLimits::default();
+        // Flat ground, 18 km east-west; the aircraft 1.2 km from the western edge,
+        // heading west. Two towers 2 km tall stand where the back halves of both tight circles
+        // pass (no circle clears, not even a climbing one); straight on, the climb-out leaves
+        // the map after 1.2 km; turned round to the east it stays on the map, clear, for its
+        // whole 60 s.
+        let (rows, cols) = (300usize, 600usize);
+        let r_cells = lim.speed_mps / lim.omega_max_rad_s / 30.0;
+        let (r0, c0) = (150.0, 40.0);
+        let tower = |r: usize, c: usize| {
+            [r0 - r_cells, r0 + r_cells].iter().any(|&rc| {
+                (r as f64 - rc).abs() <= 0.4 * r_cells
+                    && (c as f64 - (c0 + r_cells)).abs() <= 0.4 * r_cells
+            })
+        };
+        let z = (0..rows * cols)
+            .map(|k| {
+                if tower(k / cols, k % cols) {
+                    2100.0
+                } else {
+                    100.0
+                }
+            })
+            .collect();
+        let t = Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap();
+        let west = UavState {
+            r: r0,
+            c: c0,
+            psi_rad: std::f64::consts::PI,
+            h_asl_m: 200.0,
+        };
+        let m = safe_manoeuvre(&t, &lim, &west, 1.0, 3.0);
+        match m.kind {
+            // Turned round (any heading from the east side: straight on leaves the map).
+            SafeKind::ClimbOut { heading_rad } => {
+                assert!(wrap_angle(heading_rad).abs() < 0.5, "{m:?}");
+            }
+            k => panic!("expected a climb-out, got {k:?}"),
+        }
+        assert!(m.on_map && m.min_agl_bound_m >= lim.h_min_agl_m, "{m:?}");
     }
 
     #[test]

@@ -363,10 +363,10 @@ pub struct MpcStatus {
     /// Arc length of the reference point closest to the UAV [m].
     pub progress_m: f64,
     /// Lower bound of the AGL along the chosen rollout's predicted path [m] (strict model;
-    /// `+∞` under clip).
+    /// `+∞` under clip; at most 0 when the path leaves the map, where the terrain is unknown).
     pub min_agl_bound_m: f64,
-    /// The chosen rollout keeps the terrain floor `h_min` along its whole predicted path
-    /// (always true under clip).
+    /// The chosen rollout stays on the map and keeps the terrain floor `h_min` along its
+    /// whole predicted path (under clip: stays on the map).
     pub terrain_safe: bool,
     /// Rollouts feasible at their checks but not certified detection-free between them
     /// (continuous check; they were not chosen).
@@ -1184,10 +1184,12 @@ impl Mpc {
             None => {
                 // Fallback: evaluate every rollout fully and rank them, terrain first: never
                 // trade the ground for stealth. A rollout is terrain-safe when the AGL bound of
-                // its whole predicted path stays at or above h_min. Terrain-safe rollouts come
+                // its whole predicted path stays on the map and at or above h_min (off the map
+                // the terrain is unknown: the bound is at most 0 m). Terrain-safe rollouts come
                 // first, ranked by fewest detection violations, lowest peak M/η, fewest other
-                // band/map violations, cost, index; if none is terrain-safe, the one with the
-                // highest clearance bound (the climb-out). First segments are evaluated once
+                // band violations, cost, index; if none is terrain-safe, the one with the
+                // highest clearance bound (the climb-out; between rollouts that leave the map
+                // with the same bound, the one that stays on it longest). First segments are evaluated once
                 // each (in groups of one heading rate), then every rollout's second segment.
                 // Two passes, the same choice as evaluating everything exactly: first every
                 // rollout with exact terrain safety and violation counts (`Depth::Count`: the
@@ -1691,7 +1693,7 @@ impl Mpc {
                     )
                 } else {
                     format!(
-                        "no feasible rollout of {n_evals} and none keeps h_min = {h_min} m: climbing out on the rollout with the most terrain clearance (AGL bound {:.1} m){first_reject}, peak M/eta {:.3}",
+                        "no feasible rollout of {n_evals} and none stays on the map at or above h_min = {h_min} m: climbing out on the rollout with the most terrain clearance (AGL bound {:.1} m, at most 0 where a path leaves the map){first_reject}, peak M/eta {:.3}",
                         e.min_agl_bound_m, e.peak_ratio
                     )
                 };
@@ -1785,8 +1787,13 @@ fn fallback_order(x: &RolloutEval, y: &RolloutEval, h_min: f64) -> std::cmp::Ord
     let (sx, sy) = (x.min_agl_bound_m >= h_min, y.min_agl_bound_m >= h_min);
     sy.cmp(&sx).then_with(|| {
         if !sx {
-            // Neither is terrain-safe: the most clearance first.
-            return y.min_agl_bound_m.total_cmp(&x.min_agl_bound_m);
+            // Neither is terrain-safe: the most clearance first (a rollout that leaves the
+            // map has at most 0 m), then the fewest terrain checks violated (of two that leave
+            // the map, the one that stays on it longer).
+            return y
+                .min_agl_bound_m
+                .total_cmp(&x.min_agl_bound_m)
+                .then(x.terrain_violations.cmp(&y.terrain_violations));
         }
         let det = |e: &RolloutEval| e.violations - e.terrain_violations;
         det(x)

@@ -389,11 +389,15 @@ impl MpcCore {
                         m.control.climb_rate_m_s, m.min_agl_bound_m
                     ),
                     SafeKind::ClimbOut { heading_rad } => format!(
-                        "no holding circle clears the terrain: climbing out at {:.1} m/s towards ENU yaw {:.0} deg (AGL bound {:.0} m over {:.0} s)",
+                        "no holding circle clears the terrain: climbing out at {:.1} m/s towards ENU yaw {:.0} deg (AGL bound {:.0} m {})",
                         m.control.climb_rate_m_s,
                         grid_heading_to_enu_yaw(heading_rad).to_degrees(),
                         m.min_agl_bound_m,
-                        crate::mpc::CLIMB_OUT_HORIZON_S
+                        if m.on_map {
+                            format!("over {:.0} s", crate::mpc::CLIMB_OUT_HORIZON_S)
+                        } else {
+                            "until it leaves the map: no heading stays on it".to_string()
+                        }
                     ),
                 };
                 (m.control, what)
