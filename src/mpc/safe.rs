@@ -302,7 +302,11 @@ mod tests {
     use crate::geo::Georef;
 
     fn terrain(f: impl Fn(usize, usize) -> f32) -> Terrain {
-        let (rows, cols) = (300, 300);
+        terrain_sized(300, 300, f)
+    }
+
+    /// `rows × cols` cells of 30 m, elevation `f(row, col)`.
+    fn terrain_sized(rows: usize, cols: usize, f: impl Fn(usize, usize) -> f32) -> Terrain {
         let z = (0..rows * cols).map(|k| f(k / cols, k % cols)).collect();
         Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap()
     }
@@ -362,22 +366,13 @@ mod tests {
         // even a climbing one (the walls are reached a quarter turn in); the climb-out goes
         // straight on along the canyon and keeps h_min along its checked path (the canyon runs
         // 30 km, so the 60 s climb-out stays on the map).
-        let canyon = Terrain::new(
+        let canyon = terrain_sized(
             1000,
             300,
-            30.0,
-            (0..1000 * 300usize)
-                .map(|k| {
-                    if (k % 300).abs_diff(150) > 8 {
-                        600.0
-                    } else {
-                        100.0
-                    }
-                })
-                .collect(),
-            Georef::synthetic(),
-        )
-        .unwrap();
+            |_, c| {
+                if c.abs_diff(150) > 8 { 600.0 } else { 100.0 }
+            },
+        );
         let north = UavState {
             r: 900.0,
             psi_rad: -std::f64::consts::FRAC_PI_2,
@@ -449,16 +444,7 @@ mod tests {
                     && (c as f64 - (c0 + r_cells)).abs() <= 0.4 * r_cells
             })
         };
-        let z = (0..rows * cols)
-            .map(|k| {
-                if tower(k / cols, k % cols) {
-                    2100.0
-                } else {
-                    100.0
-                }
-            })
-            .collect();
-        let t = Terrain::new(rows, cols, 30.0, z, Georef::synthetic()).unwrap();
+        let t = terrain_sized(rows, cols, |r, c| if tower(r, c) { 2100.0 } else { 100.0 });
         let west = UavState {
             r: r0,
             c: c0,
