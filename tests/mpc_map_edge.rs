@@ -5,27 +5,20 @@
 //! models, and the status says it is terrain-safe. Checked here by propagating the chosen plan
 //! independently (`advance_horizontal` at every sub-step check).
 
-use risk_guidance::geo::Georef;
+mod common;
+
 use risk_guidance::kinematics::{AltitudeModel, UavState, advance_horizontal};
 use risk_guidance::mpc::{Control, Mpc, MpcInput};
 use risk_guidance::planner::ReferencePath;
 use risk_guidance::radar::{RadarSite, StaticForecast};
 use risk_guidance::sim::Scenario;
-use risk_guidance::terrain::Terrain;
 
 /// Flat ground 20 × 20 km (100 m cells), a radar 2 km west of the aircraft, the aircraft
 /// 1 km from the eastern edge heading east along a reference that runs off the map's edge.
 /// Returns, per update, (feasible, terrain-safe, chosen plan stays on the map).
 fn fly_at_the_edge(model: AltitudeModel) -> Vec<(bool, bool, bool)> {
     let (rows, cols, cell) = (200usize, 200usize, 100.0);
-    let terrain = Terrain::new(
-        rows,
-        cols,
-        cell,
-        vec![0.0; rows * cols],
-        Georef::synthetic(),
-    )
-    .unwrap();
+    let terrain = common::flat(rows, cols, cell);
     let base = Scenario::embedded_default().unwrap();
     let lim = base.limits;
     let params = base.mpc;

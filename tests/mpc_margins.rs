@@ -6,7 +6,6 @@
 
 mod common;
 
-use risk_guidance::geo::Georef;
 use risk_guidance::kinematics::{AltitudeModel, UavState, advance_horizontal};
 use risk_guidance::mpc::{
     ContinuousCheck, Control, CostWeights, Mpc, MpcInput, MpcOutput, MpcParams,
@@ -148,14 +147,7 @@ fn flat_case(
     continuous_check: ContinuousCheck,
 ) -> (usize, usize) {
     let (rows, cols, cell) = (500usize, 500usize, 100.0);
-    let terrain = Terrain::new(
-        rows,
-        cols,
-        cell,
-        vec![0.0; rows * cols],
-        Georef::synthetic(),
-    )
-    .unwrap();
+    let terrain = common::flat(rows, cols, cell);
     let reference = terrain.clone().with_los_mode(LosMode::Reference);
     let base = Scenario::embedded_default().unwrap();
     let eq = RadarEquation {

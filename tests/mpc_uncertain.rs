@@ -3,13 +3,14 @@
 //! position alone gives (same command, same prediction), flagged; when the cover certifies a
 //! rollout, nothing is flagged.
 
-use risk_guidance::geo::{Georef, MapPoint};
+use risk_guidance::geo::MapPoint;
 use risk_guidance::kinematics::{AltitudeModel, UavState};
 use risk_guidance::mpc::{ContinuousCheck, Control, Mpc, MpcInput, MpcOutput, MpcParams};
 use risk_guidance::planner::ReferencePath;
 use risk_guidance::radar::{DetectionModel, RadarTrack, TrackForecast, TrackUncertainty};
 use risk_guidance::sim::Scenario;
-use risk_guidance::terrain::Terrain;
+
+mod common;
 
 const ROWS: usize = 500;
 const CELL_M: f64 = 100.0;
@@ -17,14 +18,7 @@ const CELL_M: f64 = 100.0;
 /// Flat ground; one static radar 6 km north of a straight eastbound reference, its 5 km range
 /// gate binding (tiny calibration RCS: inside the gate with LOS means detected).
 fn update(position_sigma_m: f64) -> MpcOutput {
-    let terrain = Terrain::new(
-        ROWS,
-        ROWS,
-        CELL_M,
-        vec![0.0; ROWS * ROWS],
-        Georef::synthetic(),
-    )
-    .unwrap();
+    let terrain = common::flat(ROWS, ROWS, CELL_M);
     let base = Scenario::embedded_default().unwrap();
     let detection: DetectionModel = base.detection;
     let params = MpcParams {

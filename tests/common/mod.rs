@@ -25,6 +25,18 @@ pub fn dem_dir() -> Option<PathBuf> {
     None
 }
 
+/// Flat ground at 0 m: `rows × cols` cells of `cell_m` metres.
+pub fn flat(rows: usize, cols: usize, cell_m: f64) -> risk_guidance::terrain::Terrain {
+    risk_guidance::terrain::Terrain::new(
+        rows,
+        cols,
+        cell_m,
+        vec![0.0; rows * cols],
+        risk_guidance::geo::Georef::synthetic(),
+    )
+    .unwrap()
+}
+
 /// Smooth random hills on a 30 m grid: a base of 500 m plus Gaussian bumps `(row, col, amplitude, width)`.
 pub fn hills(
     rows: usize,
