@@ -18,6 +18,14 @@ const CELL_M: f64 = 100.0;
 /// Flat ground; one static radar 6 km north of a straight eastbound reference, its 5 km range
 /// gate binding (tiny calibration RCS: inside the gate with LOS means detected).
 fn update(position_sigma_m: f64) -> MpcOutput {
+    update_with(TrackUncertainty {
+        position_sigma_m,
+        ..Default::default()
+    })
+}
+
+/// [`update`] with any uncertainty of the track.
+fn update_with(uncertainty: TrackUncertainty) -> MpcOutput {
     let terrain = common::flat(ROWS, ROWS, CELL_M);
     let base = Scenario::embedded_default().unwrap();
     let detection: DetectionModel = base.detection;
@@ -37,10 +45,7 @@ fn update(position_sigma_m: f64) -> MpcOutput {
         route: None,
         r_max_m: Some(5000.0),
         sigma_ref_m2: Some(1e-3),
-        uncertainty: TrackUncertainty {
-            position_sigma_m,
-            ..Default::default()
-        },
+        uncertainty,
     };
     let tracks = [track];
     let fc = TrackForecast::new(&terrain, &tracks);
@@ -112,4 +117,28 @@ fn a_certifiable_cover_is_not_flagged() {
                 .unwrap()
                 .starts_with("no rollout certified")
     );
+}
+
+#[test]
+fn beyond_the_uncertain_horizon_the_checks_see_the_predicted_position() {
+    // A maximum speed of 55 m/s grows the radius from 195 m at 3 s (the cover certifies the
+    // interval flown: 5.8 km from the gate's edge) to 2 km at 36 s, where the cover's ring
+    // sites would stand 1.7 km closer, inside 5 km of the route: the horizon's tail is checked
+    // and certified on the predicted position, as `mpc.uncertain_horizon_s` (3 s) says, so
+    // the update is the exact track's.
+    let point = update(0.0);
+    let grown = update_with(TrackUncertainty {
+        position_sigma_m: 10.0,
+        max_speed_m_s: Some(55.0),
+        ..Default::default()
+    });
+    assert!(point.feasible && grown.feasible);
+    assert!(
+        !grown.status.uncertainty_uncovered,
+        "{:?}",
+        grown.status.reason
+    );
+    assert_eq!(grown.control, point.control);
+    assert_eq!(grown.predicted, point.predicted);
+    assert_eq!(grown.status.min_margin, point.status.min_margin);
 }

@@ -13,7 +13,7 @@ use crate::mpc::{
     Control, CostBreakdown, Horizontal, Mpc, MpcMode, MpcParams, RejectReason, Vertical,
 };
 use crate::planner::ReferencePath;
-use crate::radar::{RadarTrack, RadarTrajectory, TrackForecast};
+use crate::radar::{Forecast, RadarTrack, RadarTrajectory, TrackForecast};
 use crate::report::TrajectoryRow;
 use crate::sim::{Scenario, plan_from, radar_truth, tracks_at};
 
@@ -351,13 +351,19 @@ pub fn mpc_step(sc: &Scenario, req: &MpcStepRequest) -> Result<MpcStepReport, Ap
     }
     let out = run(req.time_s, state, req.prev_control, &tracks);
     let g = sc.terrain.geometry();
-    let predicted_radars = mpc
-        .last_instant_sites()
-        .iter()
-        .enumerate()
-        .map(|(j, sites)| PredictedRadars {
-            step: j + 1,
-            time_s: req.time_s + (j + 1) as f64 * sc.mpc.dt_s,
+    // The radars' predicted positions, one per track (the MPC's own sites are seven per
+    // uncertain radar: the cover of its uncertainty disc).
+    let forecast = TrackForecast::new(&sc.terrain, &tracks);
+    let mut sites = Vec::new();
+    let predicted_radars = (1..=sc.mpc.n1 + sc.mpc.n2)
+        .map(|j| {
+            let t = req.time_s + j as f64 * sc.mpc.dt_s;
+            forecast.sites_at(t, &mut sites);
+            (j, t, sites.clone())
+        })
+        .map(|(j, t, sites)| PredictedRadars {
+            step: j,
+            time_s: t,
             radars: sites
                 .iter()
                 .zip(&sc.radars)

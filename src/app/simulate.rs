@@ -128,7 +128,8 @@ impl SimulateOutcome {
             "\n## Files\n\n\
              - `summary.json`: every trial's metrics (independent evaluator) and MPC solve times.\n\
              - `trajectory_NNN.csv`: trial NNN's plant samples (full precision; `mpc-step --trajectory` reads a row back).\n\
-             - `reference_000.csv`: trial 0's first reference path (`mpc-step --reference` reads it).\n",
+             - `reference_000.csv`: trial 0's first reference path (`mpc-step --reference` reads it).\n\
+             - `references_000.csv`: every reference trial 0 flew (`reference` index, `adopted_s`, then the columns of `reference_000.csv`).\n",
         );
         if opts.figures {
             s.push_str(
@@ -276,6 +277,10 @@ pub fn simulate(
         report::write_csv(
             &out.join("reference_000.csv"),
             &report::reference_rows(sc.terrain.geometry(), &r.reference),
+        )?;
+        report::write_csv(
+            &out.join("references_000.csv"),
+            &report::flown_reference_rows(sc.terrain.geometry(), r),
         )?;
         if let Some(b) = &opts.bag {
             bag_counts = Some(report::bag::write_trial_bag(sc, r, b)?);

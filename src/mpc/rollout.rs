@@ -235,6 +235,11 @@ pub(crate) struct UpdateCtx<'a> {
     pub sites: &'a [Vec<RadarSite>],
     /// Radar sites at the update's time (the start of the first piece).
     pub sites_start: &'a [RadarSite],
+    /// The first check whose interval starts at or after `uncertain_horizon_s`: from there on
+    /// `sites` are the predicted positions and pieces are certified by the far certifier.
+    pub far_check: usize,
+    /// The predicted positions at the start of that interval.
+    pub sites_far_start: &'a [RadarSite],
     /// The update's time [s] (`τ = 0` of step 1).
     pub t0_s: f64,
     /// Tracking reference `(r, c, h_asl)` per step (index `step − 1`).
@@ -357,25 +362,28 @@ impl SegOut {
 
 impl UpdateCtx<'_> {
     /// Certifies `pieces` (from [`PropagateIo::pieces`]) in parallel; the first that fails, in
-    /// path order, as a [`RejectReason::Uncertified`] rejection. With `far = (cert_far, t)`,
-    /// pieces starting at or after the absolute time `t` [s] are certified by `cert_far`.
+    /// path order, as a [`RejectReason::Uncertified`] rejection. With `far`, the pieces of the
+    /// intervals from `far_check` on (starting at or after `uncertain_horizon_s`) are certified
+    /// by it, against the predicted positions those intervals' sites hold.
     pub fn certify_pieces(
         &self,
         cert: &Certifier,
-        far: Option<(&Certifier, f64)>,
+        far: Option<&Certifier>,
         pieces: &[(PathPiece, usize)],
     ) -> Option<Reject> {
         use rayon::prelude::*;
         let ok: Vec<bool> = pieces
             .par_iter()
             .map(|(piece, check)| {
-                let before = if *check == 0 {
+                let before = if far.is_some() && *check == self.far_check {
+                    self.sites_far_start
+                } else if *check == 0 {
                     self.sites_start
                 } else {
                     &self.sites[check - 1][..]
                 };
                 let by = match far {
-                    Some((f, t)) if piece.t_origin_s + piece.tau0_s >= t => f,
+                    Some(f) if *check >= self.far_check => f,
                     _ => cert,
                 };
                 by.certify_piece(piece, before, &self.sites[*check]).is_ok()

@@ -428,6 +428,9 @@ pub struct Mpc {
     sites: Vec<Vec<RadarSite>>,
     /// Radar sites at the update's time.
     sites_start: Vec<RadarSite>,
+    /// The predicted radar positions where the first interval past `uncertain_horizon_s`
+    /// starts (its certificate's first sites).
+    sites_far_start: Vec<RadarSite>,
     stall: StallDetector,
     last_s: Option<f64>,
     n_evals: usize,
@@ -466,6 +469,7 @@ impl Mpc {
             grouped: vec![RolloutEval::empty(); max_pairs * max_pairs],
             sites: vec![Vec::new(); steps * 64],
             sites_start: Vec::new(),
+            sites_far_start: Vec::new(),
             stall: StallDetector::default(),
             last_s: None,
             n_evals: 0,
@@ -663,14 +667,26 @@ impl Mpc {
             TrackingMode::Lookahead => (lr, lc, lh),
         }));
 
-        // Radar sites at the update's time and at every check time.
+        // Radar sites at the update's time and at every check time: `forecast`'s (the cover
+        // of the uncertain radars) for the checks that end an interval starting before
+        // `uncertain_horizon_s`, the predicted positions (`inp.forecast`, as exact points)
+        // after it — the point checks see what the certificate of each interval covers.
+        let t_split = inp.time_s + p.uncertain_horizon_s;
+        let t_check = |i: usize| inp.time_s + p.dt_s * i as f64 / n_sub as f64;
+        let far_check = (0..steps * n_sub)
+            .find(|&i| t_check(i) >= t_split - 1e-9)
+            .unwrap_or(steps * n_sub);
         forecast.sites_at(inp.time_s, &mut self.sites_start);
-        for j in 0..steps {
-            for k in 1..=n_sub {
-                let t = inp.time_s + j as f64 * p.dt_s + p.dt_s * k as f64 / n_sub as f64;
-                forecast.sites_at(t, &mut self.sites[j * n_sub + k - 1]);
-            }
+        for i in 0..steps * n_sub {
+            let by: &dyn Forecast = if i < far_check {
+                forecast
+            } else {
+                inp.forecast
+            };
+            by.sites_at(t_check(i + 1), &mut self.sites[i]);
         }
+        inp.forecast
+            .sites_at(t_check(far_check), &mut self.sites_far_start);
 
         // The previous plan shifted by one step (its last step repeated): with the strict
         // model a rollout that was feasible stays a candidate (recursive feasibility of the
@@ -716,6 +732,8 @@ impl Mpc {
             n_sub,
             sites: &self.sites[..steps * n_sub],
             sites_start: &self.sites_start,
+            far_check,
+            sites_far_start: &self.sites_far_start,
             t0_s: inp.time_s,
             refs: &self.refs,
             lookahead: (lr, lc),
@@ -1036,12 +1054,12 @@ impl Mpc {
                 heading_aware: true,
                 min_interval_s: 0.25 / lim.speed_mps.max(1e-3),
             };
-            let point_forecast = PointForecast(forecast);
+            let point_forecast = PointForecast(inp.forecast);
             let far = Certifier {
                 forecast: &point_forecast,
                 ..cert
             };
-            let split = Some((&far, inp.time_s + p.uncertain_horizon_s));
+            let split = Some(&far);
             // Certification of a first segment, kept per first control: the cheapest
             // rollouts often share one, and its pieces' certificates do not depend on the
             // second segment. The answer is the one certifying all pieces at once gives (the

@@ -36,6 +36,9 @@ pub struct TrialResult {
     /// The first reference path.
     #[serde(skip)]
     pub reference: ReferencePath,
+    /// Every reference flown after the first, with the time it was adopted [s].
+    #[serde(skip)]
+    pub replanned: Vec<(f64, ReferencePath)>,
     /// Planning time of the first plan [s] and its expansions.
     pub plan_time_s: f64,
     /// Expansions of the first plan.
@@ -295,6 +298,7 @@ pub fn run_method_trial(
     let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
     let mut uncovered = 0;
     let mut replans_discarded = 0;
+    let mut replanned = Vec::new();
     let mut last_lag_replan_s = f64::NEG_INFINITY;
     let mut last_fallback_replan_s = f64::NEG_INFINITY;
     let mut last_uncovered_replan_s = f64::NEG_INFINITY;
@@ -321,6 +325,7 @@ pub fn run_method_trial(
                     if method.uses_mpc() {
                         candidate = Some((path, Replan::Deviation));
                     } else {
+                        replanned.push((t, path.clone()));
                         (reference, pp_s, replans) = (path, 0.0, replans + 1);
                     }
                 }
@@ -340,6 +345,7 @@ pub fn run_method_trial(
                         stats.changed_nodes,
                         stats.expansions
                     );
+                    replanned.push((t, path.clone()));
                     (reference, replans) = (path, replans + 1);
                     mpc.reset_tracking();
                 }
@@ -423,6 +429,7 @@ pub fn run_method_trial(
             );
             match verdict {
                 Ok(()) => {
+                    replanned.push((t, path.clone()));
                     (reference, pp_s, replans) = (path, 0.0, replans + 1);
                     plan_tracks = tracks.clone();
                 }
@@ -487,6 +494,7 @@ pub fn run_method_trial(
         samples,
         series,
         reference: first_path,
+        replanned,
         plan_time_s: first_time,
         plan_expansions: first_effort,
         replans,
