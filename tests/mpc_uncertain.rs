@@ -5,7 +5,9 @@
 
 use risk_guidance::geo::MapPoint;
 use risk_guidance::kinematics::{AltitudeModel, UavState};
-use risk_guidance::mpc::{ContinuousCheck, Control, Mpc, MpcInput, MpcOutput, MpcParams};
+use risk_guidance::mpc::{
+    ContinuousCheck, Control, Mpc, MpcInput, MpcMode, MpcOutput, MpcParams, UncertainTail,
+};
 use risk_guidance::planner::ReferencePath;
 use risk_guidance::radar::{DetectionModel, RadarTrack, TrackForecast, TrackUncertainty};
 use risk_guidance::sim::Scenario;
@@ -18,19 +20,29 @@ const CELL_M: f64 = 100.0;
 /// Flat ground; one static radar 6 km north of a straight eastbound reference, its 5 km range
 /// gate binding (tiny calibration RCS: inside the gate with LOS means detected).
 fn update(position_sigma_m: f64) -> MpcOutput {
-    update_with(TrackUncertainty {
-        position_sigma_m,
-        ..Default::default()
-    })
+    update_with(
+        TrackUncertainty {
+            position_sigma_m,
+            ..Default::default()
+        },
+        MpcParams::default().uncertain_tail,
+    )
 }
 
-/// [`update`] with any uncertainty of the track.
-fn update_with(uncertainty: TrackUncertainty) -> MpcOutput {
+/// [`update`] with any uncertainty of the track and `uncertain_tail`.
+fn update_with(uncertainty: TrackUncertainty, tail: UncertainTail) -> MpcOutput {
+    updates(uncertainty, tail, 1).pop().unwrap()
+}
+
+/// `n` updates `Δt` apart from the same state (an aircraft that makes no progress: the last
+/// of five is in stall mode).
+fn updates(uncertainty: TrackUncertainty, tail: UncertainTail, n: usize) -> Vec<MpcOutput> {
     let terrain = common::flat(ROWS, ROWS, CELL_M);
     let base = Scenario::embedded_default().unwrap();
     let detection: DetectionModel = base.detection;
     let params = MpcParams {
         continuous_check: ContinuousCheck::On,
+        uncertain_tail: tail,
         ..base.mpc
     };
     let (r_radar, c_radar) = (340.0, 250.0);
@@ -59,22 +71,27 @@ fn update_with(uncertainty: TrackUncertainty) -> MpcOutput {
         |_, _, _, _| f64::INFINITY,
     );
     let mut mpc = Mpc::new(params);
-    mpc.update(&MpcInput {
-        terrain: &terrain,
-        detection: &detection,
-        limits: lim,
-        altitude_model: AltitudeModel::Clip,
-        state: UavState {
-            r: 400.0,
-            c: 200.0,
-            psi_rad: 0.0,
-            h_asl_m: 100.0,
-        },
-        time_s: 0.0,
-        prev_control: Control::default(),
-        reference: &path,
-        forecast: &fc,
-    })
+    let dt = params.dt_s;
+    (0..n)
+        .map(|k| {
+            mpc.update(&MpcInput {
+                terrain: &terrain,
+                detection: &detection,
+                limits: lim,
+                altitude_model: AltitudeModel::Clip,
+                state: UavState {
+                    r: 400.0,
+                    c: 200.0,
+                    psi_rad: 0.0,
+                    h_asl_m: 100.0,
+                },
+                time_s: k as f64 * dt,
+                prev_control: Control::default(),
+                reference: &path,
+                forecast: &fc,
+            })
+        })
+        .collect()
 }
 
 #[test]
@@ -120,25 +137,62 @@ fn a_certifiable_cover_is_not_flagged() {
 }
 
 #[test]
-fn beyond_the_uncertain_horizon_the_checks_see_the_predicted_position() {
+fn beyond_the_uncertain_horizon_the_tail_sees_the_cover_or_the_predicted_position() {
     // A maximum speed of 55 m/s grows the radius from 195 m at 3 s (the cover certifies the
     // interval flown: 5.8 km from the gate's edge) to 2 km at 36 s, where the cover's ring
-    // sites would stand 1.7 km closer, inside 5 km of the route: the horizon's tail is checked
-    // and certified on the predicted position, as `mpc.uncertain_horizon_s` (3 s) says, so
-    // the update is the exact track's.
+    // sites stand 1.7 km closer, inside 5 km of the route.
+    let grown = |tail| {
+        update_with(
+            TrackUncertainty {
+                position_sigma_m: 10.0,
+                max_speed_m_s: Some(55.0),
+                ..Default::default()
+            },
+            tail,
+        )
+    };
     let point = update(0.0);
-    let grown = update_with(TrackUncertainty {
+    assert!(point.feasible);
+    // `predicted`: the tail is checked and certified on the predicted position, so the update
+    // is the exact track's.
+    let predicted = grown(UncertainTail::Predicted);
+    assert!(predicted.feasible && !predicted.status.uncertainty_uncovered);
+    assert_eq!(predicted.control, point.control);
+    assert_eq!(predicted.predicted, point.predicted);
+    assert_eq!(predicted.status.min_margin, point.status.min_margin);
+    // `cover` (and `predicted_in_stall` outside stall mode, the first update): the tail keeps
+    // clear of the ring sites, so the straight route is given up before the gate.
+    for tail in [UncertainTail::Cover, UncertainTail::PredictedInStall] {
+        let cover = grown(tail);
+        assert!(
+            cover.feasible && !cover.status.uncertainty_uncovered,
+            "{tail:?}"
+        );
+        assert_eq!(cover.predicted[..6], point.predicted[..6], "{tail:?}");
+        assert_ne!(cover.predicted, point.predicted, "{tail:?}");
+    }
+}
+
+#[test]
+fn in_stall_mode_the_tail_sees_the_predicted_position() {
+    // Five updates from the same state: the fifth is in stall mode, where
+    // `predicted_in_stall` checks the tail as `predicted` does, no longer as `cover`.
+    let u = TrackUncertainty {
         position_sigma_m: 10.0,
         max_speed_m_s: Some(55.0),
         ..Default::default()
-    });
-    assert!(point.feasible && grown.feasible);
-    assert!(
-        !grown.status.uncertainty_uncovered,
-        "{:?}",
-        grown.status.reason
+    };
+    let run = |tail| updates(u, tail, 5).pop().unwrap();
+    let (stall, predicted, cover) = (
+        run(UncertainTail::PredictedInStall),
+        run(UncertainTail::Predicted),
+        run(UncertainTail::Cover),
     );
-    assert_eq!(grown.control, point.control);
-    assert_eq!(grown.predicted, point.predicted);
-    assert_eq!(grown.status.min_margin, point.status.min_margin);
+    for o in [&stall, &predicted, &cover] {
+        assert_eq!(o.status.mode, MpcMode::Stall);
+        assert!(o.feasible && !o.status.uncertainty_uncovered);
+    }
+    assert_eq!(stall.predicted, predicted.predicted);
+    assert_eq!(stall.control, predicted.control);
+    assert_ne!(stall.predicted, cover.predicted);
 }

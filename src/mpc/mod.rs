@@ -25,5 +25,6 @@ pub use safe::{CLIMB_OUT_HORIZON_S, SafeKind, SafeManoeuvre, safe_manoeuvre};
 pub use solver::{
     AltitudeReference, Ceiling, ClimbLaw, Control, MAX_CERTIFY_ATTEMPTS, Mpc, MpcInput, MpcMemory,
     MpcMode, MpcOutput, MpcParams, MpcRcs, MpcStatus, PathFollowing, PlanMemory, TrackingMode,
+    UncertainTail,
 };
 pub use stall::StallParams;

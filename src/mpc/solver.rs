@@ -58,6 +58,24 @@ pub enum PathFollowing {
     Off,
 }
 
+/// What the MPC checks the tail of a rollout against (the intervals past
+/// `uncertain_horizon_s`) when radars are uncertain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UncertainTail {
+    /// The seven-disc cover's sites, as exact points: the tail keeps clear of where each
+    /// radar may be by then (its radius grown with the time ahead), a margin against moving
+    /// into a place the radars may come to see — and against following a reference certified
+    /// on the predicted positions, which can hold the aircraft where it is.
+    Cover,
+    /// Each radar's predicted position (what the reference is certified on).
+    Predicted,
+    /// `cover`, except in stall mode (no progress along the reference over the stall window):
+    /// there `predicted`, so that a cover that holds the aircraft without progress does not
+    /// hold it for ever. The interval flown is certified for every position either way.
+    PredictedInStall,
+}
+
 /// The RCS the MPC's constraint and risk use for its predicted states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -135,6 +153,8 @@ pub struct MpcParams {
     /// later ones against the forecast positions. Default `Δt` (3 s): the path flown before
     /// the next update; the whole horizon (`(N1 + N2) Δt`) is selectable but costly.
     pub uncertain_horizon_s: f64,
+    /// What the intervals past `uncertain_horizon_s` are checked and certified against.
+    pub uncertain_tail: UncertainTail,
     /// Look-ahead arc length [m]; 0 = `N_p · v · Δt`.
     pub lookahead_m: f64,
     /// Tracking mode.
@@ -282,6 +302,7 @@ impl Default for MpcParams {
             masking_margin_m: 15.0,
             branch_and_bound: true,
             uncertain_horizon_s: 3.0,
+            uncertain_tail: UncertainTail::PredictedInStall,
             lookahead_m: 0.0,
             tracking: TrackingMode::PerStep,
             stall_radius_m: 1500.0,
@@ -428,8 +449,8 @@ pub struct Mpc {
     sites: Vec<Vec<RadarSite>>,
     /// Radar sites at the update's time.
     sites_start: Vec<RadarSite>,
-    /// The predicted radar positions where the first interval past `uncertain_horizon_s`
-    /// starts (its certificate's first sites).
+    /// The tail's radar sites where the first interval past `uncertain_horizon_s` starts
+    /// (its certificate's first sites).
     sites_far_start: Vec<RadarSite>,
     stall: StallDetector,
     last_s: Option<f64>,
@@ -669,24 +690,30 @@ impl Mpc {
 
         // Radar sites at the update's time and at every check time: `forecast`'s (the cover
         // of the uncertain radars) for the checks that end an interval starting before
-        // `uncertain_horizon_s`, the predicted positions (`inp.forecast`, as exact points)
-        // after it — the point checks see what the certificate of each interval covers.
+        // `uncertain_horizon_s`; after it the tail's (`uncertain_tail`: the cover's sites, or
+        // the predicted positions `inp.forecast`) — the point checks see what the certificate
+        // of each interval covers.
         let t_split = inp.time_s + p.uncertain_horizon_s;
         let t_check = |i: usize| inp.time_s + p.dt_s * i as f64 / n_sub as f64;
         let far_check = (0..steps * n_sub)
             .find(|&i| t_check(i) >= t_split - 1e-9)
             .unwrap_or(steps * n_sub);
+        let tail_predicted = match p.uncertain_tail {
+            UncertainTail::Cover => false,
+            UncertainTail::Predicted => true,
+            UncertainTail::PredictedInStall => stalled,
+        };
+        let tail: &dyn Forecast = if tail_predicted {
+            inp.forecast
+        } else {
+            forecast
+        };
         forecast.sites_at(inp.time_s, &mut self.sites_start);
         for i in 0..steps * n_sub {
-            let by: &dyn Forecast = if i < far_check {
-                forecast
-            } else {
-                inp.forecast
-            };
+            let by: &dyn Forecast = if i < far_check { forecast } else { tail };
             by.sites_at(t_check(i + 1), &mut self.sites[i]);
         }
-        inp.forecast
-            .sites_at(t_check(far_check), &mut self.sites_far_start);
+        tail.sites_at(t_check(far_check), &mut self.sites_far_start);
 
         // The previous plan shifted by one step (its last step repeated): with the strict
         // model a rollout that was feasible stays a candidate (recursive feasibility of the
@@ -1054,7 +1081,7 @@ impl Mpc {
                 heading_aware: true,
                 min_interval_s: 0.25 / lim.speed_mps.max(1e-3),
             };
-            let point_forecast = PointForecast(inp.forecast);
+            let point_forecast = PointForecast(tail);
             let far = Certifier {
                 forecast: &point_forecast,
                 ..cert
