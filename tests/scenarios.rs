@@ -34,6 +34,17 @@ fn assert_terrain_safe(sc: &Scenario, seed: u64, r: &risk_guidance::sim::TrialRe
     );
 }
 
+/// Reached the goal, never seen at 10 Hz nor in the dense pass.
+fn assert_unseen_at_the_goal(r: &risk_guidance::sim::TrialResult) {
+    let m = &r.metrics;
+    assert_eq!(
+        (m.exposure_time_s, m.dense_exposure_time_s),
+        (0.0, 0.0),
+        "{m:?}"
+    );
+    assert!(m.success && m.reached_goal, "{m:?}");
+}
+
 fn fly_trials(sc: &Scenario, seeds: &[u64]) {
     for &seed in seeds {
         let r =
@@ -250,13 +261,7 @@ fn rmnp_a_long_uncovered_detour_is_not_adopted() {
     let sc = Scenario::from_yaml(RMNP_YAML, "rmnp", Some(&dir), None).unwrap();
     assert_eq!(sc.sim.replan_max_detour, 2.0, "the default");
     let r = run_trial(&sc, 4, &|_| {}).unwrap();
-    let m = &r.metrics;
-    assert_eq!(
-        (m.exposure_time_s, m.dense_exposure_time_s),
-        (0.0, 0.0),
-        "{m:?}"
-    );
-    assert!(m.success && m.reached_goal, "{m:?}");
+    assert_unseen_at_the_goal(&r);
     assert!(
         r.replans_discarded >= 1,
         "{} discarded",
@@ -282,13 +287,7 @@ fn rmnp_a_stalled_update_checks_its_tail_on_the_predicted_positions() {
         "the default"
     );
     let r = run_trial(&sc, 2, &|_| {}).unwrap();
-    let m = &r.metrics;
-    assert_eq!(
-        (m.exposure_time_s, m.dense_exposure_time_s),
-        (0.0, 0.0),
-        "{m:?}"
-    );
-    assert!(m.success && m.reached_goal, "{m:?}");
+    assert_unseen_at_the_goal(&r);
     assert_terrain_safe(&sc, 2, &r);
 }
 
