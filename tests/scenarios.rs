@@ -187,8 +187,7 @@ fn bigtujunga_a_fallback_replan_keeps_the_floor() {
 /// rollouts narrow for a minute (1106: 95 of 2500 at 126 s, 5 at 135 s, none certified for
 /// every position the radars may reach from 141 s), then none is left, and the aircraft is
 /// seen (14.5 s and 0.9 s). Replanning when the cover is first lost
-/// (`sim.replan_on_uncovered_s`, 6 s, the default) takes both to the goal unseen (1198 needs
-/// it no more since session 27, `mpc.uncertain_tail`; 1106 still does). Not in a
+/// (`sim.replan_on_uncovered_s`, 6 s, the default) takes both to the goal unseen. Not in a
 /// fallback: seed 38, whose first uncovered update is already one, was seen 0.3 s when every
 /// such update replanned too.
 #[test]
@@ -203,34 +202,24 @@ fn bigtujunga_a_replan_when_the_cover_is_lost_escapes_detection() {
         r.metrics
     );
     assert!(r.metrics.success, "seed 38: {:?}", r.metrics);
-    // Seed 1198 (seen 0.9 s without the replan until session 27) stays unseen without it
-    // since the tail of a stalled update is checked on the predicted positions; with it too.
-    let r = run_trial(&sc, 1198, &|_| {}).unwrap();
-    assert_eq!(
-        (r.metrics.exposure_time_s, r.metrics.dense_exposure_time_s),
-        (0.0, 0.0),
-        "seed 1198: {:?}",
-        r.metrics
-    );
-    assert!(r.metrics.success, "seed 1198: {:?}", r.metrics);
-    assert_terrain_safe(&sc, 1198, &r);
-    let seed = 1106;
-    sc.sim.replan_on_uncovered_s = 6.0;
-    let with = run_trial(&sc, seed, &|_| {}).unwrap();
-    sc.sim.replan_on_uncovered_s = 0.0;
-    let without = run_trial(&sc, seed, &|_| {}).unwrap();
-    let (w, wo) = (&with.metrics, &without.metrics);
-    assert!(
-        wo.dense_exposure_time_s > 0.0,
-        "seed {seed} without: {wo:?}"
-    );
-    assert_eq!(
-        (w.exposure_time_s, w.dense_exposure_time_s),
-        (0.0, 0.0),
-        "seed {seed} with: {w:?}"
-    );
-    assert!(w.success && w.reached_goal, "seed {seed}: {w:?}");
-    assert_terrain_safe(&sc, seed, &with);
+    for seed in [1106, 1198] {
+        sc.sim.replan_on_uncovered_s = 6.0;
+        let with = run_trial(&sc, seed, &|_| {}).unwrap();
+        sc.sim.replan_on_uncovered_s = 0.0;
+        let without = run_trial(&sc, seed, &|_| {}).unwrap();
+        let (w, wo) = (&with.metrics, &without.metrics);
+        assert!(
+            wo.dense_exposure_time_s > 0.0,
+            "seed {seed} without: {wo:?}"
+        );
+        assert_eq!(
+            (w.exposure_time_s, w.dense_exposure_time_s),
+            (0.0, 0.0),
+            "seed {seed} with: {w:?}"
+        );
+        assert!(w.success && w.reached_goal, "seed {seed}: {w:?}");
+        assert_terrain_safe(&sc, seed, &with);
+    }
 }
 
 /// The RMNP check scenario (`docs/RESULTS.md`): the DEM no scenario was designed on.
@@ -274,18 +263,20 @@ fn rmnp_a_long_uncovered_detour_is_not_adopted() {
 /// its predicted positions, while every rollout's tail was checked against the seven-disc cover
 /// of the radius grown 30 s ahead — so every rollout following the reference was refused at
 /// its last steps and the aircraft circled in a pocket until the time limit (843 s, unseen;
-/// 187 of 281 updates in stall mode). In stall mode the tail is now checked on the predicted
-/// positions (`mpc.uncertain_tail: predicted_in_stall`, the default; the interval flown stays
-/// certified for every position): the aircraft reaches the goal unseen.
+/// 187 of 281 updates in stall mode; the default `mpc.uncertain_tail: cover` still does).
+/// With `predicted_in_stall` the tail of a stalled update is checked on the predicted
+/// positions (the interval flown stays certified for every position): the aircraft reaches
+/// the goal unseen.
 #[test]
 fn rmnp_a_stalled_update_checks_its_tail_on_the_predicted_positions() {
     let Some(dir) = common::dem_dir() else { return };
-    let sc = Scenario::from_yaml(RMNP_YAML, "rmnp", Some(&dir), None).unwrap();
+    let mut sc = Scenario::from_yaml(RMNP_YAML, "rmnp", Some(&dir), None).unwrap();
     assert_eq!(
         sc.mpc.uncertain_tail,
-        risk_guidance::mpc::UncertainTail::PredictedInStall,
+        risk_guidance::mpc::UncertainTail::Cover,
         "the default"
     );
+    sc.mpc.uncertain_tail = risk_guidance::mpc::UncertainTail::PredictedInStall;
     let r = run_trial(&sc, 2, &|_| {}).unwrap();
     assert_unseen_at_the_goal(&r);
     assert_terrain_safe(&sc, 2, &r);

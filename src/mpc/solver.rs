@@ -63,16 +63,18 @@ pub enum PathFollowing {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum UncertainTail {
-    /// The seven-disc cover's sites, as exact points: the tail keeps clear of where each
-    /// radar may be by then (its radius grown with the time ahead), a margin against moving
-    /// into a place the radars may come to see — and against following a reference certified
-    /// on the predicted positions, which can hold the aircraft where it is.
+    /// The seven-disc cover's sites, as exact points (the default): the tail keeps clear of
+    /// where each radar may be by then (its radius grown with the time ahead), a margin
+    /// against moving into a place the radars may come to see — and against following a
+    /// reference certified on the predicted positions, which can hold the aircraft where it is.
     Cover,
     /// Each radar's predicted position (what the reference is certified on).
     Predicted,
     /// `cover`, except in stall mode (no progress along the reference over the stall window):
     /// there `predicted`, so that a cover that holds the aircraft without progress does not
     /// hold it for ever. The interval flown is certified for every position either way.
+    /// Measured (`docs/RESULTS.md` session 27): RMNP seed 2 reaches the goal instead of timing
+    /// out, but Big Tujunga 48/50 (two detected) against 50/50 with `cover`.
     PredictedInStall,
 }
 
@@ -302,7 +304,7 @@ impl Default for MpcParams {
             masking_margin_m: 15.0,
             branch_and_bound: true,
             uncertain_horizon_s: 3.0,
-            uncertain_tail: UncertainTail::PredictedInStall,
+            uncertain_tail: UncertainTail::Cover,
             lookahead_m: 0.0,
             tracking: TrackingMode::PerStep,
             stall_radius_m: 1500.0,
