@@ -236,9 +236,10 @@ pub(crate) struct UpdateCtx<'a> {
     /// Radar sites at the update's time (the start of the first piece).
     pub sites_start: &'a [RadarSite],
     /// The first check whose interval starts at or after `uncertain_horizon_s`: from there on
-    /// `sites` are the predicted positions and pieces are certified by the far certifier.
+    /// `sites` are the tail's (`MpcParams::uncertain_tail`) and pieces are certified by the far
+    /// certifier.
     pub far_check: usize,
-    /// The predicted positions at the start of that interval.
+    /// The tail's sites at the start of that interval.
     pub sites_far_start: &'a [RadarSite],
     /// The update's time [s] (`τ = 0` of step 1).
     pub t0_s: f64,
@@ -364,7 +365,7 @@ impl UpdateCtx<'_> {
     /// Certifies `pieces` (from [`PropagateIo::pieces`]) in parallel; the first that fails, in
     /// path order, as a [`RejectReason::Uncertified`] rejection. With `far`, the pieces of the
     /// intervals from `far_check` on (starting at or after `uncertain_horizon_s`) are certified
-    /// by it, against the predicted positions those intervals' sites hold.
+    /// by it, against the tail's sites those intervals hold.
     pub fn certify_pieces(
         &self,
         cert: &Certifier,

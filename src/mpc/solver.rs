@@ -150,10 +150,11 @@ pub struct MpcParams {
     /// feasible cost found is not evaluated. The command, cost and status equal the exhaustive
     /// search's; `feasible_count` counts the evaluated rollouts only. `false` = evaluate all.
     pub branch_and_bound: bool,
-    /// Pieces starting within this many seconds of the update are certified for every
-    /// position an uncertain radar track may hold (its radius grown with age, MODEL §7b);
-    /// later ones against the forecast positions. Default `Δt` (3 s): the path flown before
-    /// the next update; the whole horizon (`(N1 + N2) Δt`) is selectable but costly.
+    /// The check intervals starting within this many seconds of the update are checked and
+    /// certified for every position an uncertain radar track may hold (its radius grown with
+    /// age, MODEL §7b); later ones (the tail) against `uncertain_tail`. Default `Δt` (3 s): the
+    /// path flown before the next update; the whole horizon (`(N1 + N2) Δt`) is selectable
+    /// but costly.
     pub uncertain_horizon_s: f64,
     /// What the intervals past `uncertain_horizon_s` are checked and certified against.
     pub uncertain_tail: UncertainTail,
