@@ -359,26 +359,25 @@ pub fn mpc_step(sc: &Scenario, req: &MpcStepRequest) -> Result<MpcStepReport, Ap
         .map(|j| {
             let t = req.time_s + j as f64 * sc.mpc.dt_s;
             forecast.sites_at(t, &mut sites);
-            (j, t, sites.clone())
-        })
-        .map(|(j, t, sites)| PredictedRadars {
-            step: j,
-            time_s: t,
-            radars: sites
-                .iter()
-                .zip(&sc.radars)
-                .map(|(s, spec)| {
-                    let m = g.to_map(GridPoint { r: s.r, c: s.c });
-                    PredictedRadar {
-                        id: spec.id.clone(),
-                        row: s.r,
-                        col: s.c,
-                        x_m: m.x_m,
-                        y_m: m.y_m,
-                        antenna_asl_m: s.antenna_asl_m,
-                    }
-                })
-                .collect(),
+            PredictedRadars {
+                step: j,
+                time_s: t,
+                radars: sites
+                    .iter()
+                    .zip(&sc.radars)
+                    .map(|(s, spec)| {
+                        let m = g.to_map(GridPoint { r: s.r, c: s.c });
+                        PredictedRadar {
+                            id: spec.id.clone(),
+                            row: s.r,
+                            col: s.c,
+                            x_m: m.x_m,
+                            y_m: m.y_m,
+                            antenna_asl_m: s.antenna_asl_m,
+                        }
+                    })
+                    .collect(),
+            }
         })
         .collect();
     let controls = mpc.last_controls();

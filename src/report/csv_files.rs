@@ -99,31 +99,18 @@ pub struct ReferenceRow {
     pub margin: f64,
 }
 
-/// One point of a flown reference in `references_NNN.csv`: which reference, when it was
-/// adopted, then the columns of [`ReferenceRow`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct FlownReferenceRow {
+/// Which flown reference a row of `references_NNN.csv` belongs to; each row is this followed
+/// by the [`ReferenceRow`] columns ([`FlownReferenceRow`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReferenceAdoption {
     /// Reference index in the flight (0 = the first plan).
     pub reference: usize,
     /// Time the reference was adopted [s].
     pub adopted_s: f64,
-    /// Horizontal arc length from the start [m].
-    pub s_m: f64,
-    /// ENU `map` x [m].
-    pub x_m: f64,
-    /// ENU `map` y [m].
-    pub y_m: f64,
-    /// Grid row [cells].
-    pub row: f64,
-    /// Grid column [cells].
-    pub col: f64,
-    /// Altitude above sea level [m].
-    pub h_asl_m: f64,
-    /// Estimated time of arrival [s].
-    pub eta_s: f64,
-    /// Detection margin `η − M` at the ETA with `σ_max`.
-    pub margin: f64,
 }
+
+/// One point of a flown reference: its adoption, then its columns.
+pub type FlownReferenceRow = (ReferenceAdoption, ReferenceRow);
 
 /// The rows of every reference a trial flew, the first (adopted at 0 s) and each replan.
 pub fn flown_reference_rows(g: &GridGeometry, r: &TrialResult) -> Vec<FlownReferenceRow> {
@@ -131,20 +118,11 @@ pub fn flown_reference_rows(g: &GridGeometry, r: &TrialResult) -> Vec<FlownRefer
         .chain(r.replanned.iter().map(|(t, p)| (*t, p)))
         .enumerate()
         .flat_map(|(k, (t, p))| {
-            reference_rows(g, p)
-                .into_iter()
-                .map(move |q| FlownReferenceRow {
-                    reference: k,
-                    adopted_s: t,
-                    s_m: q.s_m,
-                    x_m: q.x_m,
-                    y_m: q.y_m,
-                    row: q.row,
-                    col: q.col,
-                    h_asl_m: q.h_asl_m,
-                    eta_s: q.eta_s,
-                    margin: q.margin,
-                })
+            let a = ReferenceAdoption {
+                reference: k,
+                adopted_s: t,
+            };
+            reference_rows(g, p).into_iter().map(move |q| (a, q))
         })
         .collect()
 }

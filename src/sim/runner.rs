@@ -295,7 +295,7 @@ pub fn run_method_trial(
         control: Control::default(),
     }];
     let mut prev = Control::default();
-    let (mut solve_ms, mut infeasible, mut stalls, mut replans) = (Vec::new(), 0, 0, 0);
+    let (mut solve_ms, mut infeasible, mut stalls) = (Vec::new(), 0, 0);
     let mut uncovered = 0;
     let mut replans_discarded = 0;
     let mut replanned = Vec::new();
@@ -326,7 +326,7 @@ pub fn run_method_trial(
                         candidate = Some((path, Replan::Deviation));
                     } else {
                         replanned.push((t, path.clone()));
-                        (reference, pp_s, replans) = (path, 0.0, replans + 1);
+                        (reference, pp_s) = (path, 0.0);
                     }
                 }
                 plan_tracks = tracks.clone();
@@ -346,7 +346,7 @@ pub fn run_method_trial(
                         stats.expansions
                     );
                     replanned.push((t, path.clone()));
-                    (reference, replans) = (path, replans + 1);
+                    reference = path;
                     mpc.reset_tracking();
                 }
                 Err(e) => log::warn!(
@@ -430,7 +430,7 @@ pub fn run_method_trial(
             match verdict {
                 Ok(()) => {
                     replanned.push((t, path.clone()));
-                    (reference, pp_s, replans) = (path, 0.0, replans + 1);
+                    (reference, pp_s) = (path, 0.0);
                     plan_tracks = tracks.clone();
                 }
                 Err(d) => {
@@ -494,10 +494,10 @@ pub fn run_method_trial(
         samples,
         series,
         reference: first_path,
-        replanned,
         plan_time_s: first_time,
         plan_expansions: first_effort,
-        replans,
+        replans: replanned.len(),
+        replanned,
         replans_discarded,
         mpc_solve_ms: solve_ms,
         infeasible_updates: infeasible,
