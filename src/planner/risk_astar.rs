@@ -24,7 +24,9 @@ use super::flyable::{
 use super::{LayeredGrid, NodeId, ReferencePath, split};
 use crate::certify::{Certifier, ContinuousCheck, PathPiece, Uncertified};
 use crate::kinematics::{AltitudeModel, Integration, UavLimits, UavState, advance_horizontal};
-use crate::radar::{DetectionModel, Forecast, LosMemo, PointForecast, RadarSite};
+use crate::radar::{
+    DetectionModel, Forecast, GuardedForecast, LosMemo, PointForecast, RadarSite, UncertainCover,
+};
 use crate::terrain::{GridPoint3, Terrain};
 
 /// Whether Risk-A* plans a reference the aircraft can fly without help (see
@@ -112,6 +114,17 @@ pub struct RiskAstarParams {
     /// against the forecast positions. Default 0: the reference is a guide certified on the
     /// forecast, and the MPC's certificate covers the uncertainty on the path flown.
     pub uncertain_horizon_s: f64,
+    /// The search and the reference's certificate see every uncertain radar (a track with an
+    /// uncertainty or a maximum speed) anywhere within its uncertainty at the plan's start
+    /// grown over this many seconds, through its seven-disc cover, at every ETA
+    /// ([`GuardedForecast`]). Default 36 s = the MPC's default horizon `(n1 + n2) Δt`: the MPC
+    /// checks the tail of each rollout against the cover grown that far ahead
+    /// (`mpc.uncertain_tail: cover`), and a reference certified only on the predicted
+    /// positions can pass where every rollout that follows it is refused (RMNP seed 2,
+    /// `docs/RESULTS.md` session 27). When no reference is found with the guard, the plan is
+    /// repeated without it. 0 = off (the reference on the predicted positions). Exact radars
+    /// are unaffected.
+    pub uncertainty_guard_s: f64,
     /// Time labels per search state (node × heading): `1` (default) keeps the first arrival
     /// only, as the paper's A* does. With `L > 1` a state is also expanded for arrivals in
     /// other `time_label_s`-wide time buckets (bucket index mod `L`): a later arrival, by a
@@ -155,6 +168,7 @@ impl Default for RiskAstarParams {
             continuous_check: ContinuousCheck::Auto,
             max_repairs: 4,
             uncertain_horizon_s: 0.0,
+            uncertainty_guard_s: 0.0,
             time_labels: 1,
             fallback_time_labels: 4,
             time_label_s: 15.0,
@@ -277,6 +291,10 @@ pub struct PlanOutcome {
     pub flyable: bool,
     /// Searches repeated because the reference could not be certified between its points.
     pub repairs: usize,
+    /// The uncertainty guard the reference was planned with [s]
+    /// ([`RiskAstarParams::uncertainty_guard_s`]); 0: none (no uncertain radar, the guard
+    /// off, or no reference found with it).
+    pub guard_s: f64,
 }
 
 /// Why planning failed (maps 1:1 to wire error codes).
@@ -411,10 +429,52 @@ struct Spent {
 /// with many radar sites each point's radar tests are split over two tasks
 /// (`planner/split.rs`), and a join from a worker costs far less than one from outside the
 /// pool. The plan is the same at any thread count.
+///
+/// With uncertain radars and `uncertainty_guard_s > 0` the search and the certificate see each
+/// uncertain radar's seven-disc cover at its guard radius ([`GuardedForecast`]); when that
+/// finds no certified reference, the plan is repeated on the forecast positions (with what is
+/// left of `max_time_s`) and [`PlanOutcome::guard_s`] is 0.
 pub fn plan_risk_astar(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOutcome, PlanError> {
     if rayon::current_thread_index().is_none() {
         return rayon::scope(|_| plan_risk_astar(req, p));
     }
+    let t_start = Instant::now();
+    if p.uncertainty_guard_s > 0.0 {
+        let guard = GuardedForecast::new(req.forecast, req.start_time_s, p.uncertainty_guard_s);
+        if guard.any_guarded() {
+            let cover = UncertainCover::new(&guard, req.terrain, req.start_time_s);
+            let guarded = PlanRequest {
+                forecast: &cover,
+                ..*req
+            };
+            match plan_on(&guarded, p) {
+                Ok(mut out) => {
+                    out.guard_s = p.uncertainty_guard_s;
+                    return Ok(out);
+                }
+                Err(PlanError::Cancelled) => return Err(PlanError::Cancelled),
+                Err(e) => {
+                    log::info!(
+                        "Risk-A*: no reference with the {:.0} s uncertainty guard ({e}); planning on the forecast positions",
+                        p.uncertainty_guard_s
+                    );
+                }
+            }
+            let left = RiskAstarParams {
+                max_time_s: (p.max_time_s - t_start.elapsed().as_secs_f64())
+                    .max(0.1 * p.max_time_s),
+                ..*p
+            };
+            let mut out = plan_on(req, &left)?;
+            out.planning_time_s = t_start.elapsed().as_secs_f64();
+            return Ok(out);
+        }
+    }
+    plan_on(req, p)
+}
+
+/// [`plan_risk_astar`] on `req`'s forecast as it is.
+fn plan_on(req: &PlanRequest, p: &RiskAstarParams) -> Result<PlanOutcome, PlanError> {
     let t_start = Instant::now();
     let spent = Spent {
         t_start,
@@ -1119,6 +1179,7 @@ fn search(
         legs,
         flyable,
         repairs: 0,
+        guard_s: 0.0,
     })
 }
 

@@ -788,6 +788,12 @@ fn validate_planner(p: &RiskAstarParams) -> Result<(), ConfigError> {
         0.0,
         86_400.0,
     )?;
+    in_range(
+        "planner.uncertainty_guard_s",
+        p.uncertainty_guard_s,
+        0.0,
+        86_400.0,
+    )?;
     in_range("planner.distance_weight", p.distance_weight, 0.0, 1e6)?;
     in_range("planner.risk_weight", p.risk_weight, 0.0, 1e12)?;
     positive_at_most("planner.kappa_fraction", p.kappa_fraction, 100.0)?;
