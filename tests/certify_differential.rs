@@ -21,7 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use risk_guidance::certify::{Certifier, PathPiece};
 use risk_guidance::kinematics::{Integration, UavState, advance_horizontal};
-use risk_guidance::radar::{DetectionModel, Forecast, RadarSite, ReachDisc, UncertainCover};
+use risk_guidance::radar::{DetectionModel, Forecast, RadarSite, UncertainCover};
 use risk_guidance::sim::Scenario;
 use risk_guidance::terrain::{GridPoint3, LosMode, NodataPolicy, Terrain, read_geotiff};
 
@@ -41,27 +41,18 @@ struct Linear<'a> {
     rho0: Vec<f64>,
     rho_rate: Vec<f64>,
     t_ref: f64,
-    /// Per radar, a known maximum speed [m/s] (at least its speed; `rho_rate` is then that
-    /// plus its speed): the radar is also within `rho0 + v_max · |t − t_ref|` of where it was
-    /// at `t_ref` (its [`ReachDisc`]).
-    reach_vmax: Vec<Option<f64>>,
 }
 
 impl Linear<'_> {
     /// Radar `i`'s candidate true positions at `t`: the forecast position and, with uncertainty,
-    /// 16 points on the circle of radius ρ and 8 on that of radius ρ/2 around it — around the
-    /// reach disc's centre with its radius when the radar has one (those lie in both discs).
+    /// 16 points on the circle of radius ρ and 8 on that of radius ρ/2 around it.
     fn candidates(&self, i: usize, t: f64, out: &mut Vec<RadarSite>) {
         out.clear();
         let mut nominal = Vec::new();
         self.sites_at(t, &mut nominal);
         let s = nominal[i];
         out.push(s);
-        let (centre, rho_m) = match self.reach_disc(i, t) {
-            Some(d) => ((d.r, d.c), d.radius_m),
-            None => ((s.r, s.c), self.uncertainty_m(i, t)),
-        };
-        let rho = rho_m / self.terrain.cell_size_m();
+        let rho = self.uncertainty_m(i, t) / self.terrain.cell_size_m();
         if rho > 0.0 {
             let ant = self.start[i].2;
             for (n, f) in [(16, 1.0), (8, 0.5)] {
@@ -69,8 +60,8 @@ impl Linear<'_> {
                     let a = std::f64::consts::TAU * k as f64 / n as f64;
                     out.push(RadarSite::on_terrain(
                         self.terrain,
-                        centre.0 + f * rho * a.sin(),
-                        centre.1 + f * rho * a.cos(),
+                        s.r + f * rho * a.sin(),
+                        s.c + f * rho * a.cos(),
                         ant,
                     ));
                 }
@@ -104,17 +95,6 @@ impl Forecast for Linear<'_> {
     fn uncertainty_growth_m_s(&self, i: usize) -> f64 {
         self.rho_rate[i]
     }
-    fn reach_disc(&self, i: usize, t_s: f64) -> Option<ReachDisc> {
-        let vmax = self.reach_vmax[i]?;
-        let mut at_ref = Vec::new();
-        self.sites_at(self.t_ref, &mut at_ref);
-        Some(ReachDisc {
-            r: at_ref[i].r,
-            c: at_ref[i].c,
-            radius_m: self.rho0[i] + vmax * (t_s - self.t_ref).abs(),
-            growth_m_s: vmax,
-        })
-    }
 }
 
 #[derive(Default, Debug, Clone, Copy)]
@@ -136,9 +116,6 @@ struct Tally {
     /// Uncertain pieces certified through the 7-disc cover, and of those certified.
     covered: usize,
     covered_certified: usize,
-    /// Covered pieces whose radars have a reach disc (the cover is of it), and certified.
-    reach: usize,
-    reach_certified: usize,
 }
 
 impl Tally {
@@ -155,8 +132,6 @@ impl Tally {
         self.clear_uncertified += o.clear_uncertified;
         self.covered += o.covered;
         self.covered_certified += o.covered_certified;
-        self.reach += o.reach;
-        self.reach_certified += o.reach_certified;
         self
     }
 }
@@ -195,27 +170,14 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
         vel.push((vs * va.sin() / cell, vs * va.cos() / cell));
     }
     let t_origin = rng.random_range(0.0..100.0);
-    // Track uncertainty for 40 % of the pieces: 0–150 m, growing at up to 10 m/s; half of
-    // those radars with a known maximum speed (1–2 × their speed) instead: the radius then
-    // grows at the maximum speed plus the speed, and the reach disc at the maximum speed.
+    // Track uncertainty for 40 % of the pieces: 0–150 m, growing at up to 10 m/s.
     let uncertain = rng.random_bool(0.4);
-    let with_reach = uncertain && rng.random_bool(0.5);
-    let mut reach_vmax = Vec::new();
     let (rho0, rho_rate): (Vec<f64>, Vec<f64>) = (0..n_radars)
-        .map(|i| {
-            if !uncertain {
-                reach_vmax.push(None);
-                return (0.0, 0.0);
-            }
-            let rho0 = rng.random_range(0.0..150.0);
-            if with_reach {
-                let v = vel[i].0.hypot(vel[i].1) * cell;
-                let vmax = v * rng.random_range(1.0..2.0) + 0.5;
-                reach_vmax.push(Some(vmax));
-                (rho0, (vmax + v) * (1.0 + 1e-9))
+        .map(|_| {
+            if uncertain {
+                (rng.random_range(0.0..150.0), rng.random_range(0.0..10.0))
             } else {
-                reach_vmax.push(None);
-                (rho0, rng.random_range(0.0..10.0))
+                (0.0, 0.0)
             }
         })
         .unzip();
@@ -226,7 +188,6 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
         rho0,
         rho_rate,
         t_ref: t_origin + rng.random_range(-20.0..5.0),
-        reach_vmax,
     };
     let mut sites = Vec::new();
     forecast.sites_at(t_origin, &mut sites);
@@ -318,8 +279,6 @@ fn one_piece(t: &Terrain, oracle: &Terrain, det0: &DetectionModel, seed: u64) ->
     let certified = cert.certify_piece(&piece, &s0, &s1).is_ok();
     tally.covered = use_cover as usize;
     tally.covered_certified = (use_cover && certified) as usize;
-    tally.reach = (use_cover && with_reach) as usize;
-    tally.reach_certified = (use_cover && with_reach && certified) as usize;
     // Dense: every ≤ 1 m of path (the Euler parametrisation moves faster: more samples).
     let path_bound = len_m
         * if integration == Integration::Euler {
@@ -445,12 +404,6 @@ fn certified_pieces_are_clear_when_sampled_every_metre() {
         }
     }
     println!("all terrains: {total:?}");
-    // The reach disc's cover (radars of known maximum speed) certifies pieces too.
-    assert!(
-        total.reach_certified > 0,
-        "no piece certified through a reach disc's cover ({} tried)",
-        total.reach
-    );
     // Teeth: checking only a piece's two ends would have missed exposures the dense pass finds.
     assert!(
         total.ends_clear_but_exposed > 0,

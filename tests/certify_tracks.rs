@@ -7,7 +7,6 @@ use risk_guidance::geo::{Georef, MapPoint};
 use risk_guidance::kinematics::{Integration, UavState};
 use risk_guidance::radar::{
     DetectionModel, Forecast, RadarEquation, RadarTrack, TrackForecast, TrackUncertainty,
-    UncertainCover,
 };
 use risk_guidance::rcs::RcsModel;
 use risk_guidance::terrain::Terrain;
@@ -109,79 +108,4 @@ fn an_old_track_of_a_fast_radar_is_refused() {
     let mut tr = track(u);
     tr.t_obs_s = -40.0;
     assert!(certify(tr).is_err());
-}
-
-/// Certifies 1 s flown from 5.3 km of where a radar of maximum speed 10 m/s was observed
-/// `age_s` ago, driving straight at the aircraft at that speed: through the forecast's disc
-/// (around the prediction, which has come `10 · age` closer, of radius `(10 + 10) · age`) or
-/// through the seven-disc cover of its reach disc (around the observation, radius `10 · age`).
-fn certify_approaching(age_s: f64, cover: bool) -> Result<(), risk_guidance::certify::Uncertified> {
-    let terrain = flat();
-    let g = terrain.geometry();
-    let obs = track(TrackUncertainty::default()).position;
-    let p0 = g.to_grid(obs);
-    // Which way the rows run on the map: the aircraft lies 5.3 km towards increasing rows.
-    let north = g.to_grid(MapPoint {
-        x_m: obs.x_m,
-        y_m: obs.y_m + 100.0,
-    });
-    let towards = if north.r > p0.r { 10.0 } else { -10.0 };
-    let mut tr = track(TrackUncertainty {
-        max_speed_m_s: Some(10.0),
-        ..Default::default()
-    });
-    tr.t_obs_s = -age_s;
-    tr.velocity_mps = (0.0, towards);
-    let tracks = [tr];
-    let fc = TrackForecast::new(&terrain, &tracks);
-    let covered = UncertainCover::new(&fc, &terrain, 0.0);
-    let by: &dyn Forecast = if cover { &covered } else { &fc };
-    let det = DetectionModel::new(RadarEquation::default(), RcsModel::default(), 0.0);
-    let origin = UavState {
-        r: p0.r + 5300.0 / CELL_M,
-        c: p0.c,
-        psi_rad: 0.0,
-        h_asl_m: 100.0,
-    };
-    let mut now = Vec::new();
-    fc.sites_at(0.0, &mut now);
-    // The prediction has come `10 · age` closer to the aircraft.
-    let d_pred = (now[0].r - origin.r).hypot(now[0].c - origin.c) * CELL_M;
-    assert!((d_pred - (5300.0 - 10.0 * age_s)).abs() < 1.0, "{d_pred}");
-    let speed = 50.0;
-    let cert = Certifier {
-        terrain: &terrain,
-        det: &det,
-        forecast: by,
-        hard: det.eta(),
-        speed_mps: speed,
-        integration: Integration::Arc,
-        heading_aware: false,
-        min_interval_s: 0.25 / speed,
-    };
-    let piece = PathPiece {
-        origin,
-        omega_rad_s: 0.0,
-        tau0_s: 0.0,
-        tau1_s: 1.0,
-        h0_asl_m: 100.0,
-        h1_asl_m: 100.0,
-        t_origin_s: 0.0,
-    };
-    let (mut s0, mut s1) = (Vec::new(), Vec::new());
-    by.sites_at(0.0, &mut s0);
-    by.sites_at(1.0, &mut s1);
-    cert.certify_piece(&piece, &s0, &s1)
-}
-
-#[test]
-fn a_track_of_known_maximum_speed_is_covered_around_its_observation() {
-    // 20 s old: the radar is within 200 m of where it was seen, at least 5.1 km away (the
-    // cover's discs reach 273 m: 5.03 km); the forecast's disc (400 m around a prediction
-    // 5.1 km away) reaches 4.7 km, inside the 5 km gate.
-    assert!(certify_approaching(20.0, true).is_ok());
-    assert!(certify_approaching(20.0, false).is_err());
-    // 40 s old: within 400 m of the observation, possibly 4.9 km away: refused either way.
-    assert!(certify_approaching(40.0, true).is_err());
-    assert!(certify_approaching(40.0, false).is_err());
 }

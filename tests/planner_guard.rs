@@ -5,7 +5,8 @@
 //! Flat terrain (LOS everywhere) and a static radar whose 5 km range gate binds (its
 //! calibration RCS is so small that anything inside the gate is detected). Start and goal lie
 //! on a line 5.3 km from the radar: clear of the exact radar, but not of a radar that may have
-//! moved 720 m (36 s at 20 m/s) towards it.
+//! moved 720 m (36 s at 20 m/s) towards it — the guard's radius at ETAs 36 s or more after the
+//! start, as the closest approach (about 60 s of flight from the start) is.
 
 use risk_guidance::geo::{Georef, MapPoint};
 use risk_guidance::kinematics::{AltitudeModel, UavLimits, UavState};

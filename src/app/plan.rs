@@ -27,13 +27,18 @@ impl PlanReport {
     pub fn line(&self, eta: f64) -> String {
         let o = &self.outcome;
         format!(
-            "Risk-A* ({:?} altitude model, {} search{}): {} expansions, {} radar tests, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
+            "Risk-A* ({:?} altitude model, {} search{}{}): {} expansions, {} radar tests, {:.3} s, downsample {} | path {:.0} m, {} points, min margin {:.1} (eta {:.1})",
             self.altitude_model,
             if o.flyable { "flyable" } else { "paper's" },
             match (self.certified, o.repairs) {
                 (false, _) => String::new(),
                 (true, 0) => ", certified between points".to_string(),
                 (true, n) => format!(", certified between points after {n} repairs"),
+            },
+            if o.guard_s > 0.0 {
+                format!(", {:.0} s uncertainty guard", o.guard_s)
+            } else {
+                String::new()
             },
             o.expansions,
             o.radar_tests,

@@ -117,13 +117,14 @@ pub struct RiskAstarParams {
     /// The search and the reference's certificate see every uncertain radar (a track with an
     /// uncertainty or a maximum speed) anywhere within its uncertainty at the plan's start
     /// grown over this many seconds, through its seven-disc cover, at every ETA
-    /// ([`GuardedForecast`]). Default 36 s = the MPC's default horizon `(n1 + n2) Δt`: the MPC
-    /// checks the tail of each rollout against the cover grown that far ahead
-    /// (`mpc.uncertain_tail: cover`), and a reference certified only on the predicted
-    /// positions can pass where every rollout that follows it is refused (RMNP seed 2,
-    /// `docs/RESULTS.md` session 27). When no reference is found with the guard, the plan is
-    /// repeated without it. 0 = off (the reference on the predicted positions). Exact radars
-    /// are unaffected.
+    /// ([`GuardedForecast`]: the radius grows with the ETA up to this many seconds ahead,
+    /// then stays). 36 s = the MPC's default horizon `(n1 + n2) Δt`: the MPC checks the tail
+    /// of each rollout against the cover grown that far ahead (`mpc.uncertain_tail: cover`),
+    /// and a reference certified only on the predicted positions can pass where every rollout
+    /// that follows it is refused (RMNP seed 2, `docs/RESULTS.md` session 27). When no
+    /// reference is found with the guard, the plan is repeated without it. Default 0 = off
+    /// (the reference on the predicted positions; `docs/RESULTS.md` session 28 for what 36 s
+    /// does). Exact radars are unaffected.
     pub uncertainty_guard_s: f64,
     /// Time labels per search state (node × heading): `1` (default) keeps the first arrival
     /// only, as the paper's A* does. With `L > 1` a state is also expanded for arrivals in

@@ -8,8 +8,8 @@ mod patrol;
 pub use detect::{DetectionModel, FusedDetection, LosMemo, MemoMetric, RadarSite};
 pub use equation::{RadarEquation, RadarEquationError};
 pub use forecast::{
-    COVER_SITES, Forecast, GuardedForecast, PointForecast, ReachDisc, StaticForecast,
-    TrackForecast, UncertainCover,
+    COVER_SITES, Forecast, GuardedForecast, PointForecast, StaticForecast, TrackForecast,
+    UncertainCover,
 };
 pub use patrol::{
     PatrolMode, PatrolPath, PatrolRandomization, RadarTrack, RadarTrajectory,
