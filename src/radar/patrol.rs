@@ -304,9 +304,8 @@ impl RadarTrack {
 
     /// Radius [m] around [`RadarTrack::predict`] within which the radar is at `t_s`:
     /// `k σ_p + g · age` with `k` = [`TRACK_CONFIDENCE_SIGMAS`], `age = |t − t_obs|` and `g`
-    /// the growth rate — with a known maximum speed `v_max + v̂` (any motion at up to `v_max`
-    /// since the observation stays that close to a prediction moving at most at
-    /// `v̂` = [`RadarTrack::speed_bound_m_s`]: a hard
+    /// the growth rate — with a known maximum speed `v_max + |v̂|` (any motion at up to `v_max`
+    /// since the observation stays that close to a prediction moving at `|v̂| ≤ v_max`: a hard
     /// bound, also after the track is dropped), else `k σ_v` (the velocity error alone). Zero
     /// for an exact point track.
     pub fn uncertainty_m(&self, t_s: f64) -> f64 {
@@ -320,9 +319,14 @@ impl RadarTrack {
         let u = &self.uncertainty;
         let k = TRACK_CONFIDENCE_SIGMAS;
         match u.max_speed_m_s {
-            // The prediction moves at most at its speed bound (with a route: the route speed
-            // plus the decay of the observed offset, which the route speed alone misses).
-            Some(vmax) => vmax + self.speed_bound_m_s(),
+            Some(vmax) => {
+                let (vx, vy) = self.capped_velocity();
+                let v_pred = match &self.route {
+                    Some((_, speed)) => speed.abs().min(vmax),
+                    None => vx.hypot(vy),
+                };
+                vmax + v_pred
+            }
             None => k * u.velocity_sigma_m_s,
         }
     }
@@ -503,12 +507,11 @@ mod tests {
             (p.x_m - 120.0).abs() < 1e-9 && (p.y_m - 160.0).abs() < 1e-9,
             "{p:?}"
         );
-        // (The speed bound carries a 1e-9 relative pad.)
-        assert!((fast.uncertainty_m(20.0) - (30.0 + 40.0 * 10.0)).abs() < 1e-6);
+        assert!((fast.uncertainty_m(20.0) - (30.0 + 40.0 * 10.0)).abs() < 1e-9);
         assert!(fast.speed_bound_m_s() <= 20.0 * (1.0 + 1e-6));
         // Dropped after 30 s: held where it was predicted at that age, the radius still growing.
         assert_eq!(fast.predict(100.0), fast.predict(40.0));
-        assert!((fast.uncertainty_m(100.0) - (30.0 + 40.0 * 90.0)).abs() < 1e-5);
+        assert!((fast.uncertainty_m(100.0) - (30.0 + 40.0 * 90.0)).abs() < 1e-9);
         // Every position reachable at up to 20 m/s from the observation lies within the radius
         // of the prediction.
         for k in 0..16 {
